@@ -1,0 +1,1 @@
+# Google Benchmark kernels, one per hot stage.

@@ -1,0 +1,26 @@
+#pragma once
+
+// Shared pieces of the subcommands' thin CLI layer. CLI11 is included only by the command
+// files in pipelines/, never by a library header.
+
+#include <string>
+#include <vector>
+
+namespace CLI {
+class App;
+}
+
+namespace pavemap {
+
+// --config FILE.json and repeatable --set section.key=value.
+struct ConfigArgs {
+  std::string config_path;
+  std::vector<std::string> overrides;
+};
+// Adds the two options and a footer that lists every config key with its default.
+void AddConfigOptions(CLI::App* command, ConfigArgs* args);
+
+// Each subcommand lives in its own pipelines/command_*.cc and is added to the app here.
+void AddReconstructCommand(CLI::App* app);
+
+}  // namespace pavemap

@@ -1,0 +1,117 @@
+#include "pipelines/pipeline_config.h"
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/json_fields.h"
+#include "io/json_file.h"
+
+namespace pavemap {
+namespace {
+
+nlohmann::ordered_json InputToJson(const FlightReaderOptions& options) {
+  nlohmann::ordered_json j;
+  j["layout"] = ToString(options.layout);
+  j["bad_frame_policy"] = ToString(options.bad_frame_policy);
+  j["keep_color"] = options.keep_color;
+  return j;
+}
+
+void InputFromJson(const nlohmann::json& j, const std::string& context,
+                   FlightReaderOptions* options) {
+  JsonObjectReader reader(j, context + ": section 'input'");
+  std::string text;
+  if (reader.Read("layout", &text)) options->layout = ParseFlightLayout(text, reader.context());
+  if (reader.Read("bad_frame_policy", &text)) {
+    options->bad_frame_policy = ParseBadInputPolicy(text, reader.context());
+  }
+  reader.Read("keep_color", &options->keep_color);
+  reader.Finish();
+}
+
+void FlattenInto(const nlohmann::ordered_json& j, const std::string& prefix, std::string* out) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (it->is_object()) {
+      FlattenInto(*it, key, out);
+    } else {
+      *out += "  " + key + " = " + it->dump() + "\n";
+    }
+  }
+}
+
+}  // namespace
+
+void PipelineConfig::Check() const { input.Check(); }
+
+nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
+  nlohmann::ordered_json j;
+  j["input"] = InputToJson(config.input);
+  return j;
+}
+
+PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::string& context) {
+  PipelineConfig config;
+  JsonObjectReader reader(json, context);
+  if (const nlohmann::json* section = reader.Take("input")) {
+    InputFromJson(*section, context, &config.input);
+  }
+  reader.Finish();
+  try {
+    config.Check();
+  } catch (const std::invalid_argument& error) {
+    throw InputError(context + ": " + error.what());
+  }
+  return config;
+}
+
+PipelineConfig LoadPipelineConfig(const std::string& config_path,
+                                  const std::vector<std::string>& overrides) {
+  nlohmann::json merged = nlohmann::json::object();
+  std::string context = "defaults";
+  if (!config_path.empty()) {
+    merged = ReadJsonFile(config_path);
+    context = config_path;
+    // Validate the file alone first so its errors name the file, not "--set".
+    PipelineConfigFromJson(merged, config_path);
+  }
+  for (const std::string& assignment : overrides) {
+    const size_t equals = assignment.find('=');
+    const size_t dot = assignment.find('.');
+    if (equals == std::string::npos || dot == std::string::npos || dot > equals) {
+      throw InputError("--set '" + assignment + "': expected section.key=value");
+    }
+    const std::string path = assignment.substr(0, equals);
+    const std::string text = assignment.substr(equals + 1);
+    nlohmann::json value;
+    try {
+      value = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::parse_error&) {
+      value = text;  // a bare string such as --set input.layout=kitti
+    }
+    nlohmann::json* node = &merged;
+    size_t start = 0;
+    while (true) {
+      const size_t next = path.find('.', start);
+      const std::string key = path.substr(start, next - start);
+      if (next == std::string::npos) {
+        (*node)[key] = value;
+        break;
+      }
+      if (!node->contains(key)) (*node)[key] = nlohmann::json::object();
+      node = &(*node)[key];
+      start = next + 1;
+    }
+    context = "--set " + assignment;
+    PipelineConfigFromJson(merged, context);
+  }
+  return PipelineConfigFromJson(merged, context);
+}
+
+std::string DescribePipelineConfig() {
+  std::string text;
+  FlattenInto(PipelineConfigToJson(PipelineConfig{}), "", &text);
+  return text;
+}
+
+}  // namespace pavemap

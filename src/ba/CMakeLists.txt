@@ -1,0 +1,1 @@
+# Module ba: see docs/architecture.md.

@@ -1,0 +1,1 @@
+# Module features: see docs/architecture.md.

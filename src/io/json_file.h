@@ -1,0 +1,15 @@
+#pragma once
+
+#include <nlohmann/json_fwd.hpp>
+#include <string>
+
+namespace pavemap {
+
+// Parses a JSON file; InputError naming the file (and the parser's byte position) when it is
+// missing or malformed.
+nlohmann::json ReadJsonFile(const std::string& path);
+// Pretty-printed, atomic.
+void WriteJsonFile(const std::string& path, const nlohmann::json& value);
+void WriteJsonFile(const std::string& path, const nlohmann::ordered_json& value);
+
+}  // namespace pavemap

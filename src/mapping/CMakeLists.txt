@@ -1,0 +1,1 @@
+# Module mapping: see docs/architecture.md.

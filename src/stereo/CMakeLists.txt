@@ -1,0 +1,1 @@
+# Module stereo: see docs/architecture.md.

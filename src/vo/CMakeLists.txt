@@ -1,0 +1,1 @@
+# Module vo: see docs/architecture.md.
