@@ -1,1 +1,6 @@
-# Module ba: see docs/architecture.md.
+# Module ba: Ceres cost functions and manifolds shared with the VO, the sparse-map file, and the
+# full normal-constrained bundle adjustment. Layering: ba → io → core (never vo/stereo/features).
+pavemap_add_library(NAME pavemap_ba
+  SRCS
+    pose_parameterization.cc
+  PUBLIC_LINK_LIBS pavemap_core pavemap_io Ceres::ceres)

@@ -1,0 +1,310 @@
+#pragma once
+
+// Ceres cost functions shared by the VO (pose-only tracking, local BA) and the full BA.
+//
+// Parameter layout (one documented layout for every optimiser, see pose_parameterization.h):
+//   rotation     cam_from_world quaternion, 4 doubles in Eigen's storage order [x y z w]
+//                (Rigid3d::rotation.coeffs().data()), on ceres::EigenQuaternionManifold;
+//   translation  cam_from_world translation, 3 doubles (Rigid3d::translation.data());
+//   point        point_in_world, 3 doubles;
+//   normal       n_w, the global ground normal in the world frame, 3 doubles on
+//                ceres::SphereManifold<3>.
+//
+// Whitening is explicit: each residual is multiplied by a scalar sqrt_weight, so that the
+// squared norm of the residual block is the χ² value (7.815 = 95 % for 3 dof at 1-px sigma).
+// For a feature detected at pyramid level `octave` the weight is 1 / scale² with
+// scale = scale_factor^octave (ORB-SLAM's inverse level sigma²): use PyramidLevelSqrtWeight.
+// The factor λ of the paper's Eq. 7–8 belongs in the loss, not in the residual:
+//   problem.AddResidualBlock(GroundNormalCost::Create(n_k),
+//                            new ceres::ScaledLoss(new ceres::HuberLoss(delta), lambda,
+//                                                  ceres::TAKE_OWNERSHIP),
+//                            rotation, normal_in_world);
+// gives exactly λ·ρ(|e_k|²).
+//
+// The functors are templated on the scalar, so they also evaluate plain doubles, e.g. for the
+// χ² test:  double r[3]; StereoReprojectionCost(...)(q, t, p, r);
+
+#include <ceres/autodiff_cost_function.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "core/stereo_rig.h"
+
+namespace pavemap {
+
+// sqrt of the information weight 1 / scale² of a feature at pyramid level `octave`.
+inline double PyramidLevelSqrtWeight(int octave, double scale_factor) {
+  return 1.0 / std::pow(scale_factor, octave);
+}
+
+namespace internal {
+
+// Pinhole intrinsics and baseline of the rectified pair, copied out of the StereoRig so that
+// each functor is self-contained (no pointer to shared camera state).
+struct StereoIntrinsics {
+  explicit StereoIntrinsics(const StereoRig& rig)
+      : fx(rig.fx), fy(rig.fy), cx(rig.cx), cy(rig.cy), baseline_m(rig.baseline_m) {}
+  const double fx, fy, cx, cy, baseline_m;
+};
+
+// point_in_cam = R * point_in_world + t. Returns false for points at or behind the camera
+// centre, where the projection is undefined (Ceres then rejects the step).
+template <typename T>
+bool TransformToCamera(const T* rotation, const T* translation, const T* point_in_world,
+                       Eigen::Matrix<T, 3, 1>* point_in_cam) {
+  const Eigen::Map<const Eigen::Quaternion<T>> cam_from_world_rotation(rotation);
+  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> cam_from_world_translation(translation);
+  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> point(point_in_world);
+  *point_in_cam = cam_from_world_rotation * point + cam_from_world_translation;
+  return (*point_in_cam)(2) > T(1e-9);
+}
+
+// (u_l, v, u_r) − measurement, whitened. u_r = fx (X − b) / Z + cx.
+template <typename T>
+void StereoResidual(const StereoIntrinsics& k, const Eigen::Vector3d& measurement,
+                    double sqrt_weight, const Eigen::Matrix<T, 3, 1>& point_in_cam,
+                    T* residuals) {
+  const T inv_z = T(1.0) / point_in_cam(2);
+  residuals[0] = T(sqrt_weight) * (T(k.fx) * point_in_cam(0) * inv_z + T(k.cx) - T(measurement(0)));
+  residuals[1] = T(sqrt_weight) * (T(k.fy) * point_in_cam(1) * inv_z + T(k.cy) - T(measurement(1)));
+  residuals[2] = T(sqrt_weight) * (T(k.fx) * (point_in_cam(0) - T(k.baseline_m)) * inv_z +
+                                   T(k.cx) - T(measurement(2)));
+}
+
+// (u_l, v) − measurement, whitened.
+template <typename T>
+void MonoResidual(const StereoIntrinsics& k, const Eigen::Vector2d& measurement,
+                  double sqrt_weight, const Eigen::Matrix<T, 3, 1>& point_in_cam, T* residuals) {
+  const T inv_z = T(1.0) / point_in_cam(2);
+  residuals[0] = T(sqrt_weight) * (T(k.fx) * point_in_cam(0) * inv_z + T(k.cx) - T(measurement(0)));
+  residuals[1] = T(sqrt_weight) * (T(k.fy) * point_in_cam(1) * inv_z + T(k.cy) - T(measurement(1)));
+}
+
+}  // namespace internal
+
+// Stereo reprojection of a landmark: residual (u_l, v, u_r), blocks rotation (4),
+// translation (3), point_in_world (3).
+class StereoReprojectionCost {
+ public:
+  // measurement = (u_left, v, u_right) in pixels of the rectified pair.
+  StereoReprojectionCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                         double sqrt_weight = 1.0)
+      : intrinsics_(rig), measurement_(measurement), sqrt_weight_(sqrt_weight) {}
+
+  static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
+        new StereoReprojectionCost(rig, measurement, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, const T* point_in_world,
+                  T* residuals) const {
+    Eigen::Matrix<T, 3, 1> point_in_cam;
+    if (!internal::TransformToCamera(rotation, translation, point_in_world, &point_in_cam)) {
+      return false;
+    }
+    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    return true;
+  }
+
+ private:
+  const internal::StereoIntrinsics intrinsics_;
+  const Eigen::Vector3d measurement_;
+  const double sqrt_weight_;
+};
+
+// Same residual with the landmark held constant (tracking, the re-estimation of non-keyframes):
+// blocks rotation (4), translation (3).
+class StereoReprojectionPoseOnlyCost {
+ public:
+  StereoReprojectionPoseOnlyCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                 const Eigen::Vector3d& point_in_world, double sqrt_weight = 1.0)
+      : intrinsics_(rig),
+        measurement_(measurement),
+        point_in_world_(point_in_world),
+        sqrt_weight_(sqrt_weight) {}
+
+  static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                     const Eigen::Vector3d& point_in_world,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<StereoReprojectionPoseOnlyCost, 3, 4, 3>(
+        new StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, T* residuals) const {
+    const Eigen::Matrix<T, 3, 1> point = point_in_world_.cast<T>();
+    Eigen::Matrix<T, 3, 1> point_in_cam;
+    if (!internal::TransformToCamera(rotation, translation, point.data(), &point_in_cam)) {
+      return false;
+    }
+    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    return true;
+  }
+
+ private:
+  const internal::StereoIntrinsics intrinsics_;
+  const Eigen::Vector3d measurement_;
+  const Eigen::Vector3d point_in_world_;
+  const double sqrt_weight_;
+};
+
+// Monocular reprojection (a feature without a right match): residual (u_l, v), blocks
+// rotation (4), translation (3), point_in_world (3). χ² threshold for 2 dof: 5.991.
+class MonoReprojectionCost {
+ public:
+  MonoReprojectionCost(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                       double sqrt_weight = 1.0)
+      : intrinsics_(rig), measurement_(measurement), sqrt_weight_(sqrt_weight) {}
+
+  static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<MonoReprojectionCost, 2, 4, 3, 3>(
+        new MonoReprojectionCost(rig, measurement, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, const T* point_in_world,
+                  T* residuals) const {
+    Eigen::Matrix<T, 3, 1> point_in_cam;
+    if (!internal::TransformToCamera(rotation, translation, point_in_world, &point_in_cam)) {
+      return false;
+    }
+    internal::MonoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    return true;
+  }
+
+ private:
+  const internal::StereoIntrinsics intrinsics_;
+  const Eigen::Vector2d measurement_;
+  const double sqrt_weight_;
+};
+
+// Monocular reprojection with the landmark held constant: blocks rotation (4), translation (3).
+class MonoReprojectionPoseOnlyCost {
+ public:
+  MonoReprojectionPoseOnlyCost(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                               const Eigen::Vector3d& point_in_world, double sqrt_weight = 1.0)
+      : intrinsics_(rig),
+        measurement_(measurement),
+        point_in_world_(point_in_world),
+        sqrt_weight_(sqrt_weight) {}
+
+  static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                                     const Eigen::Vector3d& point_in_world,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<MonoReprojectionPoseOnlyCost, 2, 4, 3>(
+        new MonoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, T* residuals) const {
+    const Eigen::Matrix<T, 3, 1> point = point_in_world_.cast<T>();
+    Eigen::Matrix<T, 3, 1> point_in_cam;
+    if (!internal::TransformToCamera(rotation, translation, point.data(), &point_in_cam)) {
+      return false;
+    }
+    internal::MonoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    return true;
+  }
+
+ private:
+  const internal::StereoIntrinsics intrinsics_;
+  const Eigen::Vector2d measurement_;
+  const Eigen::Vector3d point_in_world_;
+  const double sqrt_weight_;
+};
+
+// The tangent basis B_k (2×3) of paper Eq. 6 for a measured unit normal: rows
+// b0 = n×v/|n×v|, b1 = n×b0/|n×b0|, with v the coordinate axis least aligned with n (so v is
+// never parallel to n and the choice is deterministic).
+inline Eigen::Matrix<double, 2, 3> TangentBasis(const Eigen::Vector3d& unit_normal) {
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  int least_aligned = 0;
+  unit_normal.cwiseAbs().minCoeff(&least_aligned);
+  v(least_aligned) = 1.0;
+  const Eigen::Vector3d b0 = unit_normal.cross(v).normalized();
+  const Eigen::Vector3d b1 = unit_normal.cross(b0).normalized();
+  Eigen::Matrix<double, 2, 3> basis;
+  basis.row(0) = b0.transpose();
+  basis.row(1) = b1.transpose();
+  return basis;
+}
+
+// Ground-normal factor of paper Eq. 5: e_k = B_k (R_k n_w/|n_w| − n_k), with n_k the frame's
+// measured ground normal (camera frame) and n_w the global normal (world frame). B_k depends
+// only on the measurement, so it is computed once here. Blocks rotation (4), normal_in_world (3).
+class GroundNormalCost {
+ public:
+  // `normal_in_cam` need not be unit; it is normalised here.
+  explicit GroundNormalCost(const Eigen::Vector3d& normal_in_cam, double sqrt_weight = 1.0)
+      : normal_in_cam_(normal_in_cam.normalized()),
+        basis_(TangentBasis(normal_in_cam_)),
+        sqrt_weight_(sqrt_weight) {}
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& normal_in_cam,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<GroundNormalCost, 2, 4, 3>(
+        new GroundNormalCost(normal_in_cam, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* normal_in_world, T* residuals) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> n_w(normal_in_world);
+    const T norm = n_w.norm();
+    if (!(norm > T(1e-12))) return false;
+    const Eigen::Matrix<T, 3, 1> unit_normal_in_world = n_w / norm;
+    return Residual(rotation, unit_normal_in_world, residuals);
+  }
+
+  // The shared part: unit normal in the world frame → residual.
+  template <typename T>
+  bool Residual(const T* rotation, const Eigen::Matrix<T, 3, 1>& unit_normal_in_world,
+                T* residuals) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> cam_from_world_rotation(rotation);
+    const Eigen::Matrix<T, 3, 1> difference =
+        cam_from_world_rotation * unit_normal_in_world - normal_in_cam_.cast<T>();
+    const Eigen::Matrix<T, 2, 1> e = basis_.cast<T>() * difference;
+    residuals[0] = T(sqrt_weight_) * e(0);
+    residuals[1] = T(sqrt_weight_) * e(1);
+    return true;
+  }
+
+  const Eigen::Matrix<double, 2, 3>& basis() const { return basis_; }
+
+ private:
+  const Eigen::Vector3d normal_in_cam_;
+  const Eigen::Matrix<double, 2, 3> basis_;
+  const double sqrt_weight_;
+};
+
+// The ground-normal factor with n_w held constant (tracking after the first Δ keyframes,
+// re-estimation of non-keyframes): block rotation (4).
+class GroundNormalFixedWorldCost {
+ public:
+  GroundNormalFixedWorldCost(const Eigen::Vector3d& normal_in_cam,
+                             const Eigen::Vector3d& normal_in_world, double sqrt_weight = 1.0)
+      : factor_(normal_in_cam, sqrt_weight), unit_normal_in_world_(normal_in_world.normalized()) {}
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& normal_in_cam,
+                                     const Eigen::Vector3d& normal_in_world,
+                                     double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<GroundNormalFixedWorldCost, 2, 4>(
+        new GroundNormalFixedWorldCost(normal_in_cam, normal_in_world, sqrt_weight));
+  }
+
+  template <typename T>
+  bool operator()(const T* rotation, T* residuals) const {
+    const Eigen::Matrix<T, 3, 1> unit_normal_in_world = unit_normal_in_world_.cast<T>();
+    return factor_.Residual(rotation, unit_normal_in_world, residuals);
+  }
+
+ private:
+  const GroundNormalCost factor_;
+  const Eigen::Vector3d unit_normal_in_world_;
+};
+
+}  // namespace pavemap

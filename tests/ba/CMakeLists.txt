@@ -1,0 +1,1 @@
+pavemap_add_test(NAME cost_functions_test SRCS cost_functions_test.cc LINK_LIBS pavemap_ba GTest::gtest_main)

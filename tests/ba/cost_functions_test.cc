@@ -1,0 +1,286 @@
+#include "ba/cost_functions.h"
+
+#include <ceres/gradient_checker.h>
+#include <ceres/manifold.h>
+#include <ceres/sphere_manifold.h>
+#include <ceres/manifold_test_utils.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "ba/pose_parameterization.h"
+#include "core/rigid3d.h"
+#include "core/stereo_rig.h"
+
+namespace pavemap {
+namespace {
+
+using ceres::Vector;
+// The matchers EXPECT_THAT_MANIFOLD_INVARIANTS_HOLD expands to.
+using ceres::HasCorrectMinusJacobianAt;
+using ceres::HasCorrectPlusJacobianAt;
+using ceres::HasCorrectRightMultiplyByPlusJacobianAt;
+using ceres::MinusPlusIsIdentityAt;
+using ceres::MinusPlusJacobianIsIdentityAt;
+using ceres::PlusMinusIsIdentityAt;
+using ceres::XMinusXIsZeroAt;
+using ceres::XPlusZeroIsXAt;
+
+Rigid3d SomeCamFromWorld() {
+  const Eigen::Quaterniond rotation(Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, -0.5, 1.0).normalized()));
+  return Rigid3d(rotation, Eigen::Vector3d(0.4, -0.2, 1.5));
+}
+
+// Asserts the Jacobians of `cost` agree with numeric differentiation on the manifolds.
+void ExpectGradientsCorrect(const ceres::CostFunction& cost,
+                            const std::vector<const ceres::Manifold*>& manifolds,
+                            const std::vector<const double*>& parameters) {
+  ceres::NumericDiffOptions options;
+  ceres::GradientChecker checker(&cost, &manifolds, options);
+  ceres::GradientChecker::ProbeResults results;
+  EXPECT_TRUE(checker.Probe(parameters.data(), 1e-7, &results)) << results.error_log;
+  EXPECT_TRUE(results.return_value);
+}
+
+TEST(StereoReprojectionCost, ZeroAtTruthAndMatchesStereoRig) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  const Eigen::Vector3d point_in_world(0.3, 0.5, 4.0);
+  const Eigen::Vector3d measurement = rig.ProjectStereo(cam_from_world * point_in_world);
+  // u_r = u_l − disparity: the right camera sits at +baseline along x.
+  EXPECT_NEAR(measurement(0) - measurement(2),
+              rig.DisparityFromDepth((cam_from_world * point_in_world).z()), 1e-9);
+
+  StereoReprojectionCost functor(rig, measurement, 2.0);
+  double residuals[3];
+  ASSERT_TRUE(functor(Rotation(&cam_from_world), Translation(&cam_from_world),
+                      point_in_world.data(), residuals));
+  EXPECT_NEAR(residuals[0], 0.0, 1e-9);
+  EXPECT_NEAR(residuals[1], 0.0, 1e-9);
+  EXPECT_NEAR(residuals[2], 0.0, 1e-9);
+
+  // A 1-px error in v appears whitened by the sqrt weight, in the v residual only.
+  StereoReprojectionCost shifted(rig, measurement + Eigen::Vector3d(0, 1, 0), 2.0);
+  ASSERT_TRUE(shifted(Rotation(&cam_from_world), Translation(&cam_from_world),
+                      point_in_world.data(), residuals));
+  EXPECT_NEAR(residuals[0], 0.0, 1e-9);
+  EXPECT_NEAR(residuals[1], -2.0, 1e-9);
+  EXPECT_NEAR(residuals[2], 0.0, 1e-9);
+}
+
+TEST(StereoReprojectionCost, RejectsPointBehindCamera) {
+  const StereoRig rig;
+  Rigid3d cam_from_world;
+  const Eigen::Vector3d behind(0.0, 0.0, -2.0);
+  StereoReprojectionCost functor(rig, Eigen::Vector3d(400, 200, 390));
+  double residuals[3];
+  EXPECT_FALSE(functor(Rotation(&cam_from_world), Translation(&cam_from_world), behind.data(),
+                       residuals));
+}
+
+TEST(StereoReprojectionCost, GradientChecker) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  const Eigen::Vector3d point_in_world(0.3, 0.5, 4.0);
+  // Off the optimum, so the Jacobian is probed with non-zero residuals.
+  const Eigen::Vector3d measurement =
+      rig.ProjectStereo(cam_from_world * point_in_world) + Eigen::Vector3d(3.0, -2.0, 1.5);
+  std::unique_ptr<ceres::CostFunction> cost(
+      StereoReprojectionCost::Create(rig, measurement, PyramidLevelSqrtWeight(2, 1.2)));
+  ceres::EigenQuaternionManifold quaternion;
+  ExpectGradientsCorrect(*cost, {&quaternion, nullptr, nullptr},
+                         {Rotation(&cam_from_world), Translation(&cam_from_world),
+                          point_in_world.data()});
+}
+
+TEST(StereoReprojectionPoseOnlyCost, EqualsFullCostAndGradientChecker) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  const Eigen::Vector3d point_in_world(-0.7, 0.2, 3.0);
+  const Eigen::Vector3d measurement(380.0, 250.0, 372.0);
+  double full[3], pose_only[3];
+  ASSERT_TRUE(StereoReprojectionCost(rig, measurement, 0.5)(
+      Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data(), full));
+  ASSERT_TRUE(StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, 0.5)(
+      Rotation(&cam_from_world), Translation(&cam_from_world), pose_only));
+  for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(full[i], pose_only[i]);
+
+  std::unique_ptr<ceres::CostFunction> cost(
+      StereoReprojectionPoseOnlyCost::Create(rig, measurement, point_in_world, 0.5));
+  ceres::EigenQuaternionManifold quaternion;
+  ExpectGradientsCorrect(*cost, {&quaternion, nullptr},
+                         {Rotation(&cam_from_world), Translation(&cam_from_world)});
+}
+
+TEST(MonoReprojectionCost, MatchesStereoLeftResidualsAndGradientChecker) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  const Eigen::Vector3d point_in_world(0.1, -0.4, 5.0);
+  const Eigen::Vector3d stereo(420.0, 210.0, 400.0);
+  double stereo_residuals[3], mono_residuals[2];
+  ASSERT_TRUE(StereoReprojectionCost(rig, stereo)(Rotation(&cam_from_world),
+                                                  Translation(&cam_from_world),
+                                                  point_in_world.data(), stereo_residuals));
+  ASSERT_TRUE(MonoReprojectionCost(rig, stereo.head<2>())(
+      Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data(),
+      mono_residuals));
+  EXPECT_DOUBLE_EQ(stereo_residuals[0], mono_residuals[0]);
+  EXPECT_DOUBLE_EQ(stereo_residuals[1], mono_residuals[1]);
+
+  ceres::EigenQuaternionManifold quaternion;
+  std::unique_ptr<ceres::CostFunction> cost(
+      MonoReprojectionCost::Create(rig, stereo.head<2>(), 0.8));
+  ExpectGradientsCorrect(*cost, {&quaternion, nullptr, nullptr},
+                         {Rotation(&cam_from_world), Translation(&cam_from_world),
+                          point_in_world.data()});
+  std::unique_ptr<ceres::CostFunction> pose_only(
+      MonoReprojectionPoseOnlyCost::Create(rig, stereo.head<2>(), point_in_world, 0.8));
+  ExpectGradientsCorrect(*pose_only, {&quaternion, nullptr},
+                         {Rotation(&cam_from_world), Translation(&cam_from_world)});
+}
+
+TEST(TangentBasis, OrthonormalAndOrthogonalToNormal) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> gauss;
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Vector3d n = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+    const Eigen::Matrix<double, 2, 3> basis = TangentBasis(n);
+    EXPECT_TRUE((basis * basis.transpose()).isApprox(Eigen::Matrix2d::Identity(), 1e-12));
+    EXPECT_NEAR((basis * n).norm(), 0.0, 1e-12);
+  }
+  // The axes themselves (v must not be parallel to n).
+  for (int axis = 0; axis < 3; ++axis) {
+    const Eigen::Matrix<double, 2, 3> basis = TangentBasis(Eigen::Vector3d::Unit(axis));
+    EXPECT_TRUE(basis.allFinite());
+    EXPECT_NEAR((basis * Eigen::Vector3d::Unit(axis)).norm(), 0.0, 1e-12);
+  }
+}
+
+TEST(GroundNormalCost, ZeroWhenAlignedAndMeasuresTiltAngle) {
+  // Camera looking straight down at level ground: z_cam = −z_world, so the up normal
+  // (0, 0, 1) in the world is (0, 0, −1) in the camera (pointing toward the camera).
+  const Eigen::Quaterniond cam_from_world_rotation(
+      Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()));
+  Eigen::Vector3d normal_in_world(0, 0, 1);
+  const Eigen::Vector3d normal_in_cam = cam_from_world_rotation * normal_in_world;
+  GroundNormalCost functor(normal_in_cam);
+  double residuals[2];
+  ASSERT_TRUE(functor(cam_from_world_rotation.coeffs().data(), normal_in_world.data(), residuals));
+  EXPECT_NEAR(residuals[0], 0.0, 1e-12);
+  EXPECT_NEAR(residuals[1], 0.0, 1e-12);
+
+  // A roll error of θ moves R n_w by 2 sin(θ/2) along the tangent plane's arc; the projected
+  // residual has norm sin θ. n_w need not be unit (it is normalised inside).
+  const double theta = 0.05;
+  const Eigen::Quaterniond rolled =
+      Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitZ()) *
+      Eigen::AngleAxisd(theta, Eigen::Vector3d::UnitX()) * cam_from_world_rotation;
+  Eigen::Vector3d scaled_normal = 3.0 * normal_in_world;
+  ASSERT_TRUE(functor(rolled.coeffs().data(), scaled_normal.data(), residuals));
+  EXPECT_NEAR(Eigen::Vector2d(residuals[0], residuals[1]).norm(), std::sin(theta), 1e-12);
+  // Yaw about the normal itself is unobservable: zero residual.
+  const Eigen::Quaterniond yawed =
+      Eigen::AngleAxisd(0.4, normal_in_cam) * cam_from_world_rotation;
+  ASSERT_TRUE(functor(yawed.coeffs().data(), normal_in_world.data(), residuals));
+  EXPECT_NEAR(Eigen::Vector2d(residuals[0], residuals[1]).norm(), 0.0, 1e-12);
+}
+
+TEST(GroundNormalCost, GradientChecker) {
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  Eigen::Vector3d normal_in_world = Eigen::Vector3d(0.1, -0.05, 1.0).normalized();
+  const Eigen::Vector3d normal_in_cam = Eigen::Vector3d(0.2, 0.1, -1.0).normalized();
+  std::unique_ptr<ceres::CostFunction> cost(GroundNormalCost::Create(normal_in_cam, 3.0));
+  ceres::EigenQuaternionManifold quaternion;
+  ceres::SphereManifold<3> sphere;
+  ExpectGradientsCorrect(*cost, {&quaternion, &sphere},
+                         {Rotation(&cam_from_world), normal_in_world.data()});
+}
+
+TEST(GroundNormalFixedWorldCost, EqualsFullCostAndGradientChecker) {
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  Eigen::Vector3d normal_in_world = Eigen::Vector3d(0.1, -0.05, 1.0).normalized();
+  const Eigen::Vector3d normal_in_cam = Eigen::Vector3d(0.2, 0.1, -1.0);
+  double full[2], fixed[2];
+  ASSERT_TRUE(GroundNormalCost(normal_in_cam, 2.0)(Rotation(&cam_from_world),
+                                                   normal_in_world.data(), full));
+  ASSERT_TRUE(GroundNormalFixedWorldCost(normal_in_cam, normal_in_world, 2.0)(
+      Rotation(&cam_from_world), fixed));
+  EXPECT_NEAR(full[0], fixed[0], 1e-15);
+  EXPECT_NEAR(full[1], fixed[1], 1e-15);
+
+  std::unique_ptr<ceres::CostFunction> cost(
+      GroundNormalFixedWorldCost::Create(normal_in_cam, normal_in_world, 2.0));
+  ceres::EigenQuaternionManifold quaternion;
+  ExpectGradientsCorrect(*cost, {&quaternion}, {Rotation(&cam_from_world)});
+}
+
+TEST(Manifolds, QuaternionInvariantsHold) {
+  ceres::EigenQuaternionManifold manifold;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> gauss;
+  for (int trial = 0; trial < 10; ++trial) {
+    Vector x(4), y(4), delta(3);
+    for (int i = 0; i < 4; ++i) {
+      x(i) = gauss(rng);
+      y(i) = gauss(rng);
+    }
+    x.normalize();
+    y.normalize();
+    for (int i = 0; i < 3; ++i) delta(i) = 0.3 * gauss(rng);
+    EXPECT_THAT_MANIFOLD_INVARIANTS_HOLD(manifold, x, delta, y, 1e-9);
+  }
+}
+
+TEST(Manifolds, SphereInvariantsHold) {
+  ceres::SphereManifold<3> manifold;
+  std::mt19937 rng(13);
+  std::normal_distribution<double> gauss;
+  for (int trial = 0; trial < 10; ++trial) {
+    Vector x(3), y(3), delta(2);
+    for (int i = 0; i < 3; ++i) {
+      x(i) = gauss(rng);
+      y(i) = gauss(rng);
+    }
+    x.normalize();
+    y.normalize();
+    for (int i = 0; i < 2; ++i) delta(i) = 0.3 * gauss(rng);
+    EXPECT_THAT_MANIFOLD_INVARIANTS_HOLD(manifold, x, delta, y, 1e-9);
+  }
+}
+
+TEST(PoseParameterization, PoseOnlySolveRecoversPerturbedPose) {
+  const StereoRig rig;
+  const Rigid3d truth = SomeCamFromWorld();
+  const Rigid3d world_from_cam = truth.Inverse();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 40; ++i) {
+    points.push_back(world_from_cam *
+                     Eigen::Vector3d(2.0 * uniform(rng), 1.0 * uniform(rng), 4.0 + uniform(rng)));
+  }
+  Rigid3d estimate(Eigen::AngleAxisd(0.03, Eigen::Vector3d(1, 1, 0).normalized()) * truth.rotation,
+                   truth.translation + Eigen::Vector3d(0.05, -0.04, 0.03));
+  ceres::Problem problem;
+  AddPoseParameterBlocks(&problem, &estimate);
+  for (const Eigen::Vector3d& point : points) {
+    problem.AddResidualBlock(
+        StereoReprojectionPoseOnlyCost::Create(rig, rig.ProjectStereo(truth * point), point),
+        nullptr, Rotation(&estimate), Translation(&estimate));
+  }
+  ceres::Solver::Options options;
+  options.max_num_iterations = 50;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  EXPECT_LT(RotationAngleBetween(estimate.rotation, truth.rotation), 1e-8);
+  EXPECT_LT((estimate.translation - truth.translation).norm(), 1e-8);
+  EXPECT_NEAR(estimate.rotation.norm(), 1.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace pavemap
