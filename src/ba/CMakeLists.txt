@@ -3,4 +3,5 @@
 pavemap_add_library(NAME pavemap_ba
   SRCS
     pose_parameterization.cc
+    sparse_map_io.cc
   PUBLIC_LINK_LIBS pavemap_core pavemap_io Ceres::ceres)
