@@ -2,12 +2,13 @@ pavemap_add_library(NAME pavemap_pipelines
   SRCS
     pipeline_config.cc
     reconstruct.cc
-  PUBLIC_LINK_LIBS pavemap_io pavemap_geo)
+  PUBLIC_LINK_LIBS pavemap_io pavemap_geo pavemap_synth)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
   main.cc
   cli_common.cc
-  command_reconstruct.cc)
+  command_reconstruct.cc
+  command_synth.cc)
 target_compile_options(pavemap PRIVATE -Wall -Wextra -Werror)
 target_link_libraries(pavemap PRIVATE pavemap_pipelines CLI11::CLI11)

@@ -22,5 +22,7 @@ void AddConfigOptions(CLI::App* command, ConfigArgs* args);
 
 // Each subcommand lives in its own pipelines/command_*.cc and is added to the app here.
 void AddReconstructCommand(CLI::App* app);
+// `pavemap synth`: renders synthetic stereo flights with ground truth (src/synth).
+void AddSynthCommand(CLI::App* app);
 
 }  // namespace pavemap
