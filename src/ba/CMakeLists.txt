@@ -2,6 +2,8 @@
 # full normal-constrained bundle adjustment. Layering: ba → io → core (never vo/stereo/features).
 pavemap_add_library(NAME pavemap_ba
   SRCS
+    ba_options.cc
+    bundle_adjuster.cc
     pose_parameterization.cc
     sparse_map_io.cc
   PUBLIC_LINK_LIBS pavemap_core pavemap_io Ceres::ceres)

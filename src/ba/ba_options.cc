@@ -1,0 +1,146 @@
+#include "ba/ba_options.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/json_fields.h"
+
+namespace pavemap {
+namespace {
+
+[[noreturn]] void Invalid(const char* field, const std::string& expected, double value) {
+  throw std::invalid_argument(std::string("field '") + field + "': expected " + expected +
+                              ", got " + std::to_string(value));
+}
+
+void RequirePositive(const char* field, double value) {
+  if (!(value > 0.0) || !std::isfinite(value)) Invalid(field, "a positive number", value);
+}
+
+void RequireNonNegative(const char* field, double value) {
+  if (!(value >= 0.0) || !std::isfinite(value)) Invalid(field, "a number >= 0", value);
+}
+
+}  // namespace
+
+const char* ToString(BaLoss loss) {
+  switch (loss) {
+    case BaLoss::kTrivial:
+      return "trivial";
+    case BaLoss::kHuber:
+      return "huber";
+    case BaLoss::kCauchy:
+      return "cauchy";
+  }
+  return "?";
+}
+
+BaLoss ParseBaLoss(const std::string& name, const std::string& context) {
+  if (name == "trivial") return BaLoss::kTrivial;
+  if (name == "huber") return BaLoss::kHuber;
+  if (name == "cauchy") return BaLoss::kCauchy;
+  throw InputError(context + ": unknown loss '" + name + "' (expected trivial, huber or cauchy)");
+}
+
+const char* ToString(BaLinearSolver solver) {
+  switch (solver) {
+    case BaLinearSolver::kAuto:
+      return "auto";
+    case BaLinearSolver::kSparseSchur:
+      return "sparse_schur";
+    case BaLinearSolver::kIterativeSchur:
+      return "iterative_schur";
+  }
+  return "?";
+}
+
+BaLinearSolver ParseBaLinearSolver(const std::string& name, const std::string& context) {
+  if (name == "auto") return BaLinearSolver::kAuto;
+  if (name == "sparse_schur") return BaLinearSolver::kSparseSchur;
+  if (name == "iterative_schur") return BaLinearSolver::kIterativeSchur;
+  throw InputError(context + ": unknown linear solver '" + name +
+                   "' (expected auto, sparse_schur or iterative_schur)");
+}
+
+void BaOptions::Check() const {
+  RequirePositive("reprojection_loss_scale", reprojection_loss_scale);
+  RequireNonNegative("normal_weight", normal_weight);
+  RequirePositive("normal_loss_scale", normal_loss_scale);
+  if (!(pyramid_scale_factor >= 1.0)) Invalid("pyramid_scale_factor", "a number >= 1", pyramid_scale_factor);
+  RequirePositive("chi2_stereo", chi2_stereo);
+  RequirePositive("chi2_mono", chi2_mono);
+  if (min_landmark_keyframes < 1) Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
+  RequirePositive("iterative_schur_min_keyframes", iterative_schur_min_keyframes);
+  RequirePositive("max_num_iterations", max_num_iterations);
+  RequirePositive("function_tolerance", function_tolerance);
+  RequireNonNegative("gradient_tolerance", gradient_tolerance);
+  RequireNonNegative("parameter_tolerance", parameter_tolerance);
+  if (num_threads < 0) Invalid("num_threads", "an integer >= 0 (0 = all cores)", num_threads);
+  RequirePositive("frame_rounds", frame_rounds);
+  RequirePositive("frame_iterations", frame_iterations);
+  RequireNonNegative("min_frame_observations", min_frame_observations);
+}
+
+nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
+  nlohmann::ordered_json j;
+  j["reprojection_loss"] = ToString(options.reprojection_loss);
+  j["reprojection_loss_scale"] = options.reprojection_loss_scale;
+  j["normal_weight"] = options.normal_weight;
+  j["normal_loss_scale"] = options.normal_loss_scale;
+  j["pyramid_scale_factor"] = options.pyramid_scale_factor;
+  j["reject_outliers"] = options.reject_outliers;
+  j["chi2_stereo"] = options.chi2_stereo;
+  j["chi2_mono"] = options.chi2_mono;
+  j["min_landmark_keyframes"] = options.min_landmark_keyframes;
+  j["linear_solver"] = ToString(options.linear_solver);
+  j["iterative_schur_min_keyframes"] = options.iterative_schur_min_keyframes;
+  j["max_num_iterations"] = options.max_num_iterations;
+  j["function_tolerance"] = options.function_tolerance;
+  j["gradient_tolerance"] = options.gradient_tolerance;
+  j["parameter_tolerance"] = options.parameter_tolerance;
+  j["num_threads"] = options.num_threads;
+  j["refine_non_keyframes"] = options.refine_non_keyframes;
+  j["frame_rounds"] = options.frame_rounds;
+  j["frame_iterations"] = options.frame_iterations;
+  j["min_frame_observations"] = options.min_frame_observations;
+  return j;
+}
+
+void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, BaOptions* options) {
+  JsonObjectReader reader(json, context);
+  std::string name;
+  if (reader.Read("reprojection_loss", &name)) {
+    options->reprojection_loss = ParseBaLoss(name, context + ": field 'reprojection_loss'");
+  }
+  reader.Read("reprojection_loss_scale", &options->reprojection_loss_scale);
+  reader.Read("normal_weight", &options->normal_weight);
+  reader.Read("normal_loss_scale", &options->normal_loss_scale);
+  reader.Read("pyramid_scale_factor", &options->pyramid_scale_factor);
+  reader.Read("reject_outliers", &options->reject_outliers);
+  reader.Read("chi2_stereo", &options->chi2_stereo);
+  reader.Read("chi2_mono", &options->chi2_mono);
+  reader.Read("min_landmark_keyframes", &options->min_landmark_keyframes);
+  if (reader.Read("linear_solver", &name)) {
+    options->linear_solver = ParseBaLinearSolver(name, context + ": field 'linear_solver'");
+  }
+  reader.Read("iterative_schur_min_keyframes", &options->iterative_schur_min_keyframes);
+  reader.Read("max_num_iterations", &options->max_num_iterations);
+  reader.Read("function_tolerance", &options->function_tolerance);
+  reader.Read("gradient_tolerance", &options->gradient_tolerance);
+  reader.Read("parameter_tolerance", &options->parameter_tolerance);
+  reader.Read("num_threads", &options->num_threads);
+  reader.Read("refine_non_keyframes", &options->refine_non_keyframes);
+  reader.Read("frame_rounds", &options->frame_rounds);
+  reader.Read("frame_iterations", &options->frame_iterations);
+  reader.Read("min_frame_observations", &options->min_frame_observations);
+  reader.Finish();
+  try {
+    options->Check();
+  } catch (const std::invalid_argument& error) {
+    throw InputError(context + ": " + error.what());
+  }
+}
+
+}  // namespace pavemap

@@ -1,0 +1,89 @@
+#pragma once
+
+// How the full bundle adjustment solves (JSON section "ba" of the pipeline configuration).
+// What is free in a problem (gauge, normal terms, n_w) is BaProblemConfig in bundle_adjuster.h.
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <string>
+
+namespace pavemap {
+
+// Robust loss ρ on a residual block's squared norm.
+enum class BaLoss {
+  kTrivial,  // plain least squares
+  kHuber,
+  kCauchy,
+};
+const char* ToString(BaLoss loss);
+// Throws InputError naming `context` for an unknown name ("trivial", "huber", "cauchy").
+BaLoss ParseBaLoss(const std::string& name, const std::string& context);
+
+// Linear solver of the Levenberg–Marquardt steps (both exploit the landmark/pose structure).
+enum class BaLinearSolver {
+  kAuto,            // SPARSE_SCHUR up to iterative_schur_min_keyframes, ITERATIVE_SCHUR above
+  kSparseSchur,     // exact sparse Cholesky of the reduced camera system
+  kIterativeSchur,  // conjugate gradients on it, SCHUR_JACOBI preconditioner
+};
+const char* ToString(BaLinearSolver solver);
+BaLinearSolver ParseBaLinearSolver(const std::string& name, const std::string& context);
+
+struct BaOptions {
+  // Robust loss on the stereo/mono reprojection residuals, and its scale in whitened pixels.
+  // sqrt(7.815): the 95 % χ² bound of a 3-dof residual at 1-px sigma, as ORB-SLAM2's BA.
+  BaLoss reprojection_loss = BaLoss::kHuber;
+  double reprojection_loss_scale = 2.7955;
+
+  // λ of paper Eq. 8: weight of each keyframe's ground-normal residual against the
+  // reprojection residuals (same meaning and default as vo.normal_weight). 0 = no normal
+  // terms: the plain stereo BA of the ablation.
+  double normal_weight = 2000.0;
+  // Huber scale of the normal residual, whose norm is about the angle in radians.
+  double normal_loss_scale = 0.035;
+  // Ratio between pyramid levels of the features (features.scale_factor): an observation at
+  // level o has the information weight 1 / scale_factor^(2 o).
+  double pyramid_scale_factor = 1.2;
+
+  // χ² rejection after the first solve (95 %, 1-px sigma): stereo (3 dof) and mono (2 dof).
+  // Rejected observations are removed from the map and the problem is solved again.
+  bool reject_outliers = true;
+  double chi2_stereo = 7.815;
+  double chi2_mono = 5.991;
+  // A landmark enters the BA only when this many keyframes observe it (after rejection);
+  // a landmark seen once constrains no pose.
+  int min_landmark_keyframes = 2;
+
+  // Solver.
+  BaLinearSolver linear_solver = BaLinearSolver::kAuto;
+  // kAuto switches to ITERATIVE_SCHUR from this many free keyframes on (the dense reduced
+  // camera system of SPARSE_SCHUR grows with the covisibility, CG's memory does not).
+  int iterative_schur_min_keyframes = 2000;
+  // Levenberg–Marquardt iterations of each of the two solves.
+  int max_num_iterations = 50;
+  double function_tolerance = 1e-7;
+  double gradient_tolerance = 1e-10;
+  double parameter_tolerance = 1e-8;
+  // Threads of Ceres' Jacobian evaluation and of the non-keyframe re-estimation. 0 = all
+  // cores. The Schur elimination always runs single-threaded (see docs/ba.md): its
+  // multithreaded sums are order-dependent, and results must not depend on this value.
+  int num_threads = 0;
+
+  // After the full BA, re-estimate every non-keyframe pose against the optimised landmarks
+  // (pose-only, with its normal factor and n_w constant).
+  bool refine_non_keyframes = true;
+  // Rounds of (solve, χ² test) and iterations per round of that re-estimation.
+  int frame_rounds = 2;
+  int frame_iterations = 10;
+  // A non-keyframe is re-optimised only with this many inlier observations; otherwise it
+  // keeps its pose relative to the neighbouring keyframes.
+  int min_frame_observations = 15;
+
+  // Throws std::invalid_argument naming the field.
+  void Check() const;
+};
+
+nlohmann::ordered_json BaOptionsToJson(const BaOptions& options);
+// `context` names the source for messages, e.g. "config.json: section 'ba'".
+void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, BaOptions* options);
+
+}  // namespace pavemap

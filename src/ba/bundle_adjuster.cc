@@ -1,0 +1,654 @@
+#include "ba/bundle_adjuster.h"
+
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <ceres/types.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <stdexcept>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "ba/cost_functions.h"
+#include "ba/pose_parameterization.h"
+#include "core/timer.h"
+
+namespace pavemap {
+namespace {
+
+std::unique_ptr<ceres::LossFunction> MakeLoss(BaLoss loss, double scale) {
+  switch (loss) {
+    case BaLoss::kTrivial:
+      return nullptr;
+    case BaLoss::kHuber:
+      return std::make_unique<ceres::HuberLoss>(scale);
+    case BaLoss::kCauchy:
+      return std::make_unique<ceres::CauchyLoss>(scale);
+  }
+  return nullptr;
+}
+
+int EffectiveThreads(int requested) {
+  if (requested > 0) return requested;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// Whitened squared reprojection error (the χ² value) of an observation; false when the
+// point is at or behind the camera.
+bool ChiSquare(const StereoRig& rig, const StereoObservation& observation,
+               const Rigid3d& cam_from_world, const Eigen::Vector3d& point_in_world,
+               double sqrt_weight, double* chi2) {
+  const Eigen::Vector3d point_in_cam = cam_from_world * point_in_world;
+  if (!(point_in_cam.z() > 1e-9)) return false;
+  const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
+  const int dims = observation.has_right ? 3 : 2;
+  const Eigen::VectorXd error =
+      (projected - observation.measurement).head(dims) * sqrt_weight;
+  *chi2 = error.squaredNorm();
+  return true;
+}
+
+class DisjointSets {
+ public:
+  explicit DisjointSets(int size) : parent_(size) { std::iota(parent_.begin(), parent_.end(), 0); }
+  int Find(int i) {
+    while (parent_[i] != i) {
+      parent_[i] = parent_[parent_[i]];
+      i = parent_[i];
+    }
+    return i;
+  }
+  // The smaller root wins, so a group's root is its earliest frame.
+  void Union(int a, int b) {
+    a = Find(a);
+    b = Find(b);
+    if (a == b) return;
+    if (b < a) std::swap(a, b);
+    parent_[b] = a;
+  }
+
+ private:
+  std::vector<int> parent_;
+};
+
+// The correction world_new_from_world_old of a frame optimised from `old_cam_from_world`.
+Rigid3d Correction(const Rigid3d& new_cam_from_world, const Rigid3d& old_cam_from_world) {
+  return new_cam_from_world.Inverse() * old_cam_from_world;
+}
+
+std::string TerminationName(ceres::TerminationType type) {
+  return ceres::TerminationTypeToString(type);
+}
+
+// The scratch state of one Solve call; keeps BundleAdjuster itself const and reusable.
+class FullBaRun {
+ public:
+  FullBaRun(const BaOptions& options, const BaProblemConfig& config, SparseMap* map)
+      : options_(options),
+        config_(config),
+        map_(map),
+        rejected_(map->observations.size(), 0),
+        optimised_landmark_(map->landmarks.size(), 0) {
+    for (const MapFrame& frame : map_->frames) old_cam_from_world_.push_back(frame.cam_from_world);
+    sqrt_weights_.reserve(map_->observations.size());
+    for (const StereoObservation& observation : map_->observations) {
+      sqrt_weights_.push_back(
+          PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor));
+    }
+  }
+
+  BaSummary Run() {
+    Timer total;
+    BaSummary summary;
+    summary.normal_in_world_before = map_->normal_in_world.normalized();
+    RejectBehindCamera(&summary);
+    Solve(&summary.first_solve, &summary);
+    if (options_.reject_outliers) {
+      const int rejected = RejectOutliers();
+      summary.num_outliers_removed = rejected;
+      if (rejected > 0) {
+        Solve(&summary.second_solve, nullptr);
+        // As ORB-SLAM2's local BA: test again after the second solve and drop what still
+        // fails (mostly observations of landmarks that had absorbed an outlier) without a
+        // third solve.
+        summary.num_outliers_removed += RejectOutliers();
+      }
+    }
+    summary.initial_cost = summary.first_solve.initial_cost;
+    summary.final_cost = summary.num_outliers_removed > 0 ? summary.second_solve.final_cost
+                                                          : summary.first_solve.final_cost;
+    summary.num_iterations = summary.first_solve.num_iterations + summary.second_solve.num_iterations;
+    map_->normal_in_world.normalize();
+    summary.normal_in_world_after = map_->normal_in_world;
+    summary.normal_in_world_change_deg =
+        std::acos(std::clamp(summary.normal_in_world_before.dot(summary.normal_in_world_after),
+                             -1.0, 1.0)) *
+        180.0 / M_PI;
+
+    FollowKeyframeCorrections();
+    Timer frames_timer;
+    ReestimateOtherFrames(&summary);
+    summary.frames_time_s = frames_timer.ElapsedSeconds();
+    summary.num_landmarks_invalidated = RemoveRejectedObservations();
+    summary.total_time_s = total.ElapsedSeconds();
+    return summary;
+  }
+
+ private:
+  bool InProblemFrames(int frame_id) const { return config_.HasFrame(frame_id); }
+
+  void RejectBehindCamera(BaSummary* summary) {
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (!InProblemFrames(observation.frame_id)) continue;
+      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
+      if (!landmark.valid) continue;
+      const Eigen::Vector3d point_in_cam =
+          map_->frames[observation.frame_id].cam_from_world * landmark.point_in_world;
+      if (!(point_in_cam.z() > 1e-9)) {
+        rejected_[i] = 1;
+        ++summary->num_behind_camera_removed;
+      }
+    }
+  }
+
+  // Marks which landmarks have enough distinct problem frames among the live observations.
+  std::vector<char> LandmarksInProblem() const {
+    std::vector<std::pair<int, int>> landmark_frames;
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      if (!map_->landmarks[observation.landmark_id].valid) continue;
+      landmark_frames.emplace_back(observation.landmark_id, observation.frame_id);
+    }
+    std::sort(landmark_frames.begin(), landmark_frames.end());
+    landmark_frames.erase(std::unique(landmark_frames.begin(), landmark_frames.end()),
+                          landmark_frames.end());
+    std::vector<int> count(map_->landmarks.size(), 0);
+    for (const auto& [landmark_id, frame_id] : landmark_frames) ++count[landmark_id];
+    std::vector<char> in_problem(map_->landmarks.size(), 0);
+    for (size_t i = 0; i < count.size(); ++i) {
+      in_problem[i] = count[i] >= options_.min_landmark_keyframes ? 1 : 0;
+    }
+    return in_problem;
+  }
+
+  // Builds the problem over the live observations and solves it in place.
+  void Solve(BaSolveSummary* solve_summary, BaSummary* summary) {
+    const std::vector<char> landmark_in_problem = LandmarksInProblem();
+    const StereoRig& rig = map_->rig;
+
+    ceres::Problem::Options problem_options;
+    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(problem_options);
+    const std::unique_ptr<ceres::LossFunction> reprojection_loss =
+        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
+    const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
+        new ceres::HuberLoss(options_.normal_loss_scale), options_.normal_weight,
+        ceres::TAKE_OWNERSHIP);
+
+    // Reprojection residuals, in observation order (deterministic problem layout).
+    std::vector<int> frame_residuals(map_->frames.size(), 0);
+    int num_stereo = 0;
+    int num_mono = 0;
+    DisjointSets groups(static_cast<int>(map_->frames.size()));
+    std::vector<int> landmark_first_frame(map_->landmarks.size(), -1);
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      if (!landmark_in_problem[observation.landmark_id]) continue;
+      MapFrame& frame = map_->frames[observation.frame_id];
+      MapLandmark& landmark = map_->landmarks[observation.landmark_id];
+      AddPoseParameterBlocks(&problem, &frame.cam_from_world);
+      if (observation.has_right) {
+        problem.AddResidualBlock(
+            StereoReprojectionCost::Create(rig, observation.measurement, sqrt_weights_[i]),
+            reprojection_loss.get(), Rotation(&frame.cam_from_world),
+            Translation(&frame.cam_from_world), landmark.point_in_world.data());
+        ++num_stereo;
+      } else {
+        problem.AddResidualBlock(
+            MonoReprojectionCost::Create(rig, observation.measurement.head<2>(), sqrt_weights_[i]),
+            reprojection_loss.get(), Rotation(&frame.cam_from_world),
+            Translation(&frame.cam_from_world), landmark.point_in_world.data());
+        ++num_mono;
+      }
+      optimised_landmark_[observation.landmark_id] = 1;
+      ++frame_residuals[observation.frame_id];
+      int& first = landmark_first_frame[observation.landmark_id];
+      if (first < 0) {
+        first = observation.frame_id;
+      } else {
+        groups.Union(first, observation.frame_id);
+      }
+    }
+
+    // Normal residuals on the frames that are in the problem.
+    int num_normal = 0;
+    const bool use_normals = options_.normal_weight > 0.0;
+    if (use_normals) {
+      for (int frame_id : config_.frames()) {
+        MapFrame& frame = map_->frames[frame_id];
+        if (frame_residuals[frame_id] == 0 || !frame.ground.valid ||
+            !config_.HasNormalTerm(frame_id)) {
+          continue;
+        }
+        if (num_normal == 0) AddUnitVectorParameterBlock(&problem, &map_->normal_in_world);
+        problem.AddResidualBlock(GroundNormalCost::Create(frame.ground.normal_in_cam),
+                                 normal_loss.get(), Rotation(&frame.cam_from_world),
+                                 map_->normal_in_world.data());
+        ++num_normal;
+      }
+      if (num_normal > 0 && !config_.normal_in_world_free()) {
+        problem.SetParameterBlockConstant(map_->normal_in_world.data());
+      }
+    }
+
+    // Constant poses: the user's, then one per connected group (the gauge).
+    std::vector<char> group_has_constant(map_->frames.size(), 0);
+    int num_frames = 0;
+    int num_constant = 0;
+    for (int frame_id : config_.frames()) {
+      if (frame_residuals[frame_id] == 0) continue;
+      ++num_frames;
+      if (config_.IsConstantPose(frame_id)) {
+        group_has_constant[groups.Find(frame_id)] = 1;
+      }
+    }
+    for (int frame_id : config_.frames()) {  // ascending: each group's earliest frame first
+      if (frame_residuals[frame_id] == 0) continue;
+      const int group = groups.Find(frame_id);
+      bool constant = config_.IsConstantPose(frame_id);
+      if (!constant && config_.automatic_gauge() && !group_has_constant[group]) {
+        constant = true;
+        group_has_constant[group] = 1;
+      }
+      if (constant) {
+        SetPoseConstant(&problem, &map_->frames[frame_id].cam_from_world);
+        ++num_constant;
+      }
+    }
+
+    if (summary != nullptr) {
+      summary->num_keyframes = num_frames;
+      summary->num_constant_keyframes = num_constant;
+      summary->num_stereo_residuals = num_stereo;
+      summary->num_mono_residuals = num_mono;
+      summary->num_normal_residuals = num_normal;
+      int num_landmarks = 0;
+      for (size_t i = 0; i < landmark_in_problem.size(); ++i) {
+        if (landmark_in_problem[i] && map_->landmarks[i].valid) ++num_landmarks;
+      }
+      summary->num_landmarks = num_landmarks;
+    }
+    if (problem.NumResidualBlocks() == 0) {
+      solve_summary->usable = true;
+      solve_summary->termination = "EMPTY_PROBLEM";
+      return;
+    }
+
+    ceres::Solver::Options solver_options;
+    const int free_frames = num_frames - num_constant;
+    BaLinearSolver choice = options_.linear_solver;
+    if (choice == BaLinearSolver::kAuto) {
+      choice = free_frames >= options_.iterative_schur_min_keyframes
+                   ? BaLinearSolver::kIterativeSchur
+                   : BaLinearSolver::kSparseSchur;
+    }
+    if (choice == BaLinearSolver::kSparseSchur &&
+        solver_options.sparse_linear_algebra_library_type == ceres::NO_SPARSE) {
+      choice = BaLinearSolver::kIterativeSchur;  // Ceres built without a sparse library
+    }
+    if (choice == BaLinearSolver::kSparseSchur) {
+      solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+    } else {
+      solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
+      solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
+    }
+    // One Ceres thread: its multithreaded Schur elimination and gradient sums add in
+    // scheduling order, which would make results depend on the thread count.
+    solver_options.num_threads = 1;
+    solver_options.max_num_iterations = options_.max_num_iterations;
+    solver_options.function_tolerance = options_.function_tolerance;
+    solver_options.gradient_tolerance = options_.gradient_tolerance;
+    solver_options.parameter_tolerance = options_.parameter_tolerance;
+    solver_options.logging_type = ceres::SILENT;
+    solver_options.minimizer_progress_to_stdout = false;
+
+    ceres::Solver::Summary ceres_summary;
+    ceres::Solve(solver_options, &problem, &ceres_summary);
+    solve_summary->initial_cost = ceres_summary.initial_cost;
+    solve_summary->final_cost = ceres_summary.final_cost;
+    solve_summary->num_iterations =
+        ceres_summary.num_successful_steps + ceres_summary.num_unsuccessful_steps;
+    solve_summary->time_s = ceres_summary.total_time_in_seconds;
+    solve_summary->termination = TerminationName(ceres_summary.termination_type);
+    solve_summary->usable = ceres_summary.IsSolutionUsable();
+    if (summary != nullptr) {
+      summary->linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
+      summary->ceres_threads = solver_options.num_threads;
+    }
+    for (MapFrame& frame : map_->frames) frame.cam_from_world.rotation.normalize();
+  }
+
+  // χ² test of every live observation in the problem frames; returns how many it rejected.
+  int RejectOutliers() {
+    int rejected = 0;
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      // A landmark outside the problem was placed by this very observation: no test.
+      if (!optimised_landmark_[observation.landmark_id]) continue;
+      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
+      if (!landmark.valid) continue;
+      double chi2 = 0.0;
+      const bool in_front =
+          ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
+                    landmark.point_in_world, sqrt_weights_[i], &chi2);
+      const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
+      if (!in_front || chi2 > threshold) {
+        rejected_[i] = 1;
+        ++rejected;
+      }
+    }
+    return rejected;
+  }
+
+  // Landmarks that were never in a solve (seen by too few problem frames) move rigidly with
+  // the first problem frame that observes them, so they stay consistent with its new pose.
+  void FollowKeyframeCorrections() {
+    std::vector<char> moved(map_->landmarks.size(), 0);
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      const int landmark_id = observation.landmark_id;
+      if (optimised_landmark_[landmark_id] || moved[landmark_id]) continue;
+      MapLandmark& landmark = map_->landmarks[landmark_id];
+      if (!landmark.valid) continue;
+      const Rigid3d world_new_from_world_old =
+          Correction(map_->frames[observation.frame_id].cam_from_world,
+                     old_cam_from_world_[observation.frame_id]);
+      landmark.point_in_world = world_new_from_world_old * landmark.point_in_world;
+      moved[landmark_id] = 1;
+    }
+  }
+
+  // Frames outside the problem: interpolated correction of the neighbouring problem frames,
+  // then (with enough observations) a pose-only optimisation against the optimised map.
+  void ReestimateOtherFrames(BaSummary* summary) {
+    const int num_frames = static_cast<int>(map_->frames.size());
+    std::vector<int> problem_frames(config_.frames().begin(), config_.frames().end());
+    if (problem_frames.empty()) return;
+    std::vector<int> others;
+    for (int i = 0; i < num_frames; ++i) {
+      if (!InProblemFrames(i)) others.push_back(i);
+    }
+    if (others.empty()) return;
+
+    // Interpolated corrections (sequential, cheap).
+    for (int frame_id : others) {
+      const auto next = std::upper_bound(problem_frames.begin(), problem_frames.end(), frame_id);
+      const int next_id = next == problem_frames.end() ? -1 : *next;
+      const int prev_id = next == problem_frames.begin() ? -1 : *(next - 1);
+      Rigid3d correction;
+      if (prev_id >= 0 && next_id >= 0) {
+        const double t0 = map_->frames[prev_id].timestamp_s;
+        const double t1 = map_->frames[next_id].timestamp_s;
+        const double t = t1 > t0 ? std::clamp((map_->frames[frame_id].timestamp_s - t0) / (t1 - t0),
+                                              0.0, 1.0)
+                                 : 0.0;
+        correction = Interpolate(
+            Correction(map_->frames[prev_id].cam_from_world, old_cam_from_world_[prev_id]),
+            Correction(map_->frames[next_id].cam_from_world, old_cam_from_world_[next_id]), t);
+      } else {
+        const int anchor = prev_id >= 0 ? prev_id : next_id;
+        correction = Correction(map_->frames[anchor].cam_from_world, old_cam_from_world_[anchor]);
+      }
+      map_->frames[frame_id].cam_from_world =
+          old_cam_from_world_[frame_id] * correction.Inverse();
+    }
+    if (!options_.refine_non_keyframes) {
+      summary->num_frames_interpolated = static_cast<int>(others.size());
+      return;
+    }
+
+    std::vector<std::vector<int>> observations_of_frame(num_frames);
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || InProblemFrames(observation.frame_id)) continue;
+      // Only landmarks the BA optimised: the others carry the VO's error unchanged.
+      if (!optimised_landmark_[observation.landmark_id]) continue;
+      if (!map_->landmarks[observation.landmark_id].valid) continue;
+      observations_of_frame[observation.frame_id].push_back(static_cast<int>(i));
+    }
+
+    // Each frame is an independent problem writing only its own pose and its own
+    // observations' flags, so a static split over threads is deterministic.
+    std::vector<char> refined(num_frames, 0);
+    std::vector<int> outliers(num_frames, 0);
+    const int num_threads =
+        std::min<int>(EffectiveThreads(options_.num_threads), static_cast<int>(others.size()));
+    auto work = [&](int thread) {
+      for (size_t k = thread; k < others.size(); k += num_threads) {
+        const int frame_id = others[k];
+        refined[frame_id] = RefineFrame(frame_id, observations_of_frame[frame_id], &outliers[frame_id]);
+      }
+    };
+    std::vector<std::thread> threads;
+    for (int thread = 1; thread < num_threads; ++thread) threads.emplace_back(work, thread);
+    work(0);
+    for (std::thread& thread : threads) thread.join();
+    for (int frame_id : others) {
+      if (refined[frame_id]) {
+        ++summary->num_frames_refined;
+        summary->num_frame_outliers_removed += outliers[frame_id];
+      } else {
+        ++summary->num_frames_interpolated;
+      }
+    }
+  }
+
+  // Pose-only optimisation of one frame (paper Eq. 7 with n_w constant). Returns false, and
+  // leaves the interpolated pose, when too few observations remain inliers.
+  bool RefineFrame(int frame_id, const std::vector<int>& observation_ids, int* num_outliers) {
+    if (static_cast<int>(observation_ids.size()) < std::max(1, options_.min_frame_observations)) {
+      return false;
+    }
+    MapFrame& frame = map_->frames[frame_id];
+    const Rigid3d interpolated = frame.cam_from_world;
+    const StereoRig& rig = map_->rig;
+    std::vector<char> outlier(observation_ids.size(), 0);
+    const std::unique_ptr<ceres::LossFunction> reprojection_loss =
+        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
+    const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
+        new ceres::HuberLoss(options_.normal_loss_scale), options_.normal_weight,
+        ceres::TAKE_OWNERSHIP);
+    int inliers = 0;
+    for (int round = 0; round < options_.frame_rounds; ++round) {
+      ceres::Problem::Options problem_options;
+      problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+      ceres::Problem problem(problem_options);
+      AddPoseParameterBlocks(&problem, &frame.cam_from_world);
+      int num_residuals = 0;
+      for (size_t k = 0; k < observation_ids.size(); ++k) {
+        if (outlier[k]) continue;
+        const StereoObservation& observation = map_->observations[observation_ids[k]];
+        const Eigen::Vector3d& point = map_->landmarks[observation.landmark_id].point_in_world;
+        const double sqrt_weight = sqrt_weights_[observation_ids[k]];
+        ceres::CostFunction* cost =
+            observation.has_right
+                ? StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement, point,
+                                                         sqrt_weight)
+                : MonoReprojectionPoseOnlyCost::Create(rig, observation.measurement.head<2>(),
+                                                       point, sqrt_weight);
+        problem.AddResidualBlock(cost, reprojection_loss.get(), Rotation(&frame.cam_from_world),
+                                 Translation(&frame.cam_from_world));
+        ++num_residuals;
+      }
+      if (num_residuals < options_.min_frame_observations) break;
+      if (options_.normal_weight > 0.0 && frame.ground.valid) {
+        problem.AddResidualBlock(
+            GroundNormalFixedWorldCost::Create(frame.ground.normal_in_cam, map_->normal_in_world),
+            normal_loss.get(), Rotation(&frame.cam_from_world));
+      }
+      ceres::Solver::Options solver_options;
+      solver_options.linear_solver_type = ceres::DENSE_QR;
+      solver_options.max_num_iterations = options_.frame_iterations;
+      solver_options.num_threads = 1;
+      solver_options.logging_type = ceres::SILENT;
+      ceres::Solver::Summary ceres_summary;
+      ceres::Solve(solver_options, &problem, &ceres_summary);
+      frame.cam_from_world.rotation.normalize();
+      if (!ceres_summary.IsSolutionUsable()) break;
+      // Re-classify every observation (an outlier may come back), as ORB-SLAM2's tracking.
+      inliers = 0;
+      for (size_t k = 0; k < observation_ids.size(); ++k) {
+        const StereoObservation& observation = map_->observations[observation_ids[k]];
+        double chi2 = 0.0;
+        const bool in_front =
+            ChiSquare(rig, observation, frame.cam_from_world,
+                      map_->landmarks[observation.landmark_id].point_in_world,
+                      sqrt_weights_[observation_ids[k]], &chi2);
+        const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
+        outlier[k] = (!in_front || chi2 > threshold) ? 1 : 0;
+        if (!outlier[k]) ++inliers;
+      }
+    }
+    if (inliers < options_.min_frame_observations) {
+      frame.cam_from_world = interpolated;
+      return false;
+    }
+    *num_outliers = 0;
+    for (size_t k = 0; k < observation_ids.size(); ++k) {
+      if (outlier[k]) {
+        rejected_[observation_ids[k]] = 1;
+        ++*num_outliers;
+      }
+    }
+    return true;
+  }
+
+  // Drops rejected observations from the map; landmarks left unobserved become invalid.
+  int RemoveRejectedObservations() {
+    std::vector<StereoObservation> kept;
+    kept.reserve(map_->observations.size());
+    std::vector<char> observed(map_->landmarks.size(), 0);
+    std::vector<char> had_observation(map_->landmarks.size(), 0);
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      had_observation[map_->observations[i].landmark_id] = 1;
+      if (rejected_[i]) continue;
+      kept.push_back(map_->observations[i]);
+      observed[map_->observations[i].landmark_id] = 1;
+    }
+    map_->observations = std::move(kept);
+    int invalidated = 0;
+    for (size_t i = 0; i < map_->landmarks.size(); ++i) {
+      if (map_->landmarks[i].valid && had_observation[i] && !observed[i]) {
+        map_->landmarks[i].valid = false;
+        ++invalidated;
+      }
+    }
+    return invalidated;
+  }
+
+  const BaOptions& options_;
+  const BaProblemConfig& config_;
+  SparseMap* map_;
+  std::vector<Rigid3d> old_cam_from_world_;
+  std::vector<double> sqrt_weights_;
+  std::vector<char> rejected_;
+  std::vector<char> optimised_landmark_;
+};
+
+nlohmann::ordered_json SolveToJson(const BaSolveSummary& solve) {
+  nlohmann::ordered_json j;
+  j["initial_cost"] = solve.initial_cost;
+  j["final_cost"] = solve.final_cost;
+  j["iterations"] = solve.num_iterations;
+  j["time_s"] = solve.time_s;
+  j["termination"] = solve.termination;
+  j["usable"] = solve.usable;
+  return j;
+}
+
+nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v) {
+  return nlohmann::ordered_json::array({v.x(), v.y(), v.z()});
+}
+
+}  // namespace
+
+BaProblemConfig BaProblemConfig::AllKeyframes(const SparseMap& map) {
+  BaProblemConfig config;
+  for (size_t i = 0; i < map.frames.size(); ++i) {
+    if (!map.frames[i].is_keyframe) continue;
+    config.AddFrame(static_cast<int>(i));
+    if (map.frames[i].ground.valid) config.AddNormalTerm(static_cast<int>(i));
+  }
+  return config;
+}
+
+bool BaSummary::IsSolutionUsable() const {
+  const bool second_ok = num_outliers_removed == 0 || second_solve.usable;
+  return (first_solve.usable || num_keyframes == 0) && second_ok;
+}
+
+nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
+  nlohmann::ordered_json j;
+  j["keyframes"] = summary.num_keyframes;
+  j["constant_keyframes"] = summary.num_constant_keyframes;
+  j["landmarks"] = summary.num_landmarks;
+  j["residuals"] = {{"stereo_reprojection", summary.num_stereo_residuals},
+                    {"mono_reprojection", summary.num_mono_residuals},
+                    {"ground_normal", summary.num_normal_residuals}};
+  j["linear_solver"] = summary.linear_solver;
+  j["ceres_threads"] = summary.ceres_threads;
+  j["initial_cost"] = summary.initial_cost;
+  j["final_cost"] = summary.final_cost;
+  j["iterations"] = summary.num_iterations;
+  j["first_solve"] = SolveToJson(summary.first_solve);
+  j["second_solve"] = SolveToJson(summary.second_solve);
+  j["outliers_removed"] = summary.num_outliers_removed;
+  j["behind_camera_removed"] = summary.num_behind_camera_removed;
+  j["landmarks_invalidated"] = summary.num_landmarks_invalidated;
+  j["normal_in_world_before"] = VectorToJson(summary.normal_in_world_before);
+  j["normal_in_world_after"] = VectorToJson(summary.normal_in_world_after);
+  j["normal_in_world_change_deg"] = summary.normal_in_world_change_deg;
+  j["frames_refined"] = summary.num_frames_refined;
+  j["frames_interpolated"] = summary.num_frames_interpolated;
+  j["frame_outliers_removed"] = summary.num_frame_outliers_removed;
+  j["frames_time_s"] = summary.frames_time_s;
+  j["total_time_s"] = summary.total_time_s;
+  j["usable"] = summary.IsSolutionUsable();
+  return j;
+}
+
+BundleAdjuster::BundleAdjuster(const BaOptions& options) : options_(options) { options_.Check(); }
+
+BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) const {
+  const int num_frames = static_cast<int>(map->frames.size());
+  for (int frame_id : config.frames()) {
+    if (frame_id < 0 || frame_id >= num_frames) {
+      throw std::invalid_argument("BaProblemConfig names frame " + std::to_string(frame_id) +
+                                  ", but the map has " + std::to_string(num_frames) + " frames");
+    }
+  }
+  for (const StereoObservation& observation : map->observations) {
+    if (observation.frame_id < 0 || observation.frame_id >= num_frames ||
+        observation.landmark_id < 0 ||
+        observation.landmark_id >= static_cast<int>(map->landmarks.size())) {
+      throw std::invalid_argument("SparseMap observation refers to frame " +
+                                  std::to_string(observation.frame_id) + " / landmark " +
+                                  std::to_string(observation.landmark_id) + " outside the map");
+    }
+  }
+  FullBaRun run(options_, config, map);
+  return run.Run();
+}
+
+}  // namespace pavemap

@@ -1,0 +1,139 @@
+#pragma once
+
+// The full normal-constrained bundle adjustment (paper Eq. 8) over the keyframes of a
+// SparseMap, followed by the re-estimation of every other frame against the optimised map:
+//
+//   BundleAdjuster adjuster(options);                         // how to solve
+//   BaProblemConfig config = BaProblemConfig::AllKeyframes(map);  // what is free
+//   BaSummary summary = adjuster.Solve(config, &map);
+//
+// Steps: (1) solve with robust reprojection residuals (stereo 3-D, mono 2-D, weighted by the
+// pyramid level) and λ·ρ(|e_k|²) normal residuals, n_w on the unit sphere; (2) χ² test of
+// every observation at 7.815 (stereo) / 5.991 (mono), rejected observations leave the map;
+// (3) solve again without them; (4) landmarks seen by too few keyframes to be in the problem
+// follow their keyframe's correction; (5) each non-keyframe gets the interpolated correction
+// of its neighbouring keyframes, then a pose-only optimisation against the optimised
+// landmarks with its own normal factor (n_w constant) and χ² rejection.
+// Deterministic: the same map and options give bit-identical results for any num_threads.
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <Eigen/Core>
+#include <set>
+#include <string>
+
+#include "ba/ba_options.h"
+#include "ba/sparse_map.h"
+
+namespace pavemap {
+
+// What is free in a BA problem (COLMAP's BundleAdjustmentConfig pattern).
+class BaProblemConfig {
+ public:
+  // Every keyframe of the map; normal terms on the keyframes with a valid ground normal;
+  // n_w free; the gauge fixed automatically.
+  static BaProblemConfig AllKeyframes(const SparseMap& map);
+
+  // Frames (ids into SparseMap::frames) whose poses are in the problem.
+  void AddFrame(int frame_id) { frames_.insert(frame_id); }
+  bool HasFrame(int frame_id) const { return frames_.count(frame_id) > 0; }
+  const std::set<int>& frames() const { return frames_; }
+
+  // Poses held constant (they still constrain the landmarks they see).
+  void SetConstantPose(int frame_id) { constant_frames_.insert(frame_id); }
+  bool IsConstantPose(int frame_id) const { return constant_frames_.count(frame_id) > 0; }
+  const std::set<int>& constant_frames() const { return constant_frames_; }
+
+  // When on (default), the first frame of every group of frames connected through shared
+  // landmarks is held constant unless the group already has a constant frame: the first
+  // keyframe fixes the gauge, and a map re-initialised after a tracking loss keeps the
+  // VO's placement of its new segment instead of floating freely.
+  void SetAutomaticGauge(bool on) { automatic_gauge_ = on; }
+  bool automatic_gauge() const { return automatic_gauge_; }
+
+  // Frames whose ground-normal residual is in the problem (only used when λ > 0 and the
+  // frame's ground normal is valid).
+  void AddNormalTerm(int frame_id) { normal_frames_.insert(frame_id); }
+  void RemoveNormalTerm(int frame_id) { normal_frames_.erase(frame_id); }
+  bool HasNormalTerm(int frame_id) const { return normal_frames_.count(frame_id) > 0; }
+
+  // Whether n_w is optimised (on the unit sphere) or held at the map's value.
+  void SetNormalInWorldFree(bool free) { normal_in_world_free_ = free; }
+  bool normal_in_world_free() const { return normal_in_world_free_; }
+
+ private:
+  std::set<int> frames_;
+  std::set<int> constant_frames_;
+  std::set<int> normal_frames_;
+  bool automatic_gauge_ = true;
+  bool normal_in_world_free_ = true;
+};
+
+// One Ceres solve.
+struct BaSolveSummary {
+  double initial_cost = 0.0;
+  double final_cost = 0.0;
+  int num_iterations = 0;
+  double time_s = 0.0;
+  std::string termination;  // Ceres' termination type, e.g. "CONVERGENCE"
+  bool usable = false;      // Ceres' IsSolutionUsable()
+};
+
+struct BaSummary {
+  // The problem.
+  int num_keyframes = 0;           // poses in the problem
+  int num_constant_keyframes = 0;  // held constant (gauge and user-fixed)
+  int num_landmarks = 0;           // landmarks in the first solve
+  int num_stereo_residuals = 0;    // in the first solve
+  int num_mono_residuals = 0;
+  int num_normal_residuals = 0;
+  std::string linear_solver;  // the Ceres solver actually used
+  int ceres_threads = 1;
+
+  // The two solves (second_solve.num_iterations == 0 when nothing was rejected).
+  BaSolveSummary first_solve;
+  BaSolveSummary second_solve;
+  double initial_cost = 0.0;  // first_solve.initial_cost
+  double final_cost = 0.0;    // of the last solve
+  int num_iterations = 0;     // both solves
+
+  // Outliers.
+  int num_outliers_removed = 0;        // keyframe observations rejected by the χ² test
+  int num_behind_camera_removed = 0;   // observations whose point was behind the camera
+  int num_landmarks_invalidated = 0;   // landmarks left without any observation
+
+  // Global normal.
+  Eigen::Vector3d normal_in_world_before = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal_in_world_after = Eigen::Vector3d::Zero();
+  double normal_in_world_change_deg = 0.0;
+
+  // Re-estimation of the other frames.
+  int num_frames_refined = 0;       // pose-only optimised
+  int num_frames_interpolated = 0;  // too few observations: interpolated correction only
+  int num_frame_outliers_removed = 0;
+  double frames_time_s = 0.0;
+
+  double total_time_s = 0.0;
+
+  // Both solves returned a usable solution (an empty problem counts as usable).
+  bool IsSolutionUsable() const;
+};
+
+nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary);
+
+class BundleAdjuster {
+ public:
+  // Throws std::invalid_argument (from BaOptions::Check) for invalid options.
+  explicit BundleAdjuster(const BaOptions& options);
+
+  // Optimises `map` in place: keyframe poses, landmarks, n_w (if free), then the other
+  // frames. Throws std::invalid_argument when the config names frames outside the map.
+  BaSummary Solve(const BaProblemConfig& config, SparseMap* map) const;
+
+  const BaOptions& options() const { return options_; }
+
+ private:
+  BaOptions options_;
+};
+
+}  // namespace pavemap

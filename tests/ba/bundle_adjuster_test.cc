@@ -1,0 +1,474 @@
+#include "ba/bundle_adjuster.h"
+
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+
+#include "ba/cost_functions.h"
+#include "ba/pose_parameterization.h"
+#include "core/error.h"
+#include "synthetic_ba_world.h"
+
+namespace pavemap {
+namespace {
+
+using testing::CenterError;
+using testing::MakeSyntheticBaWorld;
+using testing::SyntheticBaWorld;
+using testing::SyntheticBaWorldOptions;
+using testing::TiltErrorRad;
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct PoseErrors {
+  double max_rotation_rad = 0.0;
+  double max_center_m = 0.0;
+  double mean_tilt_rad = 0.0;
+  double max_tilt_rad = 0.0;
+};
+
+PoseErrors ErrorsOf(const SparseMap& estimate, const SyntheticBaWorld& world, bool keyframes) {
+  PoseErrors errors;
+  int count = 0;
+  for (size_t i = 0; i < estimate.frames.size(); ++i) {
+    if (estimate.frames[i].is_keyframe != keyframes) continue;
+    const Rigid3d& a = estimate.frames[i].cam_from_world;
+    const Rigid3d& b = world.truth.frames[i].cam_from_world;
+    errors.max_rotation_rad =
+        std::max(errors.max_rotation_rad, RotationAngleBetween(a.rotation, b.rotation));
+    errors.max_center_m = std::max(errors.max_center_m, CenterError(a, b));
+    const double tilt = TiltErrorRad(a, b, world.normal_in_world);
+    errors.mean_tilt_rad += tilt;
+    errors.max_tilt_rad = std::max(errors.max_tilt_rad, tilt);
+    ++count;
+  }
+  if (count > 0) errors.mean_tilt_rad /= count;
+  return errors;
+}
+
+// Landmarks seen by at least two keyframes: the ones the BA optimises.
+std::vector<char> MultiKeyframeLandmarks(const SparseMap& map) {
+  std::vector<std::set<int>> keyframes(map.landmarks.size());
+  for (const StereoObservation& observation : map.observations) {
+    if (map.frames[observation.frame_id].is_keyframe) {
+      keyframes[observation.landmark_id].insert(observation.frame_id);
+    }
+  }
+  std::vector<char> multi(map.landmarks.size(), 0);
+  for (size_t i = 0; i < multi.size(); ++i) multi[i] = keyframes[i].size() >= 2;
+  return multi;
+}
+
+struct RelativeErrors {
+  double max_translation_m = 0.0;
+  double max_rotation_rad = 0.0;
+};
+
+// Errors of each non-keyframe's pose relative to the keyframe before it.
+RelativeErrors RelativeToPreviousKeyframe(const SparseMap& estimate, const SyntheticBaWorld& world) {
+  RelativeErrors errors;
+  int keyframe = -1;
+  for (size_t i = 0; i < estimate.frames.size(); ++i) {
+    if (estimate.frames[i].is_keyframe) {
+      keyframe = static_cast<int>(i);
+      continue;
+    }
+    if (keyframe < 0) continue;
+    const Rigid3d estimated = estimate.frames[i].cam_from_world *
+                              estimate.frames[keyframe].cam_from_world.Inverse();
+    const Rigid3d truth = world.truth.frames[i].cam_from_world *
+                          world.truth.frames[keyframe].cam_from_world.Inverse();
+    errors.max_translation_m =
+        std::max(errors.max_translation_m, (estimated.translation - truth.translation).norm());
+    errors.max_rotation_rad =
+        std::max(errors.max_rotation_rad, RotationAngleBetween(estimated.rotation, truth.rotation));
+  }
+  return errors;
+}
+
+double MaxPointError(const SparseMap& estimate, const SparseMap& truth) {
+  const std::vector<char> optimised = MultiKeyframeLandmarks(truth);
+  double error = 0.0;
+  for (size_t i = 0; i < estimate.landmarks.size(); ++i) {
+    if (!estimate.landmarks[i].valid || !optimised[i]) continue;
+    error = std::max(error,
+                     (estimate.landmarks[i].point_in_world - truth.landmarks[i].point_in_world).norm());
+  }
+  return error;
+}
+
+TEST(BundleAdjuster, NoiseFreeWorldIsRecoveredExactly) {
+  SyntheticBaWorldOptions world_options;
+  world_options.pixel_noise = 0.0;
+  world_options.normal_noise_deg = 0.0;
+  world_options.roughness_m = 0.0;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  const PoseErrors before = ErrorsOf(world.map, world, true);
+  ASSERT_GT(before.max_rotation_rad, 0.2 * kDeg);
+  ASSERT_GT(before.max_center_m, 0.02);
+
+  BaOptions options;
+  options.function_tolerance = 1e-12;
+  options.parameter_tolerance = 1e-12;
+  BundleAdjuster adjuster(options);
+  const BaSummary summary = adjuster.Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  EXPECT_TRUE(summary.IsSolutionUsable());
+  EXPECT_EQ(summary.num_keyframes, world_options.num_keyframes);
+  EXPECT_EQ(summary.num_constant_keyframes, 1);
+  EXPECT_EQ(summary.num_normal_residuals, world_options.num_keyframes);
+  EXPECT_EQ(summary.num_outliers_removed, 0);
+  EXPECT_GT(summary.num_stereo_residuals, 1000);
+  EXPECT_LT(summary.final_cost, 1e-12 * summary.initial_cost + 1e-12);
+
+  const PoseErrors after = ErrorsOf(world.map, world, true);
+  EXPECT_LT(after.max_rotation_rad, 1e-7);
+  EXPECT_LT(after.max_center_m, 1e-7);
+  EXPECT_LT(MaxPointError(world.map, world.truth), 1e-6);
+}
+
+TEST(BundleAdjuster, NoisyWorldIsRecoveredWithinTolerances) {
+  for (const double lambda : {0.0, 2000.0}) {
+    SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+    BaOptions options;
+    options.normal_weight = lambda;
+    const BaSummary summary =
+        BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    EXPECT_TRUE(summary.IsSolutionUsable());
+    EXPECT_EQ(summary.num_normal_residuals, lambda > 0 ? 20 : 0);
+    const PoseErrors after = ErrorsOf(world.map, world, true);
+    // Perturbations were 0.5° and 3 cm; 0.5-px noise leaves sub-0.1°, few-mm errors.
+    EXPECT_LT(after.max_rotation_rad, 0.1 * kDeg) << "lambda " << lambda;
+    EXPECT_LT(after.max_center_m, 0.01) << "lambda " << lambda;
+    // With Gaussian 0.5-px noise, almost no observation fails the 95 % test... but ~5 % do.
+    EXPECT_LT(summary.num_outliers_removed, 0.08 * summary.num_stereo_residuals);
+  }
+}
+
+TEST(BundleAdjuster, NormalFactorAloneRestoresRollAndPitch) {
+  // One keyframe, no landmarks: only its normal residual (n_w constant) acts on it.
+  SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  const Rigid3d truth = world.truth.frames[5].cam_from_world;
+  Rigid3d pose = truth;
+  // 3° of roll and pitch about the camera's x and y axes, 2° of yaw about the normal.
+  const Eigen::Vector3d up_in_cam = truth.rotation * world.normal_in_world;
+  pose.rotation = Eigen::AngleAxisd(2.0 * kDeg, up_in_cam) *
+                  Eigen::AngleAxisd(3.0 * kDeg, Eigen::Vector3d::UnitX()) *
+                  Eigen::AngleAxisd(3.0 * kDeg, Eigen::Vector3d::UnitY()) * pose.rotation;
+  ASSERT_GT(TiltErrorRad(pose, truth, world.normal_in_world), 4.0 * kDeg);
+
+  ceres::Problem problem;
+  AddPoseParameterBlocks(&problem, &pose);
+  problem.AddResidualBlock(
+      GroundNormalFixedWorldCost::Create(world.truth.frames[5].ground.normal_in_cam,
+                                         world.normal_in_world),
+      nullptr, Rotation(&pose));
+  problem.SetParameterBlockConstant(Translation(&pose));
+  ceres::Solver::Options options;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  // Roll/pitch back to the measured normal's accuracy (0.2° noise); yaw stays where it was.
+  EXPECT_LT(TiltErrorRad(pose, truth, world.normal_in_world), 0.3 * kDeg);
+  EXPECT_GT(RotationAngleBetween(pose.rotation, truth.rotation), 1.5 * kDeg);
+}
+
+TEST(BundleAdjuster, NormalFactorRestoresTiltOfKeyframeThatReprojectionCannot) {
+  // A keyframe left with six monocular observations within 60 px of the image centre: a
+  // narrow field of view over a plane, where pitch/roll trade against translation, so
+  // reprojection alone cannot restore a 2°+2° tilt error. Its normal residual can.
+  SyntheticBaWorldOptions world_options;
+  world_options.seed = 4;
+  double tilt_error[2];
+  for (int with_normal = 0; with_normal < 2; ++with_normal) {
+    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+    const int target = 10;
+    int kept = 0;
+    std::vector<StereoObservation> observations;
+    for (StereoObservation observation : world.map.observations) {
+      if (observation.frame_id == target) {
+        const double radius = std::hypot(observation.measurement.x() - world.map.rig.cx,
+                                         observation.measurement.y() - world.map.rig.cy);
+        if (radius > 60.0 || kept >= 6) continue;
+        ++kept;
+        observation.has_right = false;
+      }
+      observations.push_back(observation);
+    }
+    ASSERT_EQ(kept, 6);
+    world.map.observations = observations;
+    Rigid3d& pose = world.map.frames[target].cam_from_world;
+    pose.rotation = Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d::UnitX()) *
+                    Eigen::AngleAxisd(-2.0 * kDeg, Eigen::Vector3d::UnitY()) * pose.rotation;
+    BaOptions options;
+    options.normal_weight = with_normal ? 2000.0 : 0.0;
+    BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    tilt_error[with_normal] = TiltErrorRad(world.map.frames[target].cam_from_world,
+                                           world.truth.frames[target].cam_from_world,
+                                           world.normal_in_world);
+  }
+  EXPECT_GT(tilt_error[0], 1.0 * kDeg);  // reprojection alone: not restored
+  EXPECT_LT(tilt_error[1], 0.1 * kDeg);  // with the normal factor: at the normals' accuracy
+}
+
+TEST(BundleAdjuster, NormalInWorldRecoversKnownGroundTilt) {
+  SyntheticBaWorldOptions world_options;
+  world_options.ground_tilt_deg = 5.0;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  // Start from a level estimate of n_w, 5° off.
+  world.map.normal_in_world = Eigen::Vector3d(0, 0, 1);
+  const BaSummary summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  const double error = std::acos(std::clamp(world.map.normal_in_world.dot(world.normal_in_world), -1.0, 1.0));
+  EXPECT_LT(error, 0.1 * kDeg);
+  EXPECT_NEAR(summary.normal_in_world_change_deg, 5.0, 0.1);
+  EXPECT_NEAR(world.map.normal_in_world.norm(), 1.0, 1e-12);
+
+  // Held constant, it does not move.
+  SyntheticBaWorld fixed = MakeSyntheticBaWorld(world_options);
+  fixed.map.normal_in_world = Eigen::Vector3d(0, 0, 1);
+  BaProblemConfig config = BaProblemConfig::AllKeyframes(fixed.map);
+  config.SetNormalInWorldFree(false);
+  BundleAdjuster(BaOptions{}).Solve(config, &fixed.map);
+  EXPECT_NEAR((fixed.map.normal_in_world - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-12);
+}
+
+TEST(BundleAdjuster, TenPercentOutliersAreRejectedWithoutBias) {
+  SyntheticBaWorld clean = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  SyntheticBaWorld dirty = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::vector<char> corrupted(dirty.map.observations.size(), 0);
+  int num_corrupted = 0;
+  // Observations of landmarks seen by one keyframe only are not in the BA (nothing to test
+  // them against); corrupt the others.
+  const std::vector<char> optimised = MultiKeyframeLandmarks(dirty.map);
+  for (size_t i = 0; i < dirty.map.observations.size(); ++i) {
+    if (uniform(rng) >= 0.10 || !optimised[dirty.map.observations[i].landmark_id]) continue;
+    // A wrong match: 8–40 px away in a random direction, the same disparity error in u_r.
+    const double angle = 2 * M_PI * uniform(rng);
+    const double radius = 8.0 + 32.0 * uniform(rng);
+    const Eigen::Vector3d offset(radius * std::cos(angle), radius * std::sin(angle),
+                                 radius * std::cos(angle) + 4.0 * (uniform(rng) - 0.5));
+    dirty.map.observations[i].measurement += offset;
+    corrupted[i] = 1;
+    ++num_corrupted;
+  }
+  // The BA keeps the order of the observations it does not remove: match by content.
+  const std::vector<StereoObservation> before = dirty.map.observations;
+
+  const BaSummary clean_summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(clean.map), &clean.map);
+  const BaSummary summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(dirty.map), &dirty.map);
+
+  // Which corrupted observations are still in the map?
+  int corrupted_kept = 0;
+  size_t j = 0;
+  int clean_removed = 0;
+  for (size_t i = 0; i < before.size(); ++i) {
+    const bool kept = j < dirty.map.observations.size() &&
+                      dirty.map.observations[j].frame_id == before[i].frame_id &&
+                      dirty.map.observations[j].landmark_id == before[i].landmark_id &&
+                      dirty.map.observations[j].measurement == before[i].measurement;
+    if (kept) ++j;
+    if (corrupted[i] && kept) ++corrupted_kept;
+    if (!corrupted[i] && !kept) ++clean_removed;
+  }
+  EXPECT_EQ(j, dirty.map.observations.size());
+  EXPECT_EQ(summary.num_outliers_removed + summary.num_frame_outliers_removed,
+            static_cast<int>(before.size() - dirty.map.observations.size()));
+  // A few corrupted observations survive when their landmark, seen by two or three
+  // keyframes with a 7-px disparity, moved in depth to absorb them (their χ² then passes).
+  EXPECT_LT(corrupted_kept, 0.03 * num_corrupted);
+  // Gaussian inliers beyond the 95 % bound are also rejected: a few percent, not more.
+  EXPECT_LT(clean_removed, 0.07 * (before.size() - num_corrupted));
+
+  // No bias: the result is about as accurate as the outlier-free solve (the rejections also
+  // cost some good observations, so not exactly as accurate).
+  const PoseErrors clean_errors = ErrorsOf(clean.map, clean, true);
+  const PoseErrors errors = ErrorsOf(dirty.map, dirty, true);
+  EXPECT_LT(errors.max_rotation_rad, 1.6 * clean_errors.max_rotation_rad);
+  EXPECT_LT(errors.max_center_m, 1.6 * clean_errors.max_center_m);
+  EXPECT_LT(errors.max_center_m, 0.012);
+  // Without the χ² rejection the same outliers do bias it.
+  SyntheticBaWorld unrejected = dirty;
+  unrejected.map = MakeSyntheticBaWorld(SyntheticBaWorldOptions{}).map;
+  unrejected.map.observations = before;
+  BaOptions no_rejection;
+  no_rejection.reject_outliers = false;
+  no_rejection.reprojection_loss = BaLoss::kTrivial;
+  BundleAdjuster(no_rejection).Solve(BaProblemConfig::AllKeyframes(unrejected.map), &unrejected.map);
+  EXPECT_GT(ErrorsOf(unrejected.map, dirty, true).max_center_m, 2.0 * errors.max_center_m);
+  (void)clean_summary;
+}
+
+TEST(BundleAdjuster, NonKeyframesAreReestimatedAgainstTheOptimisedMap) {
+  for (const double pixel_noise : {0.0, 0.5}) {
+    SyntheticBaWorldOptions world_options;
+    world_options.frames_between_keyframes = 2;
+    world_options.num_keyframes = 12;
+    world_options.pixel_noise = pixel_noise;
+    world_options.normal_noise_deg = pixel_noise > 0 ? 0.2 : 0.0;
+    world_options.roughness_m = pixel_noise > 0 ? 0.005 : 0.0;
+    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+    const RelativeErrors before = RelativeToPreviousKeyframe(world.map, world);
+    ASSERT_GT(before.max_translation_m, 0.02);
+    BaOptions options;
+    options.function_tolerance = 1e-10;
+    const BaSummary summary =
+        BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    EXPECT_EQ(summary.num_keyframes, 12);
+    EXPECT_EQ(summary.num_frames_refined, 22);
+    EXPECT_EQ(summary.num_frames_interpolated, 0);
+    // The keyframe chain itself drifts by a few cm over 10 m with this weak geometry (7-px
+    // disparities, 0.9 m between keyframes), so judge each frame relative to its keyframe.
+    const RelativeErrors after = RelativeToPreviousKeyframe(world.map, world);
+    if (pixel_noise == 0.0) {
+      EXPECT_LT(after.max_translation_m, 1e-6);
+      EXPECT_LT(after.max_rotation_rad, 1e-6);
+    } else {
+      EXPECT_LT(after.max_translation_m, 0.35 * before.max_translation_m);
+      EXPECT_LT(after.max_rotation_rad, 0.35 * before.max_rotation_rad);
+    }
+  }
+}
+
+TEST(BundleAdjuster, FramesWithoutObservationsFollowTheirKeyframes) {
+  SyntheticBaWorldOptions world_options;
+  world_options.frames_between_keyframes = 1;
+  world_options.num_keyframes = 10;
+  world_options.translation_noise_m = 0.0;
+  world_options.rotation_noise_deg = 0.0;
+  world_options.point_noise_m = 0.0;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  // No observations in the non-keyframes.
+  world.map.observations.erase(
+      std::remove_if(world.map.observations.begin(), world.map.observations.end(),
+                     [&](const StereoObservation& o) { return !world.map.frames[o.frame_id].is_keyframe; }),
+      world.map.observations.end());
+  // A VO drift that grows with time, up to 1° and 8 cm at the last frame: the BA pulls the
+  // keyframes back; frames between them must follow the interpolated correction.
+  const int last = static_cast<int>(world.map.frames.size()) - 1;
+  for (int i = 1; i <= last; ++i) {
+    const double t = static_cast<double>(i) / last;
+    const Rigid3d drift(
+        Eigen::Quaterniond(Eigen::AngleAxisd(1.0 * kDeg * t, Eigen::Vector3d::UnitX())),
+        Eigen::Vector3d(0.08 * t, 0.0, 0.0));
+    world.map.frames[i].cam_from_world = world.map.frames[i].cam_from_world * drift.Inverse();
+  }
+  ASSERT_GT(ErrorsOf(world.map, world, false).max_center_m, 0.05);
+  const BaSummary summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  EXPECT_EQ(summary.num_frames_refined, 0);
+  EXPECT_EQ(summary.num_frames_interpolated, 9);
+  // The BA pulls the keyframes back to frame 0's world; the others follow.
+  const PoseErrors keyframes = ErrorsOf(world.map, world, true);
+  const PoseErrors others = ErrorsOf(world.map, world, false);
+  EXPECT_LT(keyframes.max_center_m, 0.01);
+  EXPECT_LT(others.max_center_m, keyframes.max_center_m + 0.002);
+  EXPECT_LT(others.max_rotation_rad, keyframes.max_rotation_rad + 0.02 * kDeg);
+}
+
+TEST(BundleAdjuster, DisconnectedSegmentsEachGetAGauge) {
+  SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  // Cut every observation linking keyframes 0–9 with 10–19: a re-initialised second map.
+  std::vector<int> first_segment_frame(world.map.landmarks.size(), -1);
+  std::vector<StereoObservation> kept;
+  for (const StereoObservation& observation : world.map.observations) {
+    const int segment = observation.frame_id < 10 ? 0 : 1;
+    int& owner = first_segment_frame[observation.landmark_id];
+    if (owner < 0) owner = segment;
+    if (owner == segment) kept.push_back(observation);
+  }
+  world.map.observations = kept;
+  const Rigid3d segment_start = world.map.frames[10].cam_from_world;
+  const BaSummary summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  EXPECT_EQ(summary.num_constant_keyframes, 2);
+  EXPECT_TRUE(summary.IsSolutionUsable());
+  EXPECT_EQ(world.map.frames[10].cam_from_world.translation, segment_start.translation);
+  EXPECT_EQ(world.map.frames[10].cam_from_world.rotation.coeffs(), segment_start.rotation.coeffs());
+}
+
+TEST(BundleAdjuster, ResultsDoNotDependOnThreadCount) {
+  SyntheticBaWorldOptions world_options;
+  world_options.frames_between_keyframes = 1;
+  world_options.num_keyframes = 10;
+  SparseMap results[2];
+  for (int run = 0; run < 2; ++run) {
+    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+    BaOptions options;
+    options.num_threads = run == 0 ? 1 : 3;
+    BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    results[run] = world.map;
+  }
+  ASSERT_EQ(results[0].frames.size(), results[1].frames.size());
+  for (size_t i = 0; i < results[0].frames.size(); ++i) {
+    const Rigid3d& a = results[0].frames[i].cam_from_world;
+    const Rigid3d& b = results[1].frames[i].cam_from_world;
+    EXPECT_EQ(std::memcmp(a.rotation.coeffs().data(), b.rotation.coeffs().data(), 4 * sizeof(double)), 0);
+    EXPECT_EQ(std::memcmp(a.translation.data(), b.translation.data(), 3 * sizeof(double)), 0);
+  }
+  ASSERT_EQ(results[0].observations.size(), results[1].observations.size());
+}
+
+TEST(BundleAdjuster, SummaryJsonHasTheReportFields) {
+  SyntheticBaWorldOptions world_options;
+  world_options.num_keyframes = 5;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  const BaSummary summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  const nlohmann::ordered_json json = BaSummaryToJson(summary);
+  for (const char* key : {"initial_cost", "final_cost", "iterations", "total_time_s",
+                          "outliers_removed", "normal_in_world_before", "normal_in_world_after"}) {
+    EXPECT_TRUE(json.contains(key)) << key;
+  }
+  EXPECT_EQ(json["residuals"]["ground_normal"].get<int>(), 5);
+  EXPECT_EQ(json["normal_in_world_after"].size(), 3u);
+}
+
+TEST(BundleAdjuster, RejectsConfigOutsideTheMap) {
+  SyntheticBaWorldOptions world_options;
+  world_options.num_keyframes = 3;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  BaProblemConfig config;
+  config.AddFrame(7);
+  EXPECT_THROW(BundleAdjuster(BaOptions{}).Solve(config, &world.map), std::invalid_argument);
+}
+
+TEST(BaOptions, JsonRoundTripAndStrictKeys) {
+  BaOptions options;
+  options.reprojection_loss = BaLoss::kCauchy;
+  options.linear_solver = BaLinearSolver::kIterativeSchur;
+  options.normal_weight = 0.0;
+  options.num_threads = 3;
+  BaOptions read;
+  BaOptionsFromJson(nlohmann::json(BaOptionsToJson(options)), "test", &read);
+  EXPECT_EQ(read.reprojection_loss, BaLoss::kCauchy);
+  EXPECT_EQ(read.linear_solver, BaLinearSolver::kIterativeSchur);
+  EXPECT_EQ(read.normal_weight, 0.0);
+  EXPECT_EQ(read.num_threads, 3);
+  EXPECT_EQ(nlohmann::json(BaOptionsToJson(read)), nlohmann::json(BaOptionsToJson(options)));
+
+  BaOptions target;
+  try {
+    BaOptionsFromJson(nlohmann::json{{"normal_wieght", 1.0}}, "config.json: section 'ba'", &target);
+    ADD_FAILURE() << "unknown key accepted";
+  } catch (const InputError& error) {
+    EXPECT_THAT(error.what(), ::testing::HasSubstr("normal_wieght"));
+  }
+  EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"linear_solver", "dense"}}, "c", &target),
+               InputError);
+  EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"normal_weight", -1.0}}, "c", &target),
+               InputError);
+  EXPECT_EQ(ParseBaLoss(ToString(BaLoss::kHuber), "c"), BaLoss::kHuber);
+}
+
+}  // namespace
+}  // namespace pavemap
