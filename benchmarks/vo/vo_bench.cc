@@ -1,0 +1,63 @@
+// Per-frame cost of the VO (features + stereo + tracking + local mapping) on a rendered
+// straight flight over a textured plane at 3 m, 2.5 m/s, 30 fps.
+
+#include <benchmark/benchmark.h>
+
+#include "features/textured_plane_world.h"
+#include "vo/stereo_odometry.h"
+
+namespace pavemap {
+namespace {
+
+constexpr int kFrames = 60;
+
+struct Flight {
+  StereoRig rig;
+  std::vector<VoFrameInput> frames;
+};
+
+const Flight& RenderedFlight() {
+  static const Flight flight = [] {
+    Flight f;
+    testing::TexturedPlaneWorld world(f.rig, 5);
+    const std::vector<Rigid3d> poses = testing::MakeStraightFlight(kFrames, 3.0, 2.5, 30.0, 5);
+    for (int k = 0; k < kFrames; ++k) {
+      VoFrameInput input;
+      input.frame_index = k;
+      input.timestamp_s = k / 30.0;
+      world.Render(poses[k], &input.left_gray, &input.right_gray, 1.0, k);
+      input.ground.valid = true;
+      input.ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(poses[k]);
+      f.frames.push_back(input);
+    }
+    return f;
+  }();
+  return flight;
+}
+
+void BM_TrackFlight(benchmark::State& state) {
+  const Flight& flight = RenderedFlight();
+  VoOptions options;
+  options.normal_weight = static_cast<double>(state.range(0));
+  std::vector<double> frontend;
+  for (auto _ : state) {
+    StereoOdometry vo(flight.rig, options);
+    for (const VoFrameInput& input : flight.frames) vo.Track(input);
+    frontend.clear();
+    for (const VoFrameStats& stats : vo.report().frames) {
+      frontend.push_back(stats.features_ms + stats.tracking_ms);
+    }
+  }
+  std::sort(frontend.begin(), frontend.end());
+  state.counters["frames"] = kFrames;
+  state.counters["median_frontend_ms"] = frontend[frontend.size() / 2];
+  state.counters["ms_per_frame"] =
+      benchmark::Counter(kFrames, benchmark::Counter::kIsIterationInvariantRate |
+                                      benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_TrackFlight)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+}  // namespace
+}  // namespace pavemap
+
+BENCHMARK_MAIN();

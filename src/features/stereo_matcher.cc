@@ -1,0 +1,255 @@
+#include "features/stereo_matcher.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/json_fields.h"
+
+namespace pavemap {
+namespace {
+
+void RequirePositive(const char* field, double value) {
+  if (!(value > 0.0) || !std::isfinite(value)) {
+    throw std::invalid_argument(std::string("field '") + field +
+                                "': expected a positive number, got " + std::to_string(value));
+  }
+}
+
+// Zero-mean normalised cross-correlation of the left patch around (ul, vl) with the right
+// patch around (ur, vl), both at one pyramid level: invariant to gain and offset between the
+// cameras, and near 1 only at the true position, which a wrong prior cannot fake.
+struct PatchStats {
+  float mean = 0.0f;
+  float inverse_norm = 0.0f;  // 1 / sqrt(Σ (x − mean)²), 0 for a flat patch
+};
+
+PatchStats ComputePatchStats(const cv::Mat& image, int u, int v, int half) {
+  float sum = 0.0f;
+  float sum_squares = 0.0f;
+  for (int dv = -half; dv <= half; ++dv) {
+    const uchar* row = image.ptr<uchar>(v + dv);
+    for (int du = -half; du <= half; ++du) {
+      const float x = row[u + du];
+      sum += x;
+      sum_squares += x * x;
+    }
+  }
+  const float n = static_cast<float>((2 * half + 1) * (2 * half + 1));
+  PatchStats stats;
+  stats.mean = sum / n;
+  const float variance_sum = sum_squares - sum * sum / n;
+  stats.inverse_norm = variance_sum > 1e-3f ? 1.0f / std::sqrt(variance_sum) : 0.0f;
+  return stats;
+}
+
+float Zncc(const cv::Mat& left, const cv::Mat& right, int ul, int vl, int ur, int half,
+           const PatchStats& left_stats) {
+  const PatchStats right_stats = ComputePatchStats(right, ur, vl, half);
+  if (left_stats.inverse_norm == 0.0f || right_stats.inverse_norm == 0.0f) return -1.0f;
+  float cross = 0.0f;
+  for (int dv = -half; dv <= half; ++dv) {
+    const uchar* left_row = left.ptr<uchar>(vl + dv);
+    const uchar* right_row = right.ptr<uchar>(vl + dv);
+    for (int du = -half; du <= half; ++du) {
+      cross += (left_row[ul + du] - left_stats.mean) * (right_row[ur + du] - right_stats.mean);
+    }
+  }
+  return cross * left_stats.inverse_norm * right_stats.inverse_norm;
+}
+
+// Refines a right-image u (level-0 pixels) by correlation at `level`. Returns false when the
+// best score lies on the search border (no true maximum), is below the minimum correlation,
+// or a patch leaves the image.
+bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int level, float u_left,
+                         float v_left, float u_right_guess, const StereoMatchOptions& options,
+                         float* u_right, float* score) {
+  const double scale = left.level_scale[level];
+  const cv::Mat& left_image = left.pyramid[level];
+  const cv::Mat& right_image = right.pyramid[level];
+  const int half = options.refine_half_window;
+  const int search = options.refine_search_px;
+  const int ul = cvRound(u_left / scale);
+  const int vl = cvRound(v_left / scale);
+  // Keep the fractional part of the left position: the refined right u is relative to ul.
+  const double left_offset = u_left / scale - ul;
+  const int ur0 = cvRound(u_right_guess / scale - left_offset);
+  if (vl - half < 0 || vl + half >= left_image.rows || ul - half < 0 ||
+      ul + half >= left_image.cols || ur0 - search - half < 0 ||
+      ur0 + search + half >= right_image.cols) {
+    return false;
+  }
+  const PatchStats left_stats = ComputePatchStats(left_image, ul, vl, half);
+  float scores[32];
+  const int n = 2 * search + 1;
+  int best = -1;
+  float best_score = -2.0f;
+  for (int i = 0; i < n; ++i) {
+    scores[i] = Zncc(left_image, right_image, ul, vl, ur0 - search + i, half, left_stats);
+    if (scores[i] > best_score) {
+      best_score = scores[i];
+      best = i;
+    }
+  }
+  if (best <= 0 || best >= n - 1 || best_score < options.min_correlation) return false;
+  const float s_minus = scores[best - 1];
+  const float s_zero = scores[best];
+  const float s_plus = scores[best + 1];
+  const float curvature = s_minus + s_plus - 2.0f * s_zero;
+  if (!(curvature < 0.0f)) return false;
+  const float delta = 0.5f * (s_minus - s_plus) / curvature;
+  if (delta < -1.0f || delta > 1.0f) return false;
+  *u_right = static_cast<float>((ur0 - search + best + delta + left_offset) * scale);
+  *score = best_score;
+  return true;
+}
+
+}  // namespace
+
+void StereoMatchOptions::Check() const {
+  if (max_descriptor_distance < 0 || max_descriptor_distance > 256) {
+    throw std::invalid_argument("field 'max_descriptor_distance': expected 0..256");
+  }
+  RequirePositive("row_tolerance_px", row_tolerance_px);
+  RequirePositive("min_depth_m", min_depth_m);
+  RequirePositive("max_depth_m", max_depth_m);
+  if (max_depth_m <= min_depth_m) {
+    throw std::invalid_argument("field 'max_depth_m': expected > min_depth_m");
+  }
+  RequirePositive("prior_window_px", prior_window_px);
+  if (refine_half_window < 1 || refine_half_window > 15) {
+    throw std::invalid_argument("field 'refine_half_window': expected 1..15");
+  }
+  if (refine_search_px < 1 || refine_search_px > 15) {
+    throw std::invalid_argument("field 'refine_search_px': expected 1..15");
+  }
+  if (!(min_correlation > -1.0 && min_correlation < 1.0)) {
+    throw std::invalid_argument("field 'min_correlation': expected in (-1, 1)");
+  }
+}
+
+nlohmann::ordered_json StereoMatchOptionsToJson(const StereoMatchOptions& options) {
+  nlohmann::ordered_json j;
+  j["max_descriptor_distance"] = options.max_descriptor_distance;
+  j["row_tolerance_px"] = options.row_tolerance_px;
+  j["min_depth_m"] = options.min_depth_m;
+  j["max_depth_m"] = options.max_depth_m;
+  j["prior_window_px"] = options.prior_window_px;
+  j["use_prior_without_match"] = options.use_prior_without_match;
+  j["refine_half_window"] = options.refine_half_window;
+  j["refine_search_px"] = options.refine_search_px;
+  j["min_correlation"] = options.min_correlation;
+  return j;
+}
+
+void StereoMatchOptionsFromJson(const nlohmann::json& json, const std::string& context,
+                                StereoMatchOptions* options) {
+  JsonObjectReader reader(json, context);
+  reader.Read("max_descriptor_distance", &options->max_descriptor_distance);
+  reader.Read("row_tolerance_px", &options->row_tolerance_px);
+  reader.Read("min_depth_m", &options->min_depth_m);
+  reader.Read("max_depth_m", &options->max_depth_m);
+  reader.Read("prior_window_px", &options->prior_window_px);
+  reader.Read("use_prior_without_match", &options->use_prior_without_match);
+  reader.Read("refine_half_window", &options->refine_half_window);
+  reader.Read("refine_search_px", &options->refine_search_px);
+  reader.Read("min_correlation", &options->min_correlation);
+  reader.Finish();
+}
+
+StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
+                             const cv::Mat& disparity_prior, const StereoRig& rig,
+                             const StereoMatchOptions& options, std::vector<float>* u_right) {
+  StereoMatchStats stats;
+  const int num_left = left.size();
+  u_right->assign(num_left, -1.0f);
+  if (num_left == 0 || left.pyramid.empty()) return stats;
+  const bool has_prior = !disparity_prior.empty();
+  if (has_prior) {
+    CV_Assert(disparity_prior.type() == CV_32FC1 && disparity_prior.rows == left.pyramid[0].rows &&
+              disparity_prior.cols == left.pyramid[0].cols);
+  }
+
+  // Right features indexed by every image row their tolerance band covers.
+  const int rows = left.pyramid[0].rows;
+  std::vector<std::vector<int>> right_by_row(rows);
+  for (int j = 0; j < right.size(); ++j) {
+    const cv::KeyPoint& keypoint = right.keypoints[j];
+    const double tolerance = options.row_tolerance_px * right.level_scale[keypoint.octave];
+    const int low = std::max(0, static_cast<int>(std::floor(keypoint.pt.y - tolerance)));
+    const int high = std::min(rows - 1, static_cast<int>(std::ceil(keypoint.pt.y + tolerance)));
+    for (int row = low; row <= high; ++row) right_by_row[row].push_back(j);
+  }
+
+  const double focal_baseline = rig.fx * rig.baseline_m;
+  const double min_disparity = focal_baseline / options.max_depth_m;
+  const double max_disparity = focal_baseline / options.min_depth_m;
+  for (int i = 0; i < num_left; ++i) {
+    const cv::KeyPoint& keypoint = left.keypoints[i];
+    const float u = keypoint.pt.x;
+    const float v = keypoint.pt.y;
+    const int row = std::min(rows - 1, std::max(0, cvRound(v)));
+    double low_u = u - max_disparity;
+    double high_u = u - min_disparity;
+    float prior = -1.0f;
+    if (has_prior) {
+      const int col = std::min(disparity_prior.cols - 1, std::max(0, cvRound(u)));
+      prior = disparity_prior.at<float>(row, col);
+      if (prior > 0.0f) {
+        low_u = std::max(low_u, u - prior - options.prior_window_px);
+        high_u = std::min(high_u, u - prior + options.prior_window_px);
+      }
+    }
+    int best_distance = options.max_descriptor_distance + 1;
+    int best_index = -1;
+    const unsigned char* descriptor = left.descriptors.ptr<unsigned char>(i);
+    for (int j : right_by_row[row]) {
+      const cv::KeyPoint& candidate = right.keypoints[j];
+      if (std::abs(candidate.octave - keypoint.octave) > 1) continue;
+      if (candidate.pt.x < low_u || candidate.pt.x > high_u) continue;
+      const int distance = DescriptorDistance(descriptor, right.descriptors.ptr<unsigned char>(j));
+      if (distance < best_distance) {
+        best_distance = distance;
+        best_index = j;
+      }
+    }
+    float guess = -1.0f;
+    bool from_prior = false;
+    if (best_index >= 0) {
+      guess = right.keypoints[best_index].pt.x;
+    } else if (prior > 0.0f && options.use_prior_without_match && !right.pyramid.empty()) {
+      guess = u - prior;
+      from_prior = true;
+    } else {
+      continue;
+    }
+    float refined = -1.0f;
+    float cost = 0.0f;
+    if (!RefineByCorrelation(left, right, keypoint.octave, u, v, guess, options, &refined, &cost)) {
+      ++stats.rejected_by_refinement;
+      continue;
+    }
+    const double disparity = u - refined;
+    if (disparity < min_disparity || disparity > max_disparity) {
+      ++stats.rejected_by_refinement;
+      continue;
+    }
+    if (prior > 0.0f && std::fabs(disparity - prior) > options.prior_window_px + 1.0) {
+      ++stats.rejected_by_refinement;
+      continue;
+    }
+    (*u_right)[i] = refined;
+    ++stats.accepted;
+    if (from_prior) {
+      ++stats.prior_matches;
+    } else {
+      ++stats.descriptor_matches;
+    }
+  }
+
+  return stats;
+}
+
+}  // namespace pavemap

@@ -1,0 +1,61 @@
+#pragma once
+
+// Stereo matching of the left image's features along the rectified row: descriptor distance
+// against the right image's features, the dense disparity (when given) as a prior that
+// narrows the search, and a subpixel refinement by patch correlation (zero-mean NCC + parabola) at the
+// feature's pyramid level. The result gives every matched feature its right-image u, hence
+// its depth.
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "core/stereo_rig.h"
+#include "features/orb_extractor.h"
+
+namespace pavemap {
+
+struct StereoMatchOptions {
+  // Largest Hamming distance for a left/right descriptor match (of 256 bits).
+  int max_descriptor_distance = 70;
+  // Vertical tolerance of a match at level 0, pixels (multiplied by the level's scale).
+  double row_tolerance_px = 2.0;
+  // Depth range searched without a prior: the disparity lies in [fx b / max, fx b / min].
+  double min_depth_m = 0.8;
+  double max_depth_m = 60.0;
+  // With a valid dense disparity d at the feature, search only u_left - d ± this, pixels.
+  double prior_window_px = 2.0;
+  // When no right feature matches but the prior is valid, take the prior and refine it by
+  // correlation (the right image often lacks the corner the left one has).
+  bool use_prior_without_match = true;
+  // Correlation window half-size and the ± search around the descriptor match, in pixels of
+  // the feature's level.
+  int refine_half_window = 5;
+  int refine_search_px = 3;
+  // Smallest zero-mean normalised cross-correlation of an accepted match (wrong positions in
+  // random texture score about 0.5, true ones above 0.9).
+  double min_correlation = 0.8;
+
+  void Check() const;
+};
+
+nlohmann::ordered_json StereoMatchOptionsToJson(const StereoMatchOptions& options);
+void StereoMatchOptionsFromJson(const nlohmann::json& json, const std::string& context,
+                                StereoMatchOptions* options);
+
+struct StereoMatchStats {
+  int descriptor_matches = 0;
+  int prior_matches = 0;
+  int rejected_by_refinement = 0;
+  int accepted = 0;
+};
+
+// Fills (*u_right)[i] for every left keypoint i: the subpixel right-image u, or -1 when
+// unmatched. `disparity_prior` is empty or CV_32FC1 at the left image's size (<= 0 invalid).
+StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
+                             const cv::Mat& disparity_prior, const StereoRig& rig,
+                             const StereoMatchOptions& options, std::vector<float>* u_right);
+
+}  // namespace pavemap

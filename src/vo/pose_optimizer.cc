@@ -1,0 +1,108 @@
+#include "vo/pose_optimizer.h"
+
+#include <ceres/ceres.h>
+
+#include <cmath>
+
+#include "ba/cost_functions.h"
+#include "ba/pose_parameterization.h"
+
+namespace pavemap {
+namespace {
+
+// χ² value of one observation at the given pose (whitened squared residual norm).
+double ChiSquare(const StereoRig& rig, const PoseObservation& observation, double sqrt_weight,
+                 const Rigid3d& cam_from_world) {
+  const Eigen::Vector3d point_in_cam = cam_from_world * observation.point_in_world;
+  if (point_in_cam.z() <= 1e-9) return std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
+  Eigen::Vector3d error = projected - observation.measurement;
+  if (!observation.has_right) error.z() = 0.0;
+  return sqrt_weight * sqrt_weight * error.squaredNorm();
+}
+
+}  // namespace
+
+PoseOptimizationResult OptimizePose(const StereoRig& rig,
+                                    const std::vector<PoseObservation>& observations,
+                                    const FrameGroundNormal* ground,
+                                    const Eigen::Vector3d& normal_in_world,
+                                    const PoseOptimizerOptions& options, Rigid3d* cam_from_world,
+                                    std::vector<bool>* inliers) {
+  PoseOptimizationResult result;
+  const int n = static_cast<int>(observations.size());
+  inliers->assign(n, true);
+  std::vector<double> sqrt_weights(n);
+  for (int i = 0; i < n; ++i) {
+    sqrt_weights[i] = PyramidLevelSqrtWeight(observations[i].octave, options.scale_factor);
+  }
+  const bool use_normal = ground != nullptr && ground->valid && options.normal_weight > 0.0;
+  result.used_normal = use_normal;
+  const double huber_stereo = std::sqrt(options.chi2_stereo);
+  const double huber_mono = std::sqrt(options.chi2_mono);
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.max_num_iterations = options.iterations_per_round;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+  solver_options.function_tolerance = 1e-8;
+  solver_options.parameter_tolerance = 1e-10;
+
+  const int rounds = std::max(1, options.rounds);
+  for (int round = 0; round < rounds; ++round) {
+    ceres::Problem problem;
+    AddPoseParameterBlocks(&problem, cam_from_world);
+    int num_residuals = 0;
+    for (int i = 0; i < n; ++i) {
+      if (!(*inliers)[i]) continue;
+      const PoseObservation& observation = observations[i];
+      // The last round runs without the robust loss: the outliers are gone by then.
+      const bool robust = round + 1 < rounds;
+      if (observation.has_right) {
+        problem.AddResidualBlock(
+            StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement,
+                                                   observation.point_in_world, sqrt_weights[i]),
+            robust ? new ceres::HuberLoss(huber_stereo) : nullptr, Rotation(cam_from_world),
+            Translation(cam_from_world));
+      } else {
+        problem.AddResidualBlock(
+            MonoReprojectionPoseOnlyCost::Create(rig, observation.measurement.head<2>(),
+                                                 observation.point_in_world, sqrt_weights[i]),
+            robust ? new ceres::HuberLoss(huber_mono) : nullptr, Rotation(cam_from_world),
+            Translation(cam_from_world));
+      }
+      ++num_residuals;
+    }
+    if (use_normal) {
+      problem.AddResidualBlock(
+          GroundNormalFixedWorldCost::Create(ground->normal_in_cam, normal_in_world),
+          new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber), options.normal_weight,
+                                ceres::TAKE_OWNERSHIP),
+          Rotation(cam_from_world));
+    }
+    if (num_residuals == 0 && !use_normal) break;
+    if (num_residuals == 0) {
+      // Only the normal factor: translation is unobserved, hold it.
+      problem.SetParameterBlockConstant(Translation(cam_from_world));
+    }
+    ceres::Solver::Summary summary;
+    ceres::Solve(solver_options, &problem, &summary);
+    result.final_cost = summary.final_cost;
+
+    int num_inliers = 0;
+    for (int i = 0; i < n; ++i) {
+      const double chi2 = ChiSquare(rig, observations[i], sqrt_weights[i], *cam_from_world);
+      const double threshold = observations[i].has_right ? options.chi2_stereo : options.chi2_mono;
+      (*inliers)[i] = chi2 <= threshold;
+      if ((*inliers)[i]) ++num_inliers;
+    }
+    result.num_inliers = num_inliers;
+    if (num_inliers < 3 && !use_normal) break;
+  }
+  cam_from_world->rotation.normalize();
+  return result;
+}
+
+}  // namespace pavemap

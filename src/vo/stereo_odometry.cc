@@ -1,0 +1,1022 @@
+#include "vo/stereo_odometry.h"
+
+#include <ceres/ceres.h>
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <stdexcept>
+
+#include "ba/cost_functions.h"
+#include "ba/pose_parameterization.h"
+#include "core/timer.h"
+#include "features/orb_extractor.h"
+#include "features/stereo_matcher.h"
+#include "vo/pose_optimizer.h"
+
+namespace pavemap {
+
+const char* ToString(TrackingLossReason reason) {
+  switch (reason) {
+    case TrackingLossReason::kTooFewFeatures:
+      return "too_few_features";
+    case TrackingLossReason::kTooFewMatches:
+      return "too_few_matches";
+    case TrackingLossReason::kTooFewInliers:
+      return "too_few_inliers";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using Descriptor = std::array<unsigned char, 32>;
+
+constexpr double kGridCellPx = 20.0;
+
+// The current frame's features, stereo matches and search grid.
+struct Frame {
+  FeatureSet left;
+  FeatureSet right;
+  std::vector<float> u_right;
+  int stereo_points = 0;
+  int grid_cols = 0;
+  int grid_rows = 0;
+  std::vector<std::vector<int>> grid;
+
+  void BuildGrid(int width, int height) {
+    grid_cols = static_cast<int>(std::ceil(width / kGridCellPx));
+    grid_rows = static_cast<int>(std::ceil(height / kGridCellPx));
+    grid.assign(grid_cols * grid_rows, {});
+    for (int i = 0; i < left.size(); ++i) {
+      const cv::Point2f& p = left.keypoints[i].pt;
+      const int gx = std::min(grid_cols - 1, std::max(0, static_cast<int>(p.x / kGridCellPx)));
+      const int gy = std::min(grid_rows - 1, std::max(0, static_cast<int>(p.y / kGridCellPx)));
+      grid[gy * grid_cols + gx].push_back(i);
+    }
+  }
+};
+
+struct Keyframe {
+  int map_frame = -1;  // index into SparseMap::frames
+  std::vector<cv::KeyPoint> keypoints;
+  cv::Mat descriptors;
+  std::vector<float> u_right;
+  std::vector<int> landmark;    // per feature, -1 when none
+  std::vector<int> covisible;   // other keyframes, most shared landmarks first
+};
+
+struct KeyframeObservation {
+  int keyframe = -1;
+  int feature = -1;
+};
+
+struct Landmark {
+  Descriptor descriptor{};
+  int octave = 0;
+  std::vector<KeyframeObservation> observations;
+  int created_keyframe = -1;
+  int visible = 0;
+  int found = 0;
+  long local_map_stamp = -1;
+};
+
+struct FrameObservation {
+  int landmark = -1;
+  Eigen::Vector3d measurement;
+  int octave = 0;
+  bool has_right = true;
+};
+
+struct Match {
+  int feature = -1;
+  int landmark = -1;
+  int distance = 0;
+};
+
+Rigid3d ScaleMotion(const Rigid3d& motion, double factor) {
+  const Eigen::AngleAxisd angle_axis(motion.rotation);
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_axis.angle() * factor, angle_axis.axis())),
+                 motion.translation * factor);
+}
+
+double Percentile(std::vector<double> values, double fraction) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const double position = fraction * (values.size() - 1);
+  const size_t low = static_cast<size_t>(std::floor(position));
+  const size_t high = std::min(values.size() - 1, low + 1);
+  return values[low] + (position - low) * (values[high] - values[low]);
+}
+
+}  // namespace
+
+struct StereoOdometry::Impl {
+  Impl(const StereoRig& rig_in, const VoOptions& options_in, VoReport* report_in)
+      : rig(rig_in), options(options_in), report(report_in), extractor(options_in.features) {
+    map.rig = rig;
+    pose_options.rounds = options.pose_rounds;
+    pose_options.iterations_per_round = options.pose_iterations;
+    pose_options.chi2_stereo = options.chi2_stereo;
+    pose_options.chi2_mono = options.chi2_mono;
+    pose_options.scale_factor = options.features.scale_factor;
+    pose_options.normal_weight = options.normal_weight;
+    pose_options.normal_huber = options.normal_huber;
+  }
+
+  bool Track(const VoFrameInput& input);
+
+  // Steps of Track.
+  void ExtractFrame(const VoFrameInput& input, Frame* frame) const;
+  std::vector<int> LocalMapLandmarks();
+  std::vector<Match> MatchByProjection(const Frame& frame, const std::vector<int>& landmarks,
+                                       const Rigid3d& cam_from_world, double radius_px,
+                                       bool count_visible);
+  bool EstimateByPnp(const Frame& frame, const std::vector<int>& landmarks,
+                     Rigid3d* cam_from_world) const;
+  void InitializeMap(const Frame& frame, const VoFrameInput& input, const Rigid3d& cam_from_world);
+  int AddMapFrame(const VoFrameInput& input, const Rigid3d& cam_from_world);
+  bool NeedKeyframe(const Rigid3d& cam_from_world, int num_tracked) const;
+  void CreateKeyframe(const Frame& frame, int map_frame, const std::vector<int>& feature_landmark);
+  void UpdateCovisibility(int keyframe);
+  void LocalBundleAdjustment(int keyframe);
+  void CullLandmarks();
+  void InvalidateLandmark(int landmark);
+  void HandleLoss(const Frame& frame, const VoFrameInput& input, TrackingLossReason reason,
+                  VoFrameStats* stats);
+  void CloseGap(bool reinitialized);
+  void UpdateMotion(const Rigid3d& cam_from_world, double timestamp_s);
+
+  void RebuildMapCache() const;
+
+  const StereoRig rig;
+  const VoOptions options;
+  VoReport* report;
+  OrbExtractor extractor;
+  PoseOptimizerOptions pose_options;
+
+  SparseMap map;  // frames, landmark positions, n_w (observations built on demand)
+  std::vector<Keyframe> keyframes;
+  std::vector<Landmark> landmarks;
+  std::vector<std::vector<FrameObservation>> frame_observations;  // per map frame
+  std::vector<int> recent_landmarks;
+
+  bool has_map = false;
+  long frame_counter = 0;
+  Rigid3d last_cam_from_world;
+  double last_timestamp_s = 0.0;
+  Rigid3d velocity;  // cam_k_from_cam_(k-1)
+  double velocity_dt_s = 0.0;
+  bool velocity_valid = false;
+  bool has_last_pose = false;
+  int last_keyframe = -1;
+  int frames_since_keyframe = 0;
+  int reference_tracked = 0;  // landmarks tracked by the last keyframe
+  std::vector<int> last_frame_landmarks;
+
+  bool normal_initialized = false;
+  bool normal_fixed = false;
+  int normal_keyframes = 0;
+
+  bool lost = false;
+  int lost_frames = 0;
+  TrackingGap current_gap;
+
+  mutable bool map_dirty = true;
+  mutable SparseMap map_cache;
+};
+
+StereoOdometry::StereoOdometry(const StereoRig& rig, const VoOptions& options)
+    : options_(options) {
+  rig.Check();
+  options.Check();
+  impl_ = std::make_unique<Impl>(rig, options, &report_);
+}
+
+StereoOdometry::~StereoOdometry() = default;
+
+bool StereoOdometry::Track(const VoFrameInput& input) { return impl_->Track(input); }
+
+const SparseMap& StereoOdometry::map() const {
+  impl_->RebuildMapCache();
+  return impl_->map_cache;
+}
+
+std::vector<StampedPose> StereoOdometry::Trajectory() const {
+  std::vector<StampedPose> poses;
+  for (const MapFrame& frame : impl_->map.frames) {
+    poses.push_back({frame.timestamp_s, frame.cam_from_world.Inverse()});
+  }
+  return poses;
+}
+
+std::vector<StampedPose> StereoOdometry::KeyframeTrajectory() const {
+  std::vector<StampedPose> poses;
+  for (const MapFrame& frame : impl_->map.frames) {
+    if (frame.is_keyframe) poses.push_back({frame.timestamp_s, frame.cam_from_world.Inverse()});
+  }
+  return poses;
+}
+
+void StereoOdometry::Impl::ExtractFrame(const VoFrameInput& input, Frame* frame) const {
+  extractor.Extract(input.left_gray, &frame->left);
+  extractor.Extract(input.right_gray, &frame->right);
+  const StereoMatchStats stats =
+      MatchStereo(frame->left, frame->right, input.disparity, rig, options.stereo, &frame->u_right);
+  frame->stereo_points = stats.accepted;
+  frame->BuildGrid(rig.width, rig.height);
+}
+
+bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
+  if (input.left_gray.type() != CV_8UC1 || input.right_gray.type() != CV_8UC1 ||
+      input.left_gray.cols != rig.width || input.left_gray.rows != rig.height ||
+      input.right_gray.size() != input.left_gray.size()) {
+    throw std::invalid_argument("StereoOdometry::Track: frame " +
+                                std::to_string(input.frame_index) +
+                                ": expected two CV_8UC1 images of the calibrated size " +
+                                std::to_string(rig.width) + "x" + std::to_string(rig.height));
+  }
+  if (!input.disparity.empty() &&
+      (input.disparity.type() != CV_32FC1 || input.disparity.size() != input.left_gray.size())) {
+    throw std::invalid_argument("StereoOdometry::Track: frame " +
+                                std::to_string(input.frame_index) +
+                                ": the disparity prior must be CV_32FC1 of the image size");
+  }
+  ++frame_counter;
+  map_dirty = true;
+  VoFrameStats stats;
+  stats.frame_index = input.frame_index;
+  stats.timestamp_s = input.timestamp_s;
+
+  Timer timer;
+  Frame frame;
+  ExtractFrame(input, &frame);
+  stats.features = frame.left.size();
+  stats.stereo_points = frame.stereo_points;
+  stats.features_ms = timer.ElapsedMs();
+  timer.Restart();
+
+  if (!has_map) {
+    if (frame.stereo_points >= options.min_init_stereo_points) {
+      // World frame = the first tracked camera.
+      InitializeMap(frame, input, Rigid3d());
+      stats.tracked = true;
+      stats.keyframe = true;
+      stats.inliers = frame.stereo_points;
+      if (lost) CloseGap(true);
+      stats.mapping_ms = timer.ElapsedMs();
+      report->frames.push_back(stats);
+      return true;
+    }
+    HandleLoss(frame, input, TrackingLossReason::kTooFewFeatures, &stats);
+    report->frames.push_back(stats);
+    return false;
+  }
+
+  // Motion-model prediction, scaled to the time step (dropped frames widen it).
+  Rigid3d predicted = last_cam_from_world;
+  const double dt = input.timestamp_s - last_timestamp_s;
+  if (velocity_valid && velocity_dt_s > 0.0 && dt > 0.0) {
+    predicted = ScaleMotion(velocity, dt / velocity_dt_s) * last_cam_from_world;
+  }
+  const bool prediction_trusted = velocity_valid && !lost;
+
+  if (frame.left.size() < options.min_tracking_inliers) {
+    stats.tracking_ms = timer.ElapsedMs();
+    HandleLoss(frame, input, TrackingLossReason::kTooFewFeatures, &stats);
+    report->frames.push_back(stats);
+    return stats.tracked;
+  }
+
+  const std::vector<int> local_landmarks = LocalMapLandmarks();
+  std::vector<Match> matches = MatchByProjection(
+      frame, local_landmarks, predicted,
+      prediction_trusted ? options.search_radius_px : options.wide_search_radius_px, true);
+  Rigid3d cam_from_world = predicted;
+  if (static_cast<int>(matches.size()) < options.min_matches_without_pnp) {
+    Rigid3d pnp_pose;
+    if (EstimateByPnp(frame, local_landmarks, &pnp_pose)) {
+      std::vector<Match> pnp_matches = MatchByProjection(frame, local_landmarks, pnp_pose,
+                                                         options.wide_search_radius_px, false);
+      if (pnp_matches.size() > matches.size()) {
+        matches = std::move(pnp_matches);
+        cam_from_world = pnp_pose;
+        stats.used_pnp = true;
+      }
+    }
+  }
+  stats.matches = static_cast<int>(matches.size());
+  if (static_cast<int>(matches.size()) < options.min_tracking_inliers) {
+    stats.tracking_ms = timer.ElapsedMs();
+    HandleLoss(frame, input, TrackingLossReason::kTooFewMatches, &stats);
+    report->frames.push_back(stats);
+    return stats.tracked;
+  }
+
+  std::vector<PoseObservation> observations(matches.size());
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const cv::KeyPoint& keypoint = frame.left.keypoints[matches[i].feature];
+    const float u_right = frame.u_right[matches[i].feature];
+    observations[i].point_in_world = map.landmarks[matches[i].landmark].point_in_world;
+    observations[i].measurement = Eigen::Vector3d(keypoint.pt.x, keypoint.pt.y, u_right);
+    observations[i].has_right = u_right >= 0.0f;
+    observations[i].octave = keypoint.octave;
+  }
+  std::vector<bool> inliers;
+  const bool normal_usable = normal_initialized && input.ground.valid;
+  const PoseOptimizationResult result =
+      OptimizePose(rig, observations, normal_usable ? &input.ground : nullptr, map.normal_in_world,
+                   pose_options, &cam_from_world, &inliers);
+  stats.inliers = result.num_inliers;
+  stats.used_normal = result.used_normal;
+  if (result.num_inliers < options.min_tracking_inliers || !cam_from_world.translation.allFinite()) {
+    stats.tracking_ms = timer.ElapsedMs();
+    HandleLoss(frame, input, TrackingLossReason::kTooFewInliers, &stats);
+    report->frames.push_back(stats);
+    return stats.tracked;
+  }
+
+  // Tracked.
+  if (lost) CloseGap(false);
+  const int map_frame = AddMapFrame(input, cam_from_world);
+  std::vector<int> feature_landmark(frame.left.size(), -1);
+  last_frame_landmarks.clear();
+  std::vector<FrameObservation>& recorded = frame_observations[map_frame];
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (!inliers[i]) continue;
+    feature_landmark[matches[i].feature] = matches[i].landmark;
+    ++landmarks[matches[i].landmark].found;
+    last_frame_landmarks.push_back(matches[i].landmark);
+    if (options.record_frame_observations) {
+      recorded.push_back({matches[i].landmark, observations[i].measurement, observations[i].octave,
+                          observations[i].has_right});
+    }
+  }
+  UpdateMotion(cam_from_world, input.timestamp_s);
+  ++frames_since_keyframe;
+  stats.tracked = true;
+  stats.tracking_ms = timer.ElapsedMs();
+  timer.Restart();
+
+  if (reference_tracked == 0) reference_tracked = result.num_inliers;
+  if (NeedKeyframe(cam_from_world, result.num_inliers) &&
+      frame.stereo_points >= options.min_tracking_inliers) {
+    CreateKeyframe(frame, map_frame, feature_landmark);
+    LocalBundleAdjustment(static_cast<int>(keyframes.size()) - 1);
+    CullLandmarks();
+    // The local BA moved the keyframe: continue from its refined pose.
+    last_cam_from_world = map.frames[map_frame].cam_from_world;
+    stats.keyframe = true;
+  }
+  stats.mapping_ms = timer.ElapsedMs();
+  report->frames.push_back(stats);
+  return true;
+}
+
+void StereoOdometry::Impl::UpdateMotion(const Rigid3d& cam_from_world, double timestamp_s) {
+  if (has_last_pose && timestamp_s > last_timestamp_s) {
+    velocity = cam_from_world * last_cam_from_world.Inverse();
+    velocity_dt_s = timestamp_s - last_timestamp_s;
+    velocity_valid = true;
+  }
+  last_cam_from_world = cam_from_world;
+  last_timestamp_s = timestamp_s;
+  has_last_pose = true;
+}
+
+int StereoOdometry::Impl::AddMapFrame(const VoFrameInput& input, const Rigid3d& cam_from_world) {
+  MapFrame map_frame;
+  map_frame.frame_index = input.frame_index;
+  map_frame.timestamp_s = input.timestamp_s;
+  map_frame.cam_from_world = cam_from_world;
+  map_frame.ground = input.ground;
+  if (map_frame.ground.valid) map_frame.ground.normal_in_cam.normalize();
+  map.frames.push_back(map_frame);
+  frame_observations.emplace_back();
+  return static_cast<int>(map.frames.size()) - 1;
+}
+
+void StereoOdometry::Impl::InitializeMap(const Frame& frame, const VoFrameInput& input,
+                                         const Rigid3d& cam_from_world) {
+  const int map_frame = AddMapFrame(input, cam_from_world);
+  CreateKeyframe(frame, map_frame, std::vector<int>(frame.left.size(), -1));
+  has_map = true;
+  last_frame_landmarks.clear();
+  for (int id : keyframes.back().landmark) {
+    if (id >= 0) last_frame_landmarks.push_back(id);
+  }
+  last_cam_from_world = cam_from_world;
+  last_timestamp_s = input.timestamp_s;
+  has_last_pose = true;
+}
+
+std::vector<int> StereoOdometry::Impl::LocalMapLandmarks() {
+  std::vector<int> local_keyframes;
+  if (last_keyframe >= 0) {
+    local_keyframes.push_back(last_keyframe);
+    for (int other : keyframes[last_keyframe].covisible) {
+      if (static_cast<int>(local_keyframes.size()) >= options.local_map_keyframes) break;
+      local_keyframes.push_back(other);
+    }
+  }
+  std::vector<int> result;
+  auto add = [&](int id) {
+    if (id < 0 || !map.landmarks[id].valid) return;
+    Landmark& landmark = landmarks[id];
+    if (landmark.local_map_stamp == frame_counter) return;
+    landmark.local_map_stamp = frame_counter;
+    result.push_back(id);
+  };
+  for (int id : last_frame_landmarks) add(id);
+  for (int keyframe : local_keyframes) {
+    for (int id : keyframes[keyframe].landmark) add(id);
+  }
+  return result;
+}
+
+std::vector<Match> StereoOdometry::Impl::MatchByProjection(const Frame& frame,
+                                                           const std::vector<int>& candidates,
+                                                           const Rigid3d& cam_from_world,
+                                                           double radius_px, bool count_visible) {
+  std::vector<Match> best_for_feature(frame.left.size());
+  const double scale_factor = options.features.scale_factor;
+  for (int id : candidates) {
+    Landmark& landmark = landmarks[id];
+    const Eigen::Vector3d point_in_cam = cam_from_world * map.landmarks[id].point_in_world;
+    if (point_in_cam.z() < 0.05) continue;
+    const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
+    if (projected.x() < 0 || projected.y() < 0 || projected.x() >= rig.width ||
+        projected.y() >= rig.height) {
+      continue;
+    }
+    if (count_visible) ++landmark.visible;
+    const double radius = radius_px * std::pow(scale_factor, landmark.octave);
+    const int gx0 = std::max(0, static_cast<int>((projected.x() - radius) / kGridCellPx));
+    const int gx1 =
+        std::min(frame.grid_cols - 1, static_cast<int>((projected.x() + radius) / kGridCellPx));
+    const int gy0 = std::max(0, static_cast<int>((projected.y() - radius) / kGridCellPx));
+    const int gy1 =
+        std::min(frame.grid_rows - 1, static_cast<int>((projected.y() + radius) / kGridCellPx));
+    int best_distance = 257;
+    int second_distance = 257;
+    int best_feature = -1;
+    const double radius_squared = radius * radius;
+    for (int gy = gy0; gy <= gy1; ++gy) {
+      for (int gx = gx0; gx <= gx1; ++gx) {
+        for (int feature : frame.grid[gy * frame.grid_cols + gx]) {
+          const cv::KeyPoint& keypoint = frame.left.keypoints[feature];
+          if (std::abs(keypoint.octave - landmark.octave) > 1) continue;
+          const double du = keypoint.pt.x - projected.x();
+          const double dv = keypoint.pt.y - projected.y();
+          if (du * du + dv * dv > radius_squared) continue;
+          const float u_right = frame.u_right[feature];
+          if (u_right >= 0.0f && std::fabs(u_right - projected.z()) > radius) continue;
+          const int distance = DescriptorDistance(landmark.descriptor.data(),
+                                                  frame.left.descriptors.ptr<unsigned char>(feature));
+          if (distance < best_distance) {
+            second_distance = best_distance;
+            best_distance = distance;
+            best_feature = feature;
+          } else if (distance < second_distance) {
+            second_distance = distance;
+          }
+        }
+      }
+    }
+    if (best_feature < 0 || best_distance > options.max_match_distance) continue;
+    if (best_distance > options.match_ratio * second_distance) continue;
+    Match& slot = best_for_feature[best_feature];
+    if (slot.landmark < 0 || best_distance < slot.distance) {
+      slot = {best_feature, id, best_distance};
+    }
+  }
+  std::vector<Match> matches;
+  for (const Match& match : best_for_feature) {
+    if (match.landmark >= 0) matches.push_back(match);
+  }
+  return matches;
+}
+
+bool StereoOdometry::Impl::EstimateByPnp(const Frame& frame, const std::vector<int>& candidates,
+                                         Rigid3d* cam_from_world) const {
+  // Descriptor matching without a position prior, best against second best.
+  std::vector<cv::Point3f> object_points;
+  std::vector<cv::Point2f> image_points;
+  std::vector<int> best_for_feature(frame.left.size(), -1);
+  std::vector<int> best_distance(frame.left.size(), 257);
+  for (int id : candidates) {
+    const Landmark& landmark = landmarks[id];
+    int best = 257;
+    int second = 257;
+    int best_feature = -1;
+    for (int feature = 0; feature < frame.left.size(); ++feature) {
+      const int distance = DescriptorDistance(landmark.descriptor.data(),
+                                              frame.left.descriptors.ptr<unsigned char>(feature));
+      if (distance < best) {
+        second = best;
+        best = distance;
+        best_feature = feature;
+      } else if (distance < second) {
+        second = distance;
+      }
+    }
+    if (best_feature < 0 || best > options.max_match_distance - 10 || best > 0.8 * second) continue;
+    if (best < best_distance[best_feature]) {
+      best_distance[best_feature] = best;
+      best_for_feature[best_feature] = id;
+    }
+  }
+  for (int feature = 0; feature < frame.left.size(); ++feature) {
+    const int id = best_for_feature[feature];
+    if (id < 0) continue;
+    const Eigen::Vector3d& point = map.landmarks[id].point_in_world;
+    object_points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
+                               static_cast<float>(point.z()));
+    image_points.push_back(frame.left.keypoints[feature].pt);
+  }
+  if (static_cast<int>(object_points.size()) < std::max(6, options.min_tracking_inliers)) {
+    return false;
+  }
+  const cv::Matx33d camera_matrix(rig.fx, 0, rig.cx, 0, rig.fy, rig.cy, 0, 0, 1);
+  cv::Mat rvec;
+  cv::Mat tvec;
+  std::vector<int> inliers;
+  const bool ok = cv::solvePnPRansac(object_points, image_points, camera_matrix, cv::noArray(),
+                                     rvec, tvec, false, options.pnp_iterations,
+                                     static_cast<float>(options.pnp_reprojection_px), 0.99,
+                                     inliers, cv::SOLVEPNP_EPNP);
+  if (!ok || static_cast<int>(inliers.size()) < options.min_tracking_inliers) return false;
+  cv::Mat rotation_cv;
+  cv::Rodrigues(rvec, rotation_cv);
+  Eigen::Matrix3d rotation;
+  cv::cv2eigen(rotation_cv, rotation);
+  Eigen::Vector3d translation(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  if (!rotation.allFinite() || !translation.allFinite()) return false;
+  *cam_from_world = Rigid3d(Eigen::Quaterniond(rotation), translation);
+  return true;
+}
+
+bool StereoOdometry::Impl::NeedKeyframe(const Rigid3d& cam_from_world, int num_tracked) const {
+  if (last_keyframe < 0) return true;
+  if (frames_since_keyframe >= options.keyframe_max_frames) return true;
+  if (num_tracked < options.keyframe_min_tracked) return true;
+  if (num_tracked < options.keyframe_tracked_ratio * reference_tracked) return true;
+  const Rigid3d& keyframe_pose = map.frames[keyframes[last_keyframe].map_frame].cam_from_world;
+  const Eigen::Vector3d center = cam_from_world.Inverse().translation;
+  const Eigen::Vector3d keyframe_center = keyframe_pose.Inverse().translation;
+  if ((center - keyframe_center).norm() > options.keyframe_max_distance_m) return true;
+  const double angle_deg =
+      RotationAngleBetween(cam_from_world.rotation, keyframe_pose.rotation) * 180.0 / M_PI;
+  return angle_deg > options.keyframe_max_rotation_deg;
+}
+
+void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
+                                          const std::vector<int>& feature_landmark) {
+  const int keyframe_id = static_cast<int>(keyframes.size());
+  keyframes.emplace_back();
+  Keyframe& keyframe = keyframes.back();
+  keyframe.map_frame = map_frame;
+  keyframe.keypoints = frame.left.keypoints;
+  keyframe.descriptors = frame.left.descriptors.clone();
+  keyframe.u_right = frame.u_right;
+  keyframe.landmark = feature_landmark;
+  map.frames[map_frame].is_keyframe = true;
+  const Rigid3d world_from_cam = map.frames[map_frame].cam_from_world.Inverse();
+  const double focal_baseline = rig.fx * rig.baseline_m;
+  int tracked = 0;
+  for (int feature = 0; feature < frame.left.size(); ++feature) {
+    const cv::KeyPoint& keypoint = frame.left.keypoints[feature];
+    int id = keyframe.landmark[feature];
+    if (id >= 0) {
+      ++tracked;
+    } else {
+      const float u_right = frame.u_right[feature];
+      if (u_right < 0.0f) continue;
+      const double disparity = keypoint.pt.x - u_right;
+      if (disparity <= 0.0 || focal_baseline / disparity > options.max_new_landmark_depth_m) {
+        continue;
+      }
+      id = static_cast<int>(landmarks.size());
+      MapLandmark map_landmark;
+      map_landmark.point_in_world =
+          world_from_cam * rig.Backproject(keypoint.pt.x, keypoint.pt.y, disparity);
+      map.landmarks.push_back(map_landmark);
+      landmarks.emplace_back();
+      landmarks.back().created_keyframe = keyframe_id;
+      landmarks.back().visible = 1;
+      landmarks.back().found = 1;
+      recent_landmarks.push_back(id);
+      keyframe.landmark[feature] = id;
+    }
+    Landmark& landmark = landmarks[id];
+    // The newest view's descriptor: appearance drifts slowly along a flight.
+    std::memcpy(landmark.descriptor.data(), frame.left.descriptors.ptr<unsigned char>(feature), 32);
+    landmark.octave = keypoint.octave;
+    landmark.observations.push_back({keyframe_id, feature});
+  }
+  UpdateCovisibility(keyframe_id);
+  last_keyframe = keyframe_id;
+  frames_since_keyframe = 0;
+  // The reference count is taken at the first frame tracked after this keyframe: the
+  // keyframe's own fresh stereo points are not all trackable, so they would set it too high.
+  reference_tracked = 0;
+  (void)tracked;
+
+  const FrameGroundNormal& ground = map.frames[map_frame].ground;
+  if (ground.valid && !normal_initialized) {
+    map.normal_in_world = (world_from_cam.rotation * ground.normal_in_cam).normalized();
+    report->initial_normal_in_world = map.normal_in_world;
+    normal_initialized = true;
+  }
+  if (ground.valid && normal_initialized) ++normal_keyframes;
+  report->num_keyframes = static_cast<int>(keyframes.size());
+}
+
+void StereoOdometry::Impl::UpdateCovisibility(int keyframe_id) {
+  std::map<int, int> shared;
+  for (int id : keyframes[keyframe_id].landmark) {
+    if (id < 0) continue;
+    for (const KeyframeObservation& observation : landmarks[id].observations) {
+      if (observation.keyframe != keyframe_id) ++shared[observation.keyframe];
+    }
+  }
+  std::vector<std::pair<int, int>> ranked;  // (-count, keyframe) sorts most shared first
+  for (const auto& [other, count] : shared) {
+    if (count >= options.min_covisible_landmarks) ranked.emplace_back(-count, other);
+  }
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<int>& covisible = keyframes[keyframe_id].covisible;
+  covisible.clear();
+  for (const auto& [negative_count, other] : ranked) covisible.push_back(other);
+}
+
+void StereoOdometry::Impl::InvalidateLandmark(int id) {
+  if (!map.landmarks[id].valid) return;
+  map.landmarks[id].valid = false;
+  for (const KeyframeObservation& observation : landmarks[id].observations) {
+    keyframes[observation.keyframe].landmark[observation.feature] = -1;
+  }
+  landmarks[id].observations.clear();
+  ++report->num_culled_landmarks;
+}
+
+void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
+  // The window: the newest keyframe and its best covisible ones.
+  std::vector<int> window = {newest};
+  for (int other : keyframes[newest].covisible) {
+    if (static_cast<int>(window.size()) >= options.local_window_keyframes) break;
+    window.push_back(other);
+  }
+  if (window.size() < 2) return;
+  std::vector<char> in_window(keyframes.size(), 0);
+  for (int keyframe : window) in_window[keyframe] = 1;
+
+  std::vector<int> local_landmarks;
+  std::vector<char> taken(landmarks.size(), 0);
+  std::map<int, int> outside_count;  // keyframes outside the window seeing local landmarks
+  for (int keyframe : window) {
+    for (int id : keyframes[keyframe].landmark) {
+      if (id < 0 || taken[id] || !map.landmarks[id].valid) continue;
+      taken[id] = 1;
+      local_landmarks.push_back(id);
+      for (const KeyframeObservation& observation : landmarks[id].observations) {
+        if (!in_window[observation.keyframe]) ++outside_count[observation.keyframe];
+      }
+    }
+  }
+  std::vector<std::pair<int, int>> ranked;
+  for (const auto& [keyframe, count] : outside_count) ranked.emplace_back(-count, keyframe);
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<char> is_fixed(keyframes.size(), 0);
+  std::vector<int> fixed;
+  for (const auto& [negative_count, keyframe] : ranked) {
+    if (static_cast<int>(fixed.size()) >= options.max_fixed_keyframes) break;
+    fixed.push_back(keyframe);
+    is_fixed[keyframe] = 1;
+  }
+  if (fixed.empty()) {
+    // No outer keyframe holds the gauge: hold the oldest of the window.
+    const int oldest = *std::min_element(window.begin(), window.end());
+    fixed.push_back(oldest);
+    is_fixed[oldest] = 1;
+    in_window[oldest] = 0;
+  }
+
+  const bool normal_free = options.normal_weight > 0.0 && normal_initialized && !normal_fixed;
+  const double huber_stereo = std::sqrt(options.chi2_stereo);
+  const double huber_mono = std::sqrt(options.chi2_mono);
+  const double scale_factor = options.features.scale_factor;
+
+  struct Residual {
+    int landmark;
+    int keyframe;
+    int feature;
+  };
+  auto build_and_solve = [&](bool robust, int iterations, std::vector<Residual>* used) {
+    ceres::Problem problem;
+    used->clear();
+    for (int id : local_landmarks) {
+      if (!map.landmarks[id].valid) continue;
+      double* point = map.landmarks[id].point_in_world.data();
+      for (const KeyframeObservation& observation : landmarks[id].observations) {
+        const int keyframe = observation.keyframe;
+        if (!in_window[keyframe] && !is_fixed[keyframe]) continue;
+        const Keyframe& data = keyframes[keyframe];
+        Rigid3d* pose = &map.frames[data.map_frame].cam_from_world;
+        AddPoseParameterBlocks(&problem, pose);
+        const cv::KeyPoint& keypoint = data.keypoints[observation.feature];
+        const float u_right = data.u_right[observation.feature];
+        const double sqrt_weight = PyramidLevelSqrtWeight(keypoint.octave, scale_factor);
+        if (u_right >= 0.0f) {
+          problem.AddResidualBlock(
+              StereoReprojectionCost::Create(
+                  rig, Eigen::Vector3d(keypoint.pt.x, keypoint.pt.y, u_right), sqrt_weight),
+              robust ? new ceres::HuberLoss(huber_stereo) : nullptr, Rotation(pose),
+              Translation(pose), point);
+        } else {
+          problem.AddResidualBlock(
+              MonoReprojectionCost::Create(rig, Eigen::Vector2d(keypoint.pt.x, keypoint.pt.y),
+                                           sqrt_weight),
+              robust ? new ceres::HuberLoss(huber_mono) : nullptr, Rotation(pose),
+              Translation(pose), point);
+        }
+        used->push_back({id, keyframe, observation.feature});
+      }
+    }
+    if (used->empty()) return;
+    if (options.normal_weight > 0.0 && normal_initialized) {
+      AddUnitVectorParameterBlock(&problem, &map.normal_in_world);
+      int normal_terms = 0;
+      for (size_t keyframe = 0; keyframe < keyframes.size(); ++keyframe) {
+        // Window keyframes always; fixed ones only while they still inform n_w.
+        if (!in_window[keyframe] && !(is_fixed[keyframe] && normal_free)) continue;
+        Rigid3d* pose = &map.frames[keyframes[keyframe].map_frame].cam_from_world;
+        if (!problem.HasParameterBlock(Rotation(pose))) continue;
+        const FrameGroundNormal& ground = map.frames[keyframes[keyframe].map_frame].ground;
+        if (!ground.valid) continue;
+        problem.AddResidualBlock(
+            GroundNormalCost::Create(ground.normal_in_cam),
+            new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber),
+                                  options.normal_weight, ceres::TAKE_OWNERSHIP),
+            Rotation(pose), map.normal_in_world.data());
+        ++normal_terms;
+      }
+      if (!normal_free || normal_terms == 0) {
+        problem.SetParameterBlockConstant(map.normal_in_world.data());
+      }
+    }
+    for (size_t keyframe = 0; keyframe < keyframes.size(); ++keyframe) {
+      if (!is_fixed[keyframe]) continue;
+      Rigid3d* pose = &map.frames[keyframes[keyframe].map_frame].cam_from_world;
+      if (problem.HasParameterBlock(Rotation(pose))) SetPoseConstant(&problem, pose);
+    }
+    ceres::Solver::Options solver_options;
+    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+    solver_options.max_num_iterations = iterations;
+    solver_options.num_threads = 1;
+    solver_options.logging_type = ceres::SILENT;
+    solver_options.function_tolerance = 1e-6;
+    ceres::Solver::Summary summary;
+    ceres::Solve(solver_options, &problem, &summary);
+  };
+
+  std::vector<Residual> used;
+  build_and_solve(true, std::max(1, options.local_ba_iterations / 2), &used);
+  // χ² test: drop the observations that do not fit, then solve again without them.
+  int rejected = 0;
+  for (const Residual& residual : used) {
+    if (!map.landmarks[residual.landmark].valid) continue;
+    const Keyframe& data = keyframes[residual.keyframe];
+    const Rigid3d& pose = map.frames[data.map_frame].cam_from_world;
+    const Eigen::Vector3d point_in_cam = pose * map.landmarks[residual.landmark].point_in_world;
+    const cv::KeyPoint& keypoint = data.keypoints[residual.feature];
+    const float u_right = data.u_right[residual.feature];
+    bool outlier = point_in_cam.z() <= 0.05;
+    if (!outlier) {
+      const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
+      const double weight = std::pow(PyramidLevelSqrtWeight(keypoint.octave, scale_factor), 2);
+      double chi2 = weight * (std::pow(projected.x() - keypoint.pt.x, 2) +
+                              std::pow(projected.y() - keypoint.pt.y, 2));
+      if (u_right >= 0.0f) chi2 += weight * std::pow(projected.z() - u_right, 2);
+      outlier = chi2 > (u_right >= 0.0f ? options.chi2_stereo : options.chi2_mono);
+    }
+    if (!outlier) continue;
+    ++rejected;
+    keyframes[residual.keyframe].landmark[residual.feature] = -1;
+    std::vector<KeyframeObservation>& observations = landmarks[residual.landmark].observations;
+    observations.erase(std::remove_if(observations.begin(), observations.end(),
+                                      [&](const KeyframeObservation& o) {
+                                        return o.keyframe == residual.keyframe &&
+                                               o.feature == residual.feature;
+                                      }),
+                       observations.end());
+    if (observations.empty()) InvalidateLandmark(residual.landmark);
+  }
+  report->num_rejected_observations += rejected;
+  build_and_solve(false, options.local_ba_iterations, &used);
+  ++report->num_local_ba;
+  if (normal_initialized && !normal_fixed &&
+      normal_keyframes >= options.normal_window_keyframes) {
+    normal_fixed = true;
+  }
+  report->normal_in_world = map.normal_in_world;
+  report->normal_fixed = normal_fixed;
+}
+
+void StereoOdometry::Impl::CullLandmarks() {
+  const int newest = static_cast<int>(keyframes.size()) - 1;
+  std::vector<int> kept;
+  for (int id : recent_landmarks) {
+    if (!map.landmarks[id].valid) continue;
+    const Landmark& landmark = landmarks[id];
+    const int age = newest - landmark.created_keyframe;
+    if (landmark.visible > 0 &&
+        landmark.found < options.cull_min_found_ratio * landmark.visible) {
+      InvalidateLandmark(id);
+    } else if (age >= 2 && landmark.observations.size() < 2) {
+      InvalidateLandmark(id);
+    } else if (age < 3) {
+      kept.push_back(id);
+    }
+  }
+  recent_landmarks = std::move(kept);
+}
+
+void StereoOdometry::Impl::HandleLoss(const Frame& frame, const VoFrameInput& input,
+                                      TrackingLossReason reason, VoFrameStats* stats) {
+  if (!lost) {
+    lost = true;
+    lost_frames = 0;
+    current_gap = TrackingGap();
+    current_gap.first_frame_index = input.frame_index;
+    current_gap.first_timestamp_s = input.timestamp_s;
+    current_gap.reason = reason;
+    LOG(WARNING) << "VO: tracking lost at frame " << input.frame_index << " ("
+                 << ToString(reason) << ")";
+  }
+  current_gap.last_frame_index = input.frame_index;
+  current_gap.last_timestamp_s = input.timestamp_s;
+  ++lost_frames;
+  if (!has_map) return;
+  // Bridge with the motion model so that a new map continues the old world frame.
+  Rigid3d bridged = last_cam_from_world;
+  const double dt = input.timestamp_s - last_timestamp_s;
+  if (velocity_valid && velocity_dt_s > 0.0 && dt > 0.0) {
+    bridged = ScaleMotion(velocity, dt / velocity_dt_s) * last_cam_from_world;
+  }
+  last_cam_from_world = bridged;
+  last_timestamp_s = input.timestamp_s;
+  if (lost_frames >= options.reinit_after_lost_frames &&
+      frame.stereo_points >= options.min_init_stereo_points) {
+    Timer timer;
+    InitializeMap(frame, input, bridged);
+    ++report->num_reinitializations;
+    CloseGap(true);
+    stats->tracked = true;
+    stats->keyframe = true;
+    stats->mapping_ms = timer.ElapsedMs();
+    LOG(WARNING) << "VO: re-initialised from stereo at frame " << input.frame_index;
+  }
+}
+
+void StereoOdometry::Impl::CloseGap(bool reinitialized) {
+  current_gap.reinitialized = reinitialized;
+  report->gaps.push_back(current_gap);
+  lost = false;
+  lost_frames = 0;
+}
+
+void StereoOdometry::Impl::RebuildMapCache() const {
+  if (!map_dirty) return;
+  map_cache = SparseMap();
+  map_cache.rig = map.rig;
+  map_cache.frames = map.frames;
+  map_cache.normal_in_world = map.normal_in_world;
+  // Compact the landmarks: only valid ones, renumbered.
+  std::vector<int> new_id(map.landmarks.size(), -1);
+  for (size_t id = 0; id < map.landmarks.size(); ++id) {
+    if (!map.landmarks[id].valid) continue;
+    new_id[id] = static_cast<int>(map_cache.landmarks.size());
+    map_cache.landmarks.push_back(map.landmarks[id]);
+  }
+  std::vector<int> keyframe_of_frame(map.frames.size(), -1);
+  for (size_t k = 0; k < keyframes.size(); ++k) keyframe_of_frame[keyframes[k].map_frame] = k;
+  for (size_t frame = 0; frame < map.frames.size(); ++frame) {
+    const int keyframe = keyframe_of_frame[frame];
+    if (keyframe >= 0) {
+      const Keyframe& data = keyframes[keyframe];
+      for (size_t feature = 0; feature < data.landmark.size(); ++feature) {
+        const int id = data.landmark[feature];
+        if (id < 0 || new_id[id] < 0) continue;
+        StereoObservation observation;
+        observation.frame_id = static_cast<int>(frame);
+        observation.landmark_id = new_id[id];
+        observation.octave = data.keypoints[feature].octave;
+        observation.has_right = data.u_right[feature] >= 0.0f;
+        observation.measurement = Eigen::Vector3d(data.keypoints[feature].pt.x,
+                                                  data.keypoints[feature].pt.y,
+                                                  observation.has_right ? data.u_right[feature] : -1.0);
+        map_cache.observations.push_back(observation);
+      }
+    } else {
+      for (const FrameObservation& recorded : frame_observations[frame]) {
+        if (new_id[recorded.landmark] < 0) continue;
+        StereoObservation observation;
+        observation.frame_id = static_cast<int>(frame);
+        observation.landmark_id = new_id[recorded.landmark];
+        observation.octave = recorded.octave;
+        observation.has_right = recorded.has_right;
+        observation.measurement = recorded.measurement;
+        if (!recorded.has_right) observation.measurement.z() = -1.0;
+        map_cache.observations.push_back(observation);
+      }
+    }
+  }
+  map_dirty = false;
+}
+
+nlohmann::ordered_json VoReportToJson(const VoReport& report) {
+  nlohmann::ordered_json j;
+  int tracked = 0;
+  int keyframes = 0;
+  int pnp = 0;
+  std::vector<double> features_ms;
+  std::vector<double> tracking_ms;
+  std::vector<double> frontend_ms;
+  std::vector<double> mapping_ms;
+  for (const VoFrameStats& frame : report.frames) {
+    tracked += frame.tracked;
+    keyframes += frame.keyframe;
+    pnp += frame.used_pnp;
+    features_ms.push_back(frame.features_ms);
+    tracking_ms.push_back(frame.tracking_ms);
+    frontend_ms.push_back(frame.features_ms + frame.tracking_ms);
+    if (frame.keyframe) mapping_ms.push_back(frame.mapping_ms);
+  }
+  j["num_frames"] = report.frames.size();
+  j["num_tracked"] = tracked;
+  j["num_keyframes"] = report.num_keyframes;
+  j["num_pnp"] = pnp;
+  j["num_reinitializations"] = report.num_reinitializations;
+  j["num_local_ba"] = report.num_local_ba;
+  j["num_culled_landmarks"] = report.num_culled_landmarks;
+  j["num_rejected_observations"] = report.num_rejected_observations;
+  j["initial_normal_in_world"] = {report.initial_normal_in_world.x(),
+                                  report.initial_normal_in_world.y(),
+                                  report.initial_normal_in_world.z()};
+  j["normal_in_world"] = {report.normal_in_world.x(), report.normal_in_world.y(),
+                          report.normal_in_world.z()};
+  j["normal_fixed"] = report.normal_fixed;
+  auto stat = [](const std::vector<double>& values) {
+    nlohmann::ordered_json s;
+    s["median"] = Percentile(values, 0.5);
+    s["p95"] = Percentile(values, 0.95);
+    s["max"] = values.empty() ? 0.0 : *std::max_element(values.begin(), values.end());
+    return s;
+  };
+  nlohmann::ordered_json timing;
+  timing["features_ms"] = stat(features_ms);
+  timing["tracking_ms"] = stat(tracking_ms);
+  timing["features_plus_tracking_ms"] = stat(frontend_ms);
+  timing["keyframe_mapping_ms"] = stat(mapping_ms);
+  j["timing"] = timing;
+  nlohmann::ordered_json gaps = nlohmann::ordered_json::array();
+  for (const TrackingGap& gap : report.gaps) {
+    nlohmann::ordered_json g;
+    g["first_frame"] = gap.first_frame_index;
+    g["last_frame"] = gap.last_frame_index;
+    g["first_timestamp_s"] = gap.first_timestamp_s;
+    g["last_timestamp_s"] = gap.last_timestamp_s;
+    g["reason"] = ToString(gap.reason);
+    g["resumed_by"] = gap.reinitialized ? "reinitialization" : "tracking";
+    gaps.push_back(g);
+  }
+  j["gaps"] = gaps;
+  nlohmann::ordered_json frames = nlohmann::ordered_json::array();
+  for (const VoFrameStats& frame : report.frames) {
+    nlohmann::ordered_json f;
+    f["frame"] = frame.frame_index;
+    f["t"] = frame.timestamp_s;
+    f["tracked"] = frame.tracked;
+    f["keyframe"] = frame.keyframe;
+    f["pnp"] = frame.used_pnp;
+    f["normal"] = frame.used_normal;
+    f["features"] = frame.features;
+    f["stereo"] = frame.stereo_points;
+    f["matches"] = frame.matches;
+    f["inliers"] = frame.inliers;
+    f["features_ms"] = frame.features_ms;
+    f["tracking_ms"] = frame.tracking_ms;
+    f["mapping_ms"] = frame.mapping_ms;
+    frames.push_back(f);
+  }
+  j["frames"] = frames;
+  return j;
+}
+
+}  // namespace pavemap

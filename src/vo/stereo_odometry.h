@@ -1,0 +1,128 @@
+#pragma once
+
+// Stereo visual odometry with the ground-normal factor (paper §III-B, III-C). Frames are fed
+// one at a time (streamed); the odometry keeps a sparse map of keyframes and landmarks,
+// tracks each frame against the local map (motion model → projection matching, PnP RANSAC
+// when the prediction is not trusted → pose-only optimisation with λ · normal factor), makes
+// keyframes, and runs a local BA over a covisibility window after each keyframe with n_w
+// optimised during the first Δ keyframes. It never aborts a flight: a frame that cannot be
+// tracked is left out of the trajectory, the gap is recorded, and the map is re-initialised
+// from stereo with the motion model bridging the gap.
+//
+//   StereoOdometry vo(rig, options);
+//   for (...) vo.Track(input);
+//   const SparseMap& map = vo.map();   // frames (keyframes flagged), landmarks, observations
+//   const VoReport& report = vo.report();
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <Eigen/Core>
+#include <array>
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "ba/sparse_map.h"
+#include "core/rigid3d.h"
+#include "core/stereo_rig.h"
+#include "vo/vo_options.h"
+
+namespace pavemap {
+
+// What the VO receives per frame (the pipeline computes the disparity and the ground normal).
+struct VoFrameInput {
+  int frame_index = 0;  // index in the flight's frame list
+  double timestamp_s = 0.0;
+  cv::Mat left_gray;   // CV_8UC1, rectified
+  cv::Mat right_gray;  // CV_8UC1, rectified
+  // Optional dense disparity of the left image (CV_32FC1, <= 0 invalid): a stereo prior.
+  cv::Mat disparity;
+  // The frame's measured ground normal n_k (invalid: no normal factor for this frame).
+  FrameGroundNormal ground;
+};
+
+enum class TrackingLossReason {
+  kTooFewFeatures,  // dark, blurred or textureless frame
+  kTooFewMatches,   // features, but neither projection nor PnP found the map
+  kTooFewInliers,   // matches, but the pose optimisation kept too few
+};
+const char* ToString(TrackingLossReason reason);
+
+// Frames [first_frame_index, last_frame_index] (flight indices) that could not be tracked.
+struct TrackingGap {
+  int first_frame_index = -1;
+  int last_frame_index = -1;
+  double first_timestamp_s = 0.0;
+  double last_timestamp_s = 0.0;
+  TrackingLossReason reason = TrackingLossReason::kTooFewFeatures;
+  // How tracking resumed: re-initialised from stereo (true) or by tracking the old map again.
+  bool reinitialized = false;
+};
+
+struct VoFrameStats {
+  int frame_index = 0;
+  double timestamp_s = 0.0;
+  bool tracked = false;
+  bool keyframe = false;
+  bool used_pnp = false;
+  bool used_normal = false;
+  int features = 0;
+  int stereo_points = 0;
+  int matches = 0;
+  int inliers = 0;
+  // Feature extraction + stereo matching, tracking (matching + pose), local mapping; ms.
+  double features_ms = 0.0;
+  double tracking_ms = 0.0;
+  double mapping_ms = 0.0;
+};
+
+struct VoReport {
+  std::vector<VoFrameStats> frames;
+  std::vector<TrackingGap> gaps;
+  int num_keyframes = 0;
+  int num_landmarks = 0;
+  int num_culled_landmarks = 0;
+  int num_local_ba = 0;
+  int num_reinitializations = 0;
+  int num_rejected_observations = 0;
+  Eigen::Vector3d initial_normal_in_world = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal_in_world = Eigen::Vector3d::Zero();
+  bool normal_fixed = false;
+};
+// Per-frame timings and counts, the gaps, totals, and timing statistics (median, p95).
+nlohmann::ordered_json VoReportToJson(const VoReport& report);
+
+class StereoOdometry {
+ public:
+  // Throws std::invalid_argument when the options or the rig are invalid.
+  StereoOdometry(const StereoRig& rig, const VoOptions& options);
+  ~StereoOdometry();
+  StereoOdometry(const StereoOdometry&) = delete;
+  StereoOdometry& operator=(const StereoOdometry&) = delete;
+
+  // Tracks one frame (frames in time order). Returns true when the frame was tracked (or
+  // started a map). Never throws for bad image content; throws std::invalid_argument for a
+  // wrong image type or size.
+  bool Track(const VoFrameInput& input);
+
+  // The map so far: every tracked frame in time order (keyframes flagged, poses
+  // cam_from_world in the odometry world frame = the first tracked camera), the valid
+  // landmarks, the observations (keyframes always; every tracked frame when
+  // record_frame_observations), the frames' ground normals and n_w.
+  const SparseMap& map() const;
+  const VoReport& report() const { return report_; }
+  const VoOptions& options() const { return options_; }
+
+  // world_from_cam of every tracked frame / of the keyframes, for trajectory.tum/keyframes.tum.
+  std::vector<StampedPose> Trajectory() const;
+  std::vector<StampedPose> KeyframeTrajectory() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  VoOptions options_;
+  VoReport report_;
+};
+
+}  // namespace pavemap

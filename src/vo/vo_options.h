@@ -1,0 +1,95 @@
+#pragma once
+
+// Every option of the stereo VO (JSON section "vo" of the pipeline configuration).
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <string>
+
+#include "features/orb_extractor.h"
+#include "features/stereo_matcher.h"
+
+namespace pavemap {
+
+struct VoOptions {
+  FeatureOptions features;
+  StereoMatchOptions stereo;
+
+  // --- Normal factor (paper Eq. 7–8) ---
+  // λ: weight of the ground-normal residual against the reprojection residuals. 0 turns the
+  // method into the plain stereo VO (the ablation baseline). About 1 / σ_n² for a frame
+  // normal good to σ_n ≈ 0.5°.
+  double normal_weight = 10000.0;
+  // Huber scale of the normal residual (its norm is about the angle in radians).
+  double normal_huber = 0.035;
+  // Δ: n_w is optimised with the first this many keyframes that carry a valid normal, then
+  // held constant.
+  int normal_window_keyframes = 10;
+
+  // --- Tracking ---
+  // χ² rejection thresholds (95 %, 1-px sigma) for stereo (3 dof) and mono (2 dof).
+  double chi2_stereo = 7.815;
+  double chi2_mono = 5.991;
+  // Pose-only optimisation: rounds of (solve, χ² test) and iterations per round.
+  int pose_rounds = 4;
+  int pose_iterations = 10;
+  // Projection search radius around the predicted position, level-0 pixels (× level scale).
+  double search_radius_px = 10.0;
+  // Wider radius used after PnP or when the motion model is not trusted.
+  double wide_search_radius_px = 25.0;
+  // Largest Hamming distance of a landmark/feature match, and the best/second-best ratio.
+  int max_match_distance = 80;
+  double match_ratio = 0.9;
+  // Below this many projection matches the prediction is not trusted and PnP RANSAC runs.
+  int min_matches_without_pnp = 40;
+  // PnP RANSAC (EPnP) reprojection threshold in pixels and iterations.
+  double pnp_reprojection_px = 3.0;
+  int pnp_iterations = 200;
+  // A frame is tracked when at least this many observations pass the χ² test.
+  int min_tracking_inliers = 25;
+  // Stereo points needed to (re-)initialise a map from one frame.
+  int min_init_stereo_points = 60;
+  // After a loss, frames to wait before re-initialising from stereo (tracking against the
+  // old map with the motion-model bridge is tried first).
+  int reinit_after_lost_frames = 2;
+  // Keyframes whose landmarks make up the local map tracked against.
+  int local_map_keyframes = 8;
+
+  // --- Keyframes ---
+  // A new keyframe when the tracked landmarks fall below this share of the reference
+  // keyframe's, or after this many frames / metres / degrees since the last keyframe.
+  double keyframe_tracked_ratio = 0.75;
+  int keyframe_max_frames = 15;
+  double keyframe_max_distance_m = 0.5;
+  double keyframe_max_rotation_deg = 10.0;
+  // ... or when fewer landmarks than this are tracked.
+  int keyframe_min_tracked = 120;
+  // New landmarks only from stereo points closer than this (their depth is known).
+  double max_new_landmark_depth_m = 30.0;
+
+  // --- Local mapping ---
+  // Keyframes optimised jointly (the newest plus its best covisible ones); keyframes outside
+  // the window that see the window's landmarks are held fixed (at most max_fixed_keyframes).
+  int local_window_keyframes = 6;
+  int max_fixed_keyframes = 10;
+  // Two keyframes are covisible when they share at least this many landmarks.
+  int min_covisible_landmarks = 15;
+  // Solver iterations of the two local-BA passes (before / after removing χ² outliers).
+  int local_ba_iterations = 8;
+  // Landmark culling: drop a landmark found in less than this share of the frames that
+  // should have seen it, or seen by a single keyframe after two more were made.
+  double cull_min_found_ratio = 0.25;
+
+  // Keep every tracked frame's inlier observations in the map (the full BA re-estimates
+  // non-keyframe poses from them); keyframe observations are always kept.
+  bool record_frame_observations = true;
+
+  // Throws std::invalid_argument naming the field.
+  void Check() const;
+};
+
+nlohmann::ordered_json VoOptionsToJson(const VoOptions& options);
+// `context` names the source for messages, e.g. "config.json: section 'vo'".
+void VoOptionsFromJson(const nlohmann::json& json, const std::string& context, VoOptions* options);
+
+}  // namespace pavemap

@@ -1,0 +1,120 @@
+#include "features/stereo_matcher.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "features/textured_plane_world.h"
+
+namespace pavemap {
+namespace {
+
+struct DisparityErrors {
+  int matched = 0;
+  double median = 0.0;
+  double p95 = 0.0;
+  int wrong = 0;  // error above 1 px
+};
+
+DisparityErrors Evaluate(const FeatureSet& left, const std::vector<float>& u_right,
+                         const cv::Mat& truth) {
+  std::vector<double> errors;
+  DisparityErrors result;
+  for (int i = 0; i < left.size(); ++i) {
+    if (u_right[i] < 0) continue;
+    const cv::Point2f p = left.keypoints[i].pt;
+    const double true_disparity = truth.at<float>(cvRound(p.y), cvRound(p.x));
+    errors.push_back(std::fabs(p.x - u_right[i] - true_disparity));
+  }
+  result.matched = static_cast<int>(errors.size());
+  if (errors.empty()) return result;
+  std::sort(errors.begin(), errors.end());
+  result.median = errors[errors.size() / 2];
+  result.p95 = errors[errors.size() * 95 / 100];
+  result.wrong = static_cast<int>(std::count_if(errors.begin(), errors.end(),
+                                                [](double e) { return e > 1.0; }));
+  return result;
+}
+
+class StereoMatcherTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    testing::TexturedPlaneWorld world(rig_, 11);
+    // Tilted so that the disparity varies across the image (4.5 to 9 px).
+    const Rigid3d cam_from_scene = testing::NadirCamFromScene(0.3, -0.2, 3.2, 6.0, -8.0, 20.0);
+    cv::Mat left_image;
+    cv::Mat right_image;
+    world.Render(cam_from_scene, &left_image, &right_image);
+    truth_ = world.TrueDisparity(cam_from_scene);
+    OrbExtractor extractor{FeatureOptions{}};
+    extractor.Extract(left_image, &left_);
+    extractor.Extract(right_image, &right_);
+  }
+  StereoRig rig_;
+  FeatureSet left_;
+  FeatureSet right_;
+  cv::Mat truth_;
+};
+
+TEST_F(StereoMatcherTest, SubpixelDisparityWithoutPrior) {
+  std::vector<float> u_right;
+  const StereoMatchStats stats =
+      MatchStereo(left_, right_, cv::Mat(), rig_, StereoMatchOptions{}, &u_right);
+  const DisparityErrors errors = Evaluate(left_, u_right, truth_);
+  EXPECT_EQ(errors.matched, stats.accepted);
+  EXPECT_GT(errors.matched, 0.5 * left_.size());
+  EXPECT_LT(errors.median, 0.1);
+  EXPECT_LT(errors.p95, 0.35);
+  EXPECT_LT(errors.wrong, 0.01 * errors.matched + 1);
+}
+
+TEST_F(StereoMatcherTest, DisparityPriorAddsMatchesWithoutLosingAccuracy) {
+  std::vector<float> without;
+  const StereoMatchStats plain =
+      MatchStereo(left_, right_, cv::Mat(), rig_, StereoMatchOptions{}, &without);
+  // A coarse prior (rounded to 1 px, like a poor dense matcher) with holes.
+  cv::Mat prior = truth_.clone();
+  for (int v = 0; v < prior.rows; ++v) {
+    for (int u = 0; u < prior.cols; ++u) {
+      float& d = prior.at<float>(v, u);
+      d = ((u / 40 + v / 40) % 5 == 0) ? 0.0f : std::round(d);
+    }
+  }
+  std::vector<float> with;
+  const StereoMatchStats guided =
+      MatchStereo(left_, right_, prior, rig_, StereoMatchOptions{}, &with);
+  EXPECT_GT(guided.accepted, plain.accepted);
+  EXPECT_GT(guided.prior_matches, 0);
+  const DisparityErrors errors = Evaluate(left_, with, truth_);
+  EXPECT_LT(errors.median, 0.1);
+  EXPECT_LT(errors.p95, 0.35);
+}
+
+TEST_F(StereoMatcherTest, WrongPriorRejectsRatherThanInvents) {
+  // A prior 5 px off everywhere: matches must stay near the prior's window or be dropped,
+  // never land at the prior.
+  cv::Mat prior = truth_ + 5.0f;
+  std::vector<float> u_right;
+  MatchStereo(left_, right_, prior, rig_, StereoMatchOptions{}, &u_right);
+  const DisparityErrors errors = Evaluate(left_, u_right, truth_);
+  EXPECT_LT(errors.matched, 0.05 * left_.size());
+}
+
+TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
+  StereoRig rig;
+  cv::Mat black(rig.height, rig.width, CV_8UC1, cv::Scalar(0));
+  OrbExtractor extractor{FeatureOptions{}};
+  FeatureSet left;
+  FeatureSet right;
+  extractor.Extract(black, &left);
+  extractor.Extract(black, &right);
+  std::vector<float> u_right;
+  const StereoMatchStats stats = MatchStereo(left, right, cv::Mat(), rig, StereoMatchOptions{},
+                                             &u_right);
+  EXPECT_EQ(left.size(), 0);
+  EXPECT_EQ(stats.accepted, 0);
+}
+
+}  // namespace
+}  // namespace pavemap

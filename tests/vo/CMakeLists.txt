@@ -1,0 +1,6 @@
+pavemap_add_test(NAME pose_optimizer_test
+  SRCS pose_optimizer_test.cc
+  LINK_LIBS GTest::gtest_main pavemap_vo)
+pavemap_add_test(NAME stereo_odometry_test
+  SRCS stereo_odometry_test.cc ../features/textured_plane_world.cc
+  LINK_LIBS GTest::gtest_main pavemap_vo opencv_imgproc nlohmann_json::nlohmann_json)

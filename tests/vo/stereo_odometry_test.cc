@@ -1,0 +1,215 @@
+#include "vo/stereo_odometry.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "core/error.h"
+#include "features/textured_plane_world.h"
+
+namespace pavemap {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct PoseErrors {
+  double max_position_m = 0.0;
+  double max_rotation_deg = 0.0;
+};
+
+// A flight over the textured plane, with the true ground normal per frame (optionally noisy).
+class SyntheticFlight {
+ public:
+  SyntheticFlight(int num_frames, unsigned seed, double altitude_m = 3.0, double speed_m_s = 2.5)
+      : world_(rig_, seed), poses_(testing::MakeStraightFlight(num_frames, altitude_m, speed_m_s,
+                                                               30.0, seed)) {}
+
+  VoFrameInput Frame(int k, double normal_noise_deg = 0.0, unsigned noise_seed = 0) const {
+    VoFrameInput input;
+    input.frame_index = k;
+    input.timestamp_s = k / 30.0;
+    world_.Render(poses_[k], &input.left_gray, &input.right_gray, 1.0, 100 + k);
+    input.ground.valid = true;
+    Eigen::Vector3d normal = testing::TexturedPlaneWorld::NormalInCam(poses_[k]);
+    if (normal_noise_deg > 0.0) {
+      std::mt19937 rng(noise_seed * 1000 + k);
+      std::normal_distribution<double> noise(0.0, normal_noise_deg * kDeg);
+      normal = (Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitY()) * normal);
+    }
+    input.ground.normal_in_cam = normal;
+    input.ground.distance_m = 3.0;
+    return input;
+  }
+
+  // Compares the VO's trajectory (odometry world = first tracked camera) with the truth.
+  PoseErrors Compare(const StereoOdometry& vo, int first_tracked = 0) const {
+    PoseErrors errors;
+    for (const MapFrame& frame : vo.map().frames) {
+      const Rigid3d truth =
+          testing::CamFromFirstCam(poses_[frame.frame_index], poses_[first_tracked]);
+      const double position = (frame.cam_from_world.Inverse().translation -
+                               truth.Inverse().translation).norm();
+      const double rotation =
+          RotationAngleBetween(frame.cam_from_world.rotation, truth.rotation) / kDeg;
+      errors.max_position_m = std::max(errors.max_position_m, position);
+      errors.max_rotation_deg = std::max(errors.max_rotation_deg, rotation);
+    }
+    return errors;
+  }
+
+  const StereoRig& rig() const { return rig_; }
+  const std::vector<Rigid3d>& poses() const { return poses_; }
+
+ private:
+  StereoRig rig_;
+  testing::TexturedPlaneWorld world_;
+  std::vector<Rigid3d> poses_;
+};
+
+TEST(StereoOdometryTest, TwoFramesRecoverTheKnownMotion) {
+  SyntheticFlight flight(2, 5);
+  StereoOdometry vo(flight.rig(), VoOptions{});
+  EXPECT_TRUE(vo.Track(flight.Frame(0)));
+  EXPECT_TRUE(vo.Track(flight.Frame(1)));
+  ASSERT_EQ(vo.map().frames.size(), 2u);
+  EXPECT_TRUE(vo.map().frames[0].is_keyframe);
+  // The first camera defines the world frame.
+  EXPECT_LT(vo.map().frames[0].cam_from_world.translation.norm(), 1e-12);
+  const PoseErrors errors = flight.Compare(vo);
+  EXPECT_LT(errors.max_position_m, 0.01);
+  EXPECT_LT(errors.max_rotation_deg, 0.1);
+  EXPECT_GT(vo.report().frames[1].inliers, 200);
+}
+
+TEST(StereoOdometryTest, TenFramesRecoverTheKnownPoses) {
+  SyntheticFlight flight(10, 9);
+  StereoOdometry vo(flight.rig(), VoOptions{});
+  for (int k = 0; k < 10; ++k) EXPECT_TRUE(vo.Track(flight.Frame(k))) << k;
+  ASSERT_EQ(vo.map().frames.size(), 10u);
+  EXPECT_TRUE(vo.report().gaps.empty());
+  const PoseErrors errors = flight.Compare(vo);
+  EXPECT_LT(errors.max_position_m, 0.015);
+  EXPECT_LT(errors.max_rotation_deg, 0.15);
+  // The map is consistent: every observation refers to a frame and a landmark.
+  const SparseMap& map = vo.map();
+  EXPECT_GT(map.landmarks.size(), 200u);
+  for (const StereoObservation& observation : map.observations) {
+    ASSERT_GE(observation.frame_id, 0);
+    ASSERT_LT(observation.frame_id, static_cast<int>(map.frames.size()));
+    ASSERT_GE(observation.landmark_id, 0);
+    ASSERT_LT(observation.landmark_id, static_cast<int>(map.landmarks.size()));
+  }
+  EXPECT_EQ(vo.Trajectory().size(), 10u);
+  EXPECT_GE(vo.KeyframeTrajectory().size(), 1u);
+}
+
+TEST(StereoOdometryTest, GlobalNormalConvergesToAKnownTilt) {
+  // The first camera is tilted 6° from nadir, so n_w (in the first camera's frame) is tilted
+  // by that much from (0, 0, -1). Frame normals carry 0.5° noise; n_w estimated over the first
+  // Δ keyframes must land closer to the truth than the first frame's noisy normal.
+  const int num_frames = 45;
+  SyntheticFlight flight(num_frames, 21);
+  VoOptions options;
+  options.keyframe_max_frames = 3;  // many keyframes quickly
+  options.normal_window_keyframes = 10;
+  StereoOdometry vo(flight.rig(), options);
+  for (int k = 0; k < num_frames; ++k) vo.Track(flight.Frame(k, 0.5, 3));
+  const Eigen::Vector3d truth =
+      testing::TexturedPlaneWorld::NormalInCam(flight.poses()[0]);  // world = first camera
+  const VoReport& report = vo.report();
+  EXPECT_TRUE(report.normal_fixed);
+  const double initial_error =
+      std::acos(std::min(1.0, report.initial_normal_in_world.dot(truth))) / kDeg;
+  const double final_error = std::acos(std::min(1.0, report.normal_in_world.dot(truth))) / kDeg;
+  EXPECT_LT(final_error, 0.3) << "initial " << initial_error;
+  EXPECT_LT(final_error, initial_error);
+}
+
+TEST(StereoOdometryTest, BlackFrameInTheMiddleIsAGapAndTrackingResumes) {
+  const int num_frames = 24;
+  SyntheticFlight flight(num_frames, 13);
+  StereoOdometry vo(flight.rig(), VoOptions{});
+  for (int k = 0; k < num_frames; ++k) {
+    VoFrameInput input = flight.Frame(k);
+    if (k == 12) {
+      input.left_gray.setTo(0);
+      input.right_gray.setTo(0);
+      input.ground.valid = false;
+    }
+    const bool tracked = vo.Track(input);
+    EXPECT_EQ(tracked, k != 12) << k;
+  }
+  const VoReport& report = vo.report();
+  ASSERT_EQ(report.gaps.size(), 1u);
+  EXPECT_EQ(report.gaps[0].first_frame_index, 12);
+  EXPECT_EQ(report.gaps[0].last_frame_index, 12);
+  EXPECT_EQ(report.gaps[0].reason, TrackingLossReason::kTooFewFeatures);
+  EXPECT_EQ(vo.map().frames.size(), static_cast<size_t>(num_frames - 1));
+  const PoseErrors errors = flight.Compare(vo);
+  EXPECT_LT(errors.max_position_m, 0.03);
+  EXPECT_LT(errors.max_rotation_deg, 0.3);
+  const nlohmann::ordered_json json = VoReportToJson(report);
+  EXPECT_EQ(json["gaps"].size(), 1u);
+  EXPECT_EQ(json["gaps"][0]["reason"], "too_few_features");
+  EXPECT_EQ(json["frames"].size(), static_cast<size_t>(num_frames));
+}
+
+TEST(StereoOdometryTest, LongBlackoutReinitialisesAndBridgesTheGap) {
+  // Ten dark frames: the old map is out of view when the images return, so the VO must
+  // re-initialise from stereo, with the motion model carrying the world frame across.
+  const int num_frames = 40;
+  SyntheticFlight flight(num_frames, 17);
+  VoOptions options;
+  StereoOdometry vo(flight.rig(), options);
+  for (int k = 0; k < num_frames; ++k) {
+    VoFrameInput input = flight.Frame(k);
+    if (k >= 15 && k < 25) {
+      input.left_gray.setTo(0);
+      input.right_gray.setTo(0);
+    }
+    vo.Track(input);
+  }
+  const VoReport& report = vo.report();
+  ASSERT_EQ(report.gaps.size(), 1u);
+  EXPECT_EQ(report.gaps[0].first_frame_index, 15);
+  EXPECT_GE(report.gaps[0].last_frame_index, 24);
+  EXPECT_EQ(report.frames.size(), static_cast<size_t>(num_frames));
+  // Every frame after the gap is tracked, and the bridge keeps the world frame: the error
+  // grows by about the motion-model extrapolation error, not arbitrarily.
+  EXPECT_TRUE(report.frames.back().tracked);
+  const PoseErrors errors = flight.Compare(vo);
+  EXPECT_LT(errors.max_position_m, 0.5);
+}
+
+TEST(StereoOdometryTest, RejectsWrongImageType) {
+  StereoRig rig;
+  StereoOdometry vo(rig, VoOptions{});
+  VoFrameInput input;
+  input.left_gray = cv::Mat(rig.height, rig.width, CV_8UC3);
+  input.right_gray = cv::Mat(rig.height, rig.width, CV_8UC3);
+  EXPECT_THROW(vo.Track(input), std::invalid_argument);
+}
+
+TEST(VoOptionsTest, JsonRoundTripAndErrors) {
+  VoOptions options;
+  options.normal_weight = 0.0;
+  options.features.max_features = 900;
+  options.stereo.prior_window_px = 1.5;
+  VoOptions read;
+  VoOptionsFromJson(nlohmann::json::parse(VoOptionsToJson(options).dump()), "test", &read);
+  EXPECT_EQ(read.normal_weight, 0.0);
+  EXPECT_EQ(read.features.max_features, 900);
+  EXPECT_EQ(read.stereo.prior_window_px, 1.5);
+  EXPECT_EQ(VoOptionsToJson(read).dump(), VoOptionsToJson(options).dump());
+  EXPECT_THROW(VoOptionsFromJson({{"normal_wieght", 1.0}}, "cfg.json: section 'vo'", &read),
+               InputError);
+  EXPECT_THROW(VoOptionsFromJson({{"features", {{"levels", 3}}}}, "cfg", &read), InputError);
+  options.normal_weight = -1.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace pavemap
