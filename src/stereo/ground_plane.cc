@@ -1,0 +1,452 @@
+#include "stereo/ground_plane.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <sstream>
+
+namespace pavemap {
+namespace {
+
+// Fewer samples than this cannot tell a plane from noise.
+constexpr int kMinSamples = 50;
+
+std::string Format(const char* what, double value, const char* bound_name, double bound) {
+  std::ostringstream text;
+  text.precision(3);
+  text << what << " " << value << " " << bound_name << " " << bound;
+  return text.str();
+}
+
+// Least squares disparity = a*u + b*v + c over the selected samples, solved by SVD on
+// coordinates centred on their mean (the raw u^2 terms would make the system ill conditioned).
+bool SolveDisparityPlane(const std::vector<DisparitySample>& samples,
+                         const std::vector<int>& selected, Eigen::Vector3d* coefficients) {
+  if (selected.size() < 3) return false;
+  double mean_u = 0.0, mean_v = 0.0;
+  for (int i : selected) {
+    mean_u += samples[i].u;
+    mean_v += samples[i].v;
+  }
+  mean_u /= selected.size();
+  mean_v /= selected.size();
+  Eigen::MatrixXd design(selected.size(), 3);
+  Eigen::VectorXd rhs(selected.size());
+  for (size_t k = 0; k < selected.size(); ++k) {
+    const DisparitySample& s = samples[selected[k]];
+    design(k, 0) = s.u - mean_u;
+    design(k, 1) = s.v - mean_v;
+    design(k, 2) = 1.0;
+    rhs(k) = s.disparity;
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(design, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  if (svd.singularValues()(2) < 1e-9 * svd.singularValues()(0)) return false;
+  const Eigen::Vector3d centred = svd.solve(rhs);
+  *coefficients = Eigen::Vector3d(centred(0), centred(1),
+                                  centred(2) - centred(0) * mean_u - centred(1) * mean_v);
+  return coefficients->allFinite();
+}
+
+// Plane through three points as (unit normal, offset) with n . X + offset = 0.
+bool PlaneThroughPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                        const Eigen::Vector3d& c, Eigen::Vector3d* normal, double* offset) {
+  const Eigen::Vector3d cross = (b - a).cross(c - a);
+  const double norm = cross.norm();
+  if (!(norm > 1e-12)) return false;
+  *normal = cross / norm;
+  *offset = -normal->dot(a);
+  return true;
+}
+
+// Orients n . X + d = 0 so that n points toward the origin (the camera): d > 0.
+void OrientTowardCamera(Eigen::Vector3d* normal, double* offset) {
+  if (*offset < 0.0) {
+    *normal = -*normal;
+    *offset = -*offset;
+  }
+}
+
+float Bilinear(const cv::Mat& image, float x, float y) {
+  const int x0 = static_cast<int>(x);
+  const int y0 = static_cast<int>(y);
+  const float fx = x - x0;
+  const float fy = y - y0;
+  const float* row0 = image.ptr<float>(y0);
+  const float* row1 = image.ptr<float>(y0 + 1);
+  return (1.0f - fy) * ((1.0f - fx) * row0[x0] + fx * row0[x0 + 1]) +
+         fy * ((1.0f - fx) * row1[x0] + fx * row1[x0 + 1]);
+}
+
+void ComputeMetricResiduals(const std::vector<DisparitySample>& samples,
+                            const std::vector<int>& inliers, const StereoRig& rig,
+                            GroundPlane* plane) {
+  double sum_m = 0.0, sum_px = 0.0;
+  const Eigen::Vector3d& k = plane->disparity_coefficients;
+  for (int i : inliers) {
+    const DisparitySample& s = samples[i];
+    const Eigen::Vector3d point = rig.Backproject(s.u, s.v, s.disparity);
+    const double distance = plane->SignedDistance(point);
+    const double residual_px = s.disparity - (k(0) * s.u + k(1) * s.v + k(2));
+    sum_m += distance * distance;
+    sum_px += residual_px * residual_px;
+  }
+  const double n = std::max<size_t>(1, inliers.size());
+  plane->rms_m = std::sqrt(sum_m / n);
+  plane->rms_px = std::sqrt(sum_px / n);
+}
+
+}  // namespace
+
+bool PlaneFromDisparityCoefficients(const Eigen::Vector3d& coefficients, const StereoRig& rig,
+                                    Eigen::Vector3d* normal_in_cam, double* distance_m) {
+  // disparity = (f*b/dist) * (n_away . ray(u, v)) with n_away the normal pointing away from
+  // the camera; m below is (f*b/dist) * n_away.
+  const Eigen::Vector3d m(coefficients(0) * rig.fx, coefficients(1) * rig.fy,
+                          coefficients(2) + coefficients(0) * rig.cx + coefficients(1) * rig.cy);
+  const double norm = m.norm();
+  if (!(norm > 1e-12) || !m.allFinite()) return false;
+  *normal_in_cam = -m / norm;
+  *distance_m = rig.fx * rig.baseline_m / norm;
+  return true;
+}
+
+Eigen::Vector3d DisparityCoefficientsFromPlane(const Eigen::Vector3d& normal_in_cam,
+                                               double distance_m, const StereoRig& rig) {
+  const Eigen::Vector3d m = -normal_in_cam * (rig.fx * rig.baseline_m / distance_m);
+  const double a = m(0) / rig.fx;
+  const double b = m(1) / rig.fy;
+  return Eigen::Vector3d(a, b, m(2) - a * rig.cx - b * rig.cy);
+}
+
+std::vector<DisparitySample> SampleDisparity(const cv::Mat& disparity, int stride) {
+  CV_Assert(disparity.type() == CV_32FC1 && stride >= 1);
+  std::vector<DisparitySample> samples;
+  samples.reserve((disparity.rows / stride + 1) * (disparity.cols / stride + 1));
+  for (int v = stride / 2; v < disparity.rows; v += stride) {
+    const float* row = disparity.ptr<float>(v);
+    for (int u = stride / 2; u < disparity.cols; u += stride) {
+      if (row[u] > 0.0f) samples.push_back({static_cast<float>(u), static_cast<float>(v), row[u]});
+    }
+  }
+  return samples;
+}
+
+GroundPlane FitGroundPlane(const std::vector<DisparitySample>& samples, const StereoRig& rig,
+                           const StereoOptions& options, double valid_ratio) {
+  GroundPlane plane;
+  plane.valid_ratio = valid_ratio;
+  plane.num_samples = static_cast<int>(samples.size());
+  if (plane.num_samples < kMinSamples) {
+    plane.invalid_reason = "too few valid disparities (" + std::to_string(plane.num_samples) +
+                           " samples)";
+    return plane;
+  }
+
+  // Back-projected points, used by the metric fit and for the reported metric residuals.
+  const bool metric = options.plane_space == PlaneFitSpace::kMetric;
+  std::vector<Eigen::Vector3d> points;
+  if (metric) {
+    points.reserve(samples.size());
+    for (const DisparitySample& s : samples) points.push_back(rig.Backproject(s.u, s.v, s.disparity));
+  }
+
+  std::mt19937 random(static_cast<unsigned>(options.ransac_seed));
+  std::uniform_int_distribution<int> pick(0, plane.num_samples - 1);
+  const double threshold = options.ransac_threshold;
+  int best_count = -1;
+  Eigen::Vector3d best_model = Eigen::Vector3d::Zero();  // coefficients, or normal
+  double best_offset = 0.0;
+  for (int iteration = 0; iteration < options.ransac_iterations; ++iteration) {
+    const int i0 = pick(random), i1 = pick(random), i2 = pick(random);
+    if (i0 == i1 || i1 == i2 || i0 == i2) continue;
+    Eigen::Vector3d model;
+    double offset = 0.0;
+    if (metric) {
+      if (!PlaneThroughPoints(points[i0], points[i1], points[i2], &model, &offset)) continue;
+    } else {
+      Eigen::Matrix3d a;
+      Eigen::Vector3d d;
+      const int ids[3] = {i0, i1, i2};
+      for (int r = 0; r < 3; ++r) {
+        a.row(r) << samples[ids[r]].u, samples[ids[r]].v, 1.0;
+        d(r) = samples[ids[r]].disparity;
+      }
+      const Eigen::FullPivLU<Eigen::Matrix3d> lu(a);
+      if (!lu.isInvertible()) continue;
+      model = lu.solve(d);
+    }
+    int count = 0;
+    for (int i = 0; i < plane.num_samples; ++i) {
+      const double residual =
+          metric ? model.dot(points[i]) + offset
+                 : samples[i].disparity - (model(0) * samples[i].u + model(1) * samples[i].v + model(2));
+      if (std::abs(residual) < threshold) ++count;
+    }
+    if (count > best_count) {
+      best_count = count;
+      best_model = model;
+      best_offset = offset;
+    }
+  }
+  if (best_count < 3) {
+    plane.invalid_reason = "RANSAC found no plane";
+    return plane;
+  }
+
+  // Least-squares refinement on the inliers; twice, since the refined plane can gain or lose
+  // a few borderline inliers.
+  std::vector<int> inliers;
+  for (int round = 0; round < 3; ++round) {
+    inliers.clear();
+    for (int i = 0; i < plane.num_samples; ++i) {
+      const double residual =
+          metric ? best_model.dot(points[i]) + best_offset
+                 : samples[i].disparity -
+                       (best_model(0) * samples[i].u + best_model(1) * samples[i].v + best_model(2));
+      if (std::abs(residual) < threshold) inliers.push_back(i);
+    }
+    if (round == 2) break;
+    if (metric) {
+      Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+      for (int i : inliers) centroid += points[i];
+      centroid /= std::max<size_t>(1, inliers.size());
+      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      for (int i : inliers) scatter += (points[i] - centroid) * (points[i] - centroid).transpose();
+      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(scatter, Eigen::ComputeFullU);
+      best_model = svd.matrixU().col(2);
+      best_offset = -best_model.dot(centroid);
+    } else if (!SolveDisparityPlane(samples, inliers, &best_model)) {
+      break;
+    }
+  }
+
+  plane.num_inliers = static_cast<int>(inliers.size());
+  plane.inlier_ratio = static_cast<double>(plane.num_inliers) / plane.num_samples;
+  if (metric) {
+    OrientTowardCamera(&best_model, &best_offset);
+    plane.normal_in_cam = best_model;
+    plane.distance_m = best_offset;
+    if (!(plane.distance_m > 0.0)) {
+      plane.invalid_reason = "plane passes through the camera";
+      return plane;
+    }
+    plane.disparity_coefficients = DisparityCoefficientsFromPlane(best_model, best_offset, rig);
+  } else {
+    plane.disparity_coefficients = best_model;
+    if (!PlaneFromDisparityCoefficients(best_model, rig, &plane.normal_in_cam,
+                                        &plane.distance_m)) {
+      plane.invalid_reason = "degenerate disparity plane";
+      return plane;
+    }
+  }
+  ComputeMetricResiduals(samples, inliers, rig, &plane);
+
+  if (valid_ratio < options.min_valid_ratio) {
+    plane.invalid_reason = Format("valid-pixel ratio", valid_ratio, "below", options.min_valid_ratio);
+  } else if (plane.inlier_ratio < options.min_inlier_ratio) {
+    plane.invalid_reason = Format("scene not planar enough: inlier ratio", plane.inlier_ratio,
+                                  "below", options.min_inlier_ratio);
+  } else if (plane.rms_px > options.max_rms_px) {
+    plane.invalid_reason =
+        Format("plane residual RMS (px)", plane.rms_px, "above", options.max_rms_px);
+  } else {
+    plane.valid = true;
+  }
+  return plane;
+}
+
+GroundPlane FitGroundPlaneToPoints(const std::vector<Eigen::Vector3d>& points_in_cam,
+                                   const StereoOptions& options) {
+  GroundPlane plane;
+  const int n = static_cast<int>(points_in_cam.size());
+  plane.num_samples = n;
+  plane.valid_ratio = 1.0;
+  if (n < kMinSamples) {
+    plane.invalid_reason = "too few points (" + std::to_string(n) + ")";
+    return plane;
+  }
+  std::mt19937 random(static_cast<unsigned>(options.ransac_seed));
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  int best_count = -1;
+  Eigen::Vector3d best_normal(0, 0, -1);
+  double best_offset = 0.0;
+  for (int iteration = 0; iteration < options.ransac_iterations; ++iteration) {
+    Eigen::Vector3d normal;
+    double offset = 0.0;
+    if (!PlaneThroughPoints(points_in_cam[pick(random)], points_in_cam[pick(random)],
+                            points_in_cam[pick(random)], &normal, &offset)) {
+      continue;
+    }
+    int count = 0;
+    for (const Eigen::Vector3d& p : points_in_cam) {
+      if (std::abs(normal.dot(p) + offset) < options.ransac_threshold) ++count;
+    }
+    if (count > best_count) {
+      best_count = count;
+      best_normal = normal;
+      best_offset = offset;
+    }
+  }
+  if (best_count < 3) {
+    plane.invalid_reason = "RANSAC found no plane";
+    return plane;
+  }
+  std::vector<int> inliers;
+  for (int round = 0; round < 3; ++round) {
+    inliers.clear();
+    for (int i = 0; i < n; ++i) {
+      if (std::abs(best_normal.dot(points_in_cam[i]) + best_offset) < options.ransac_threshold) {
+        inliers.push_back(i);
+      }
+    }
+    if (round == 2) break;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (int i : inliers) centroid += points_in_cam[i];
+    centroid /= std::max<size_t>(1, inliers.size());
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    for (int i : inliers) {
+      const Eigen::Vector3d q = points_in_cam[i] - centroid;
+      scatter += q * q.transpose();
+    }
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(scatter, Eigen::ComputeFullU);
+    best_normal = svd.matrixU().col(2);
+    best_offset = -best_normal.dot(centroid);
+  }
+  OrientTowardCamera(&best_normal, &best_offset);
+  plane.normal_in_cam = best_normal;
+  plane.distance_m = best_offset;
+  plane.num_inliers = static_cast<int>(inliers.size());
+  plane.inlier_ratio = static_cast<double>(plane.num_inliers) / n;
+  double sum = 0.0;
+  for (int i : inliers) sum += std::pow(plane.SignedDistance(points_in_cam[i]), 2);
+  plane.rms_m = std::sqrt(sum / std::max<size_t>(1, inliers.size()));
+  if (plane.inlier_ratio < options.min_inlier_ratio) {
+    plane.invalid_reason = Format("scene not planar enough: inlier ratio", plane.inlier_ratio,
+                                  "below", options.min_inlier_ratio);
+  } else {
+    plane.valid = true;
+  }
+  return plane;
+}
+
+bool RefinePlanePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                            const cv::Mat& disparity_hint, int hint_scale, const StereoRig& rig,
+                            const StereoOptions& options, GroundPlane* plane) {
+  if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
+  CV_Assert(disparity_hint.type() == CV_32FC1 && hint_scale >= 1);
+  // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
+  cv::Mat left, right, gradient_right;
+  left_gray.convertTo(left, CV_32F);
+  right_gray.convertTo(right, CV_32F);
+  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
+  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
+  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
+  cv::Mat gradient_left;
+  cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
+
+  Eigen::Vector3d coefficients = DisparityCoefficientsFromPlane(plane->normal_in_cam,
+                                                                plane->distance_m, rig);
+  // Pixels: a grid over the left image, textured along x, and agreeing with the plane.
+  struct Pixel {
+    float u, v, intensity;
+  };
+  std::vector<Pixel> pixels;
+  const int stride = std::max(1, options.plane_sample_stride * options.plane_downsample);
+  // Pixels of `rig`; a metric fit has no pixel threshold, so one pixel is used.
+  const double agree_px =
+      options.plane_space == PlaneFitSpace::kDisparity ? options.ransac_threshold : 1.0;
+  constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
+  for (int v = 2; v < left.rows - 2; v += stride) {
+    const int hv = std::min(v / hint_scale, disparity_hint.rows - 1);
+    for (int u = 2; u < left.cols - 2; u += stride) {
+      if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
+      const float hint = disparity_hint.at<float>(hv, std::min(u / hint_scale, disparity_hint.cols - 1));
+      if (!(hint > 0.0f)) continue;
+      const double expected = coefficients(0) * u + coefficients(1) * v + coefficients(2);
+      if (std::abs(hint * hint_scale - expected) > agree_px) continue;
+      pixels.push_back({static_cast<float>(u), static_cast<float>(v), left.at<float>(v, u)});
+    }
+  }
+  if (pixels.size() < 200) return false;
+
+  double gain = 1.0, bias = 0.0;
+  double scale = -1.0;  // robust residual scale, fixed after the first iteration
+  double initial_cost = -1.0, cost = 0.0;
+  const Eigen::Vector3d start = coefficients;
+  std::vector<float> residuals;
+  for (int iteration = 0; iteration < options.photometric_iterations; ++iteration) {
+    Eigen::Matrix<double, 5, 5> hessian = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> gradient = Eigen::Matrix<double, 5, 1>::Zero();
+    residuals.clear();
+    std::vector<std::pair<Eigen::Matrix<double, 5, 1>, double>> terms;
+    terms.reserve(pixels.size());
+    for (const Pixel& p : pixels) {
+      const double d = coefficients(0) * p.u + coefficients(1) * p.v + coefficients(2);
+      const float x = static_cast<float>(p.u - d);
+      if (!(x >= 0.0f && x < right.cols - 1)) continue;
+      const float value = Bilinear(right, x, p.v);
+      const float slope = Bilinear(gradient_right, x, p.v);
+      const double r = gain * value + bias - p.intensity;
+      Eigen::Matrix<double, 5, 1> j;
+      j << -gain * slope * p.u, -gain * slope * p.v, -gain * slope, value, 1.0;
+      terms.emplace_back(j, r);
+      residuals.push_back(static_cast<float>(std::abs(r)));
+    }
+    if (terms.size() < 100) return false;
+    if (scale < 0.0) {
+      std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
+      scale = std::max(0.5, 1.4826 * residuals[residuals.size() / 2]);
+    }
+    const double huber = 1.345 * scale;
+    cost = 0.0;
+    for (const auto& [j, r] : terms) {
+      const double w = std::abs(r) <= huber ? 1.0 : huber / std::abs(r);
+      cost += std::abs(r) <= huber ? 0.5 * r * r : huber * (std::abs(r) - 0.5 * huber);
+      hessian += w * j * j.transpose();
+      gradient += w * j * r;
+    }
+    cost /= terms.size();
+    if (initial_cost < 0.0) initial_cost = cost;
+    const Eigen::Matrix<double, 5, 1> step = -hessian.ldlt().solve(gradient);
+    if (!step.allFinite()) return false;
+    coefficients += step.head<3>();
+    gain += step(3);
+    bias += step(4);
+    if (std::abs(step(2)) + std::abs(step(0)) * rig.width + std::abs(step(1)) * rig.height < 1e-4) {
+      break;
+    }
+  }
+  // Accept only a small, cost-reducing correction of the SGBM plane: a large jump means the
+  // alignment slid into a neighbouring texture period.
+  const double corner_change =
+      std::abs(coefficients(2) - start(2)) + std::abs(coefficients(0) - start(0)) * rig.width +
+      std::abs(coefficients(1) - start(1)) * rig.height;
+  if (!(cost <= initial_cost) || corner_change > 2.0 * options.ransac_threshold + 0.5) return false;
+  Eigen::Vector3d normal;
+  double distance = 0.0;
+  if (!PlaneFromDisparityCoefficients(coefficients, rig, &normal, &distance)) return false;
+  plane->normal_in_cam = normal;
+  plane->distance_m = distance;
+  plane->disparity_coefficients = coefficients;
+  return true;
+}
+
+StereoRig DownsampleRig(const StereoRig& rig, int factor) {
+  StereoRig small = rig;
+  if (factor <= 1) return small;
+  small.width = rig.width / factor;
+  small.height = rig.height / factor;
+  small.fx = rig.fx / factor;
+  small.fy = rig.fy / factor;
+  // Pixel j of the small image averages full pixels factor*j .. factor*j + factor - 1.
+  small.cx = (rig.cx - 0.5 * (factor - 1)) / factor;
+  small.cy = (rig.cy - 0.5 * (factor - 1)) / factor;
+  return small;
+}
+
+}  // namespace pavemap

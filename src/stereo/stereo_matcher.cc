@@ -1,0 +1,343 @@
+#include "stereo/stereo_matcher.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/disparity_filter.hpp>
+
+namespace pavemap {
+namespace {
+
+int ToOpenCvMode(SgbmMode mode) {
+  switch (mode) {
+    case SgbmMode::kSgbm:
+      return cv::StereoSGBM::MODE_SGBM;
+    case SgbmMode::kHh:
+      return cv::StereoSGBM::MODE_HH;
+    case SgbmMode::kSgbm3Way:
+      return cv::StereoSGBM::MODE_SGBM_3WAY;
+    case SgbmMode::kHh4:
+      return cv::StereoSGBM::MODE_HH4;
+  }
+  return cv::StereoSGBM::MODE_SGBM_3WAY;
+}
+
+// Unnormalised box sum over a (2r+1)^2 window; outside the image counts as zero.
+cv::Mat BoxSum(const cv::Mat& image, int radius) {
+  cv::Mat sum;
+  cv::boxFilter(image, sum, CV_64F, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1),
+                false, cv::BORDER_CONSTANT);
+  return sum;
+}
+
+// The crop of `image` to a multiple of `factor` and its INTER_AREA reduction.
+cv::Mat Downsample(const cv::Mat& image, int factor) {
+  if (factor <= 1) return image;
+  const cv::Mat cropped =
+      image(cv::Rect(0, 0, image.cols / factor * factor, image.rows / factor * factor));
+  cv::Mat small;
+  cv::resize(cropped, small, cv::Size(cropped.cols / factor, cropped.rows / factor), 0, 0,
+             cv::INTER_AREA);
+  return small;
+}
+
+}  // namespace
+
+StereoMatcher::StereoMatcher(const StereoRig& rig, const StereoOptions& options)
+    : rig_(rig), options_(options) {
+  rig_.Check();
+  options_.Check();
+  options_.DisparityRange(rig_, &min_disparity_, &num_disparities_);
+}
+
+std::string StereoMatcher::PreparePair(const cv::Mat& left, const cv::Mat& right,
+                                       cv::Mat* left_gray, cv::Mat* right_gray) const {
+  if (left.empty() || right.empty()) return "empty image";
+  if (left.size() != right.size()) {
+    return "left and right images differ in size (" + std::to_string(left.cols) + "x" +
+           std::to_string(left.rows) + " vs " + std::to_string(right.cols) + "x" +
+           std::to_string(right.rows) + ")";
+  }
+  if (left.cols != rig_.width || left.rows != rig_.height) {
+    return "image size " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
+           " does not match the calibration (" + std::to_string(rig_.width) + "x" +
+           std::to_string(rig_.height) + ")";
+  }
+  if (left.depth() != CV_8U || right.depth() != CV_8U) return "expected 8-bit images";
+  const auto to_gray = [](const cv::Mat& image, cv::Mat* gray) {
+    if (image.channels() == 1) {
+      *gray = image;
+    } else if (image.channels() == 3) {
+      cv::cvtColor(image, *gray, cv::COLOR_BGR2GRAY);
+    } else if (image.channels() == 4) {
+      cv::cvtColor(image, *gray, cv::COLOR_BGRA2GRAY);
+    } else {
+      return false;
+    }
+    return true;
+  };
+  if (!to_gray(left, left_gray) || !to_gray(right, right_gray)) {
+    return "expected gray, BGR or BGRA images";
+  }
+  return "";
+}
+
+std::string StereoMatcher::CheckPair(const cv::Mat& left, const cv::Mat& right) const {
+  cv::Mat left_gray, right_gray;
+  return PreparePair(left, right, &left_gray, &right_gray);
+}
+
+cv::Mat StereoMatcher::ComputeDisparity(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                        int downsample) const {
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
+  int min_disparity = min_disparity_;
+  int num_disparities = num_disparities_;
+  if (downsample > 1) {
+    if (options_.num_disparities > 0) {
+      min_disparity = options_.min_disparity / downsample;
+      num_disparities = std::max(16, (options_.num_disparities / downsample + 15) / 16 * 16);
+    } else {
+      options_.DisparityRange(DownsampleRig(rig_, downsample), &min_disparity, &num_disparities);
+    }
+  }
+  const int block = options_.block_size;
+  // Speckles are filtered below with sub-pixel range resolution, so SGBM's own filter is off.
+  cv::Ptr<cv::StereoSGBM> sgbm = cv::StereoSGBM::create(
+      min_disparity, num_disparities, block, options_.p1_factor * block * block,
+      options_.p2_factor * block * block, options_.disp12_max_diff, options_.pre_filter_cap,
+      options_.uniqueness_ratio, 0, 0, ToOpenCvMode(options_.mode));
+  cv::Mat raw;  // CV_16S, disparity * 16, (min_disparity - 1) * 16 where invalid
+  sgbm->compute(left_gray, right_gray, raw);
+  const int invalid_raw = (min_disparity - 1) * 16;
+  if (options_.wls_filter) {
+    cv::Ptr<cv::StereoMatcher> right_matcher = cv::ximgproc::createRightMatcher(sgbm);
+    cv::Mat right_raw;
+    right_matcher->compute(right_gray, left_gray, right_raw);
+    cv::Ptr<cv::ximgproc::DisparityWLSFilter> wls =
+        cv::ximgproc::createDisparityWLSFilter(sgbm);
+    wls->setLambda(options_.wls_lambda);
+    wls->setSigmaColor(options_.wls_sigma_color);
+    cv::Mat filtered;
+    wls->filter(raw, left_gray, filtered, right_raw);
+    raw = filtered;
+  }
+  if (options_.speckle_window_size > 0) {
+    cv::filterSpeckles(raw, invalid_raw, options_.speckle_window_size,
+                       std::max(1, static_cast<int>(std::lround(16.0 * options_.speckle_range_px))));
+  }
+  cv::Mat disparity(raw.size(), CV_32F);
+  const int first_valid = std::max(1, min_disparity * 16);
+  for (int v = 0; v < raw.rows; ++v) {
+    const int16_t* in = raw.ptr<int16_t>(v);
+    float* out = disparity.ptr<float>(v);
+    for (int u = 0; u < raw.cols; ++u) {
+      out[u] = in[u] >= first_valid ? in[u] * (1.0f / 16.0f) : 0.0f;
+    }
+  }
+  return disparity;
+}
+
+FrameStereo StereoMatcher::Compute(const cv::Mat& left, const cv::Mat& right,
+                                   const StereoOutputs& outputs) const {
+  FrameStereo result;
+  cv::Mat left_gray, right_gray;
+  result.failure = PreparePair(left, right, &left_gray, &right_gray);
+  if (result.failure.empty()) {
+    try {
+      result.disparity = ComputeDisparity(left_gray, right_gray, 1);
+    } catch (const cv::Exception& error) {
+      result.failure = std::string("matching failed: ") + error.what();
+    }
+  }
+  if (!result.failure.empty()) {
+    result.plane.invalid_reason = result.failure;
+    return result;
+  }
+  result.ok = true;
+  result.valid_ratio = ValidRatio(result.disparity);
+  result.confidence =
+      DisparityConfidence(result.disparity, options_.confidence_radius, options_.confidence_sigma_px);
+  if (outputs.depth) result.depth = DepthFromDisparity(result.disparity, rig_);
+  if (outputs.points) result.points = PointsFromDisparity(result.disparity, rig_);
+  if (outputs.normals) {
+    result.normals = NormalMapFromDisparity(result.disparity, rig_, options_.normal_radius,
+                                            options_.normal_min_valid_fraction);
+  }
+  if (outputs.plane) {
+    const int stride = options_.plane_sample_stride * options_.plane_downsample;
+    result.plane = FitGroundPlane(SampleDisparity(result.disparity, stride), rig_, options_,
+                                  result.valid_ratio);
+    if (result.plane.valid && options_.plane_photometric_refinement) {
+      RefinePlanePhotometric(left_gray, right_gray, result.disparity, 1, rig_, options_,
+                             &result.plane);
+    }
+  }
+  return result;
+}
+
+GroundPlane StereoMatcher::ComputeGroundPlane(const cv::Mat& left, const cv::Mat& right) const {
+  GroundPlane plane;
+  cv::Mat left_gray, right_gray;
+  plane.invalid_reason = PreparePair(left, right, &left_gray, &right_gray);
+  if (!plane.invalid_reason.empty()) return plane;
+  const int factor = options_.plane_downsample;
+  const StereoRig small_rig = DownsampleRig(rig_, factor);
+  cv::Mat disparity;
+  try {
+    disparity = ComputeDisparity(Downsample(left_gray, factor), Downsample(right_gray, factor),
+                                 factor);
+  } catch (const cv::Exception& error) {
+    plane.invalid_reason = std::string("matching failed: ") + error.what();
+    return plane;
+  }
+  plane = FitGroundPlane(SampleDisparity(disparity, options_.plane_sample_stride), small_rig,
+                         options_, ValidRatio(disparity));
+  if (plane.valid && options_.plane_photometric_refinement) {
+    // The agreement threshold of the refinement is in full-resolution pixels.
+    StereoOptions full_options = options_;
+    if (options_.plane_space == PlaneFitSpace::kDisparity) full_options.ransac_threshold *= factor;
+    RefinePlanePhotometric(left_gray, right_gray, disparity, factor, rig_, full_options, &plane);
+  }
+  plane.disparity_coefficients =
+      DisparityCoefficientsFromPlane(plane.normal_in_cam, plane.distance_m, rig_);
+  return plane;
+}
+
+double ValidRatio(const cv::Mat& disparity) {
+  if (disparity.empty()) return 0.0;
+  return static_cast<double>(cv::countNonZero(disparity > 0.0f)) / disparity.total();
+}
+
+cv::Mat DisparityConfidence(const cv::Mat& disparity, int radius, double sigma_px) {
+  CV_Assert(disparity.type() == CV_32FC1);
+  cv::Mat valid, value, square;
+  const cv::Mat mask = disparity > 0.0f;
+  mask.convertTo(valid, CV_64F, 1.0 / 255.0);
+  disparity.convertTo(value, CV_64F);
+  value = value.mul(valid);
+  square = value.mul(value);
+  const cv::Mat count = BoxSum(valid, radius);
+  const cv::Mat sum = BoxSum(value, radius);
+  const cv::Mat sum_square = BoxSum(square, radius);
+  const double window = (2.0 * radius + 1) * (2.0 * radius + 1);
+  const double inverse_two_sigma2 = 1.0 / (2.0 * sigma_px * sigma_px);
+  cv::Mat confidence(disparity.size(), CV_32F, cv::Scalar(0));
+  cv::parallel_for_(cv::Range(0, disparity.rows), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const float* d = disparity.ptr<float>(v);
+      const double* n = count.ptr<double>(v);
+      const double* s = sum.ptr<double>(v);
+      const double* s2 = sum_square.ptr<double>(v);
+      float* out = confidence.ptr<float>(v);
+      for (int u = 0; u < disparity.cols; ++u) {
+        if (!(d[u] > 0.0f) || n[u] < 2.0) continue;
+        const double mean = s[u] / n[u];
+        const double variance = std::max(0.0, s2[u] / n[u] - mean * mean);
+        out[u] = static_cast<float>(n[u] / window * std::exp(-variance * inverse_two_sigma2));
+      }
+    }
+  });
+  return confidence;
+}
+
+cv::Mat DepthFromDisparity(const cv::Mat& disparity, const StereoRig& rig) {
+  CV_Assert(disparity.type() == CV_32FC1);
+  cv::Mat depth(disparity.size(), CV_32F, cv::Scalar(0));
+  const float focal_baseline = static_cast<float>(rig.fx * rig.baseline_m);
+  for (int v = 0; v < disparity.rows; ++v) {
+    const float* d = disparity.ptr<float>(v);
+    float* z = depth.ptr<float>(v);
+    for (int u = 0; u < disparity.cols; ++u) {
+      if (d[u] > 0.0f) z[u] = focal_baseline / d[u];
+    }
+  }
+  return depth;
+}
+
+cv::Mat PointsFromDisparity(const cv::Mat& disparity, const StereoRig& rig) {
+  CV_Assert(disparity.type() == CV_32FC1);
+  cv::Mat points(disparity.size(), CV_32FC3, cv::Scalar::all(0));
+  const double focal_baseline = rig.fx * rig.baseline_m;
+  for (int v = 0; v < disparity.rows; ++v) {
+    const float* d = disparity.ptr<float>(v);
+    cv::Vec3f* out = points.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < disparity.cols; ++u) {
+      if (!(d[u] > 0.0f)) continue;
+      const double z = focal_baseline / d[u];
+      out[u] = cv::Vec3f(static_cast<float>((u - rig.cx) * z / rig.fx),
+                         static_cast<float>((v - rig.cy) * z / rig.fy), static_cast<float>(z));
+    }
+  }
+  return points;
+}
+
+cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, int radius,
+                               double min_valid_fraction) {
+  CV_Assert(disparity.type() == CV_32FC1 && radius >= 1);
+  const int rows = disparity.rows, cols = disparity.cols;
+  // Per-pixel moments of the valid samples; absolute coordinates in double precision, centred
+  // per window below (the cancellation costs < 1e-9 relative at these image sizes).
+  cv::Mat w(rows, cols, CV_64F), wu(rows, cols, CV_64F), wv(rows, cols, CV_64F),
+      wd(rows, cols, CV_64F), wuu(rows, cols, CV_64F), wuv(rows, cols, CV_64F),
+      wvv(rows, cols, CV_64F), wud(rows, cols, CV_64F), wvd(rows, cols, CV_64F);
+  for (int v = 0; v < rows; ++v) {
+    const float* d = disparity.ptr<float>(v);
+    for (int u = 0; u < cols; ++u) {
+      const double valid = d[u] > 0.0f ? 1.0 : 0.0;
+      const double value = valid * d[u];
+      w.at<double>(v, u) = valid;
+      wu.at<double>(v, u) = valid * u;
+      wv.at<double>(v, u) = valid * v;
+      wd.at<double>(v, u) = value;
+      wuu.at<double>(v, u) = valid * u * u;
+      wuv.at<double>(v, u) = valid * u * v;
+      wvv.at<double>(v, u) = valid * v * v;
+      wud.at<double>(v, u) = value * u;
+      wvd.at<double>(v, u) = value * v;
+    }
+  }
+  const cv::Mat s1 = BoxSum(w, radius), su = BoxSum(wu, radius), sv = BoxSum(wv, radius),
+                sd = BoxSum(wd, radius), suu = BoxSum(wuu, radius), suv = BoxSum(wuv, radius),
+                svv = BoxSum(wvv, radius), sud = BoxSum(wud, radius), svd = BoxSum(wvd, radius);
+  const double min_count =
+      std::max(3.0, min_valid_fraction * (2.0 * radius + 1) * (2.0 * radius + 1));
+  cv::Mat normals(rows, cols, CV_32FC3, cv::Scalar::all(0));
+  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
+    for (int v = range.start; v < range.end; ++v) {
+      const float* d = disparity.ptr<float>(v);
+      cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
+      for (int u = 0; u < cols; ++u) {
+        const double n = s1.at<double>(v, u);
+        if (!(d[u] > 0.0f) || n < min_count) continue;
+        // Moments about the window centre (u, v).
+        const double cu = su.at<double>(v, u) - u * n;
+        const double cv_ = sv.at<double>(v, u) - v * n;
+        const double cuu = suu.at<double>(v, u) - 2.0 * u * su.at<double>(v, u) + u * u * n;
+        const double cvv = svv.at<double>(v, u) - 2.0 * v * sv.at<double>(v, u) + v * v * n;
+        const double cuv = suv.at<double>(v, u) - u * sv.at<double>(v, u) -
+                           v * su.at<double>(v, u) + u * v * n;
+        const double sd_ = sd.at<double>(v, u);
+        const double cud = sud.at<double>(v, u) - u * sd_;
+        const double cvd = svd.at<double>(v, u) - v * sd_;
+        Eigen::Matrix3d normal_matrix;
+        normal_matrix << cuu, cuv, cu, cuv, cvv, cv_, cu, cv_, n;
+        const double det = normal_matrix.determinant();
+        if (!(std::abs(det) > 1e-6 * n * n * n)) continue;
+        const Eigen::Vector3d abc = normal_matrix.inverse() * Eigen::Vector3d(cud, cvd, sd_);
+        // Disparity a*du + b*dv + c0 around (u, v); m ~ plane normal away from the camera.
+        const Eigen::Vector3d m(abc(0) * rig.fx, abc(1) * rig.fy,
+                                abc(2) - abc(0) * (u - rig.cx) - abc(1) * (v - rig.cy));
+        const double norm = m.norm();
+        if (!(norm > 0.0) || !(abc(2) > 0.0)) continue;
+        out[u] = cv::Vec3f(static_cast<float>(-m(0) / norm), static_cast<float>(-m(1) / norm),
+                           static_cast<float>(-m(2) / norm));
+      }
+    }
+  });
+  return normals;
+}
+
+}  // namespace pavemap

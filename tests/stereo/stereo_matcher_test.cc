@@ -1,0 +1,179 @@
+#include "stereo/stereo_matcher.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <opencv2/imgproc.hpp>
+
+#include "stereo/plane_pair_renderer.h"
+
+namespace pavemap {
+namespace {
+
+using testing::AngleDeg;
+using testing::RenderPlanePair;
+using testing::TiltedNormal;
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return -1.0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+class StereoMatcherTest : public ::testing::Test {
+ protected:
+  // One tilted plane at 3 m for the whole suite (rendering takes a fraction of a second).
+  static void SetUpTestSuite() {
+    pair_ = new testing::PlanePair(RenderPlanePair(StereoRig(), kNormal(), 3.0, 3));
+  }
+  static void TearDownTestSuite() { delete pair_; }
+  static Eigen::Vector3d kNormal() { return TiltedNormal(12.0, -8.0); }
+  static testing::PlanePair* pair_;
+};
+testing::PlanePair* StereoMatcherTest::pair_ = nullptr;
+
+TEST_F(StereoMatcherTest, DisparityRangeFollowsDepthRange) {
+  StereoOptions options;
+  options.min_depth_m = 2.0;
+  options.max_depth_m = 10.0;
+  const StereoMatcher matcher(StereoRig(), options);
+  // fx*b = 21.25: 2 m -> 10.6 px, 10 m -> 2.1 px.
+  EXPECT_LE(matcher.min_disparity(), 2);
+  EXPECT_GE(matcher.min_disparity() + matcher.num_disparities(), 11);
+  EXPECT_EQ(matcher.num_disparities(), 16);
+  options.num_disparities = 64;
+  options.min_disparity = 80;
+  const StereoMatcher explicit_range(StereoRig(), options);
+  EXPECT_EQ(explicit_range.min_disparity(), 80);
+  EXPECT_EQ(explicit_range.num_disparities(), 64);
+}
+
+// Disparity of a rendered plane against its closed-form truth.
+TEST_F(StereoMatcherTest, DisparityMatchesTruthOnTexturedPlane) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  const FrameStereo stereo = matcher.Compute(pair_->left, pair_->right);
+  ASSERT_TRUE(stereo.ok) << stereo.failure;
+  ASSERT_EQ(stereo.disparity.type(), CV_32FC1);
+  std::vector<double> errors;
+  int bad = 0;
+  for (int v = 0; v < stereo.disparity.rows; ++v) {
+    for (int u = 0; u < stereo.disparity.cols; ++u) {
+      const float d = stereo.disparity.at<float>(v, u);
+      if (d <= 0.0f) continue;
+      const double error = std::abs(d - pair_->true_disparity.at<float>(v, u));
+      errors.push_back(error);
+      if (error > 1.0) ++bad;
+    }
+  }
+  EXPECT_GT(stereo.valid_ratio, 0.85);
+  EXPECT_LT(Median(errors), 0.15);
+  EXPECT_LT(static_cast<double>(bad) / errors.size(), 0.01);
+  // Confidence is in [0, 1], zero exactly where the disparity is invalid.
+  double min_value = 0.0, max_value = 0.0;
+  cv::minMaxLoc(stereo.confidence, &min_value, &max_value);
+  EXPECT_GE(min_value, 0.0);
+  EXPECT_LE(max_value, 1.0);
+  EXPECT_EQ(cv::countNonZero((stereo.disparity <= 0.0f) & (stereo.confidence > 0.0f)), 0);
+  EXPECT_GT(cv::mean(stereo.confidence, stereo.disparity > 0.0f)[0], 0.5);
+}
+
+TEST_F(StereoMatcherTest, NormalMapOfTiltedPlane) {
+  StereoOutputs outputs;
+  outputs.normals = true;
+  outputs.depth = true;
+  outputs.points = true;
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  const FrameStereo stereo = matcher.Compute(pair_->left, pair_->right, outputs);
+  ASSERT_TRUE(stereo.ok);
+  ASSERT_EQ(stereo.normals.type(), CV_32FC3);
+  std::vector<double> angles;
+  for (int v = 0; v < stereo.normals.rows; ++v) {
+    for (int u = 0; u < stereo.normals.cols; ++u) {
+      const cv::Vec3f n = stereo.normals.at<cv::Vec3f>(v, u);
+      if (n == cv::Vec3f(0, 0, 0)) continue;
+      ASSERT_NEAR(cv::norm(n), 1.0, 1e-4);
+      angles.push_back(AngleDeg(Eigen::Vector3d(n[0], n[1], n[2]), kNormal()));
+    }
+  }
+  EXPECT_GT(angles.size(), 0.8 * stereo.normals.total());
+  // A 31x31 window at 7 px disparity: per-pixel normals within a few degrees.
+  EXPECT_LT(Median(angles), 12.0);
+  // Depth and points agree with the disparity, and points lie on the plane.
+  const int u = 400, v = 200;
+  const float d = stereo.disparity.at<float>(v, u);
+  ASSERT_GT(d, 0.0f);
+  EXPECT_NEAR(stereo.depth.at<float>(v, u), StereoRig().DepthFromDisparity(d), 1e-4);
+  const cv::Vec3f p = stereo.points.at<cv::Vec3f>(v, u);
+  EXPECT_NEAR(kNormal().dot(Eigen::Vector3d(p[0], p[1], p[2])) + 3.0, 0.0, 0.1);
+}
+
+// The per-frame ground normal: fast path (half resolution + photometric refinement) and the
+// full-resolution fit, both against the true normal; the target is < 0.5 degrees at 3 m.
+TEST_F(StereoMatcherTest, GroundPlaneRecoversTrueNormal) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  const GroundPlane fast = matcher.ComputeGroundPlane(pair_->left, pair_->right);
+  ASSERT_TRUE(fast.valid) << fast.invalid_reason;
+  EXPECT_LT(AngleDeg(fast.normal_in_cam, kNormal()), 0.5);
+  EXPECT_NEAR(fast.distance_m, 3.0, 0.03);
+  EXPECT_GT(fast.inlier_ratio, 0.9);
+
+  const FrameStereo full = matcher.Compute(pair_->left, pair_->right);
+  ASSERT_TRUE(full.plane.valid) << full.plane.invalid_reason;
+  EXPECT_LT(AngleDeg(full.plane.normal_in_cam, kNormal()), 0.5);
+}
+
+TEST_F(StereoMatcherTest, ColorInputGivesSameDisparityAsGray) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  cv::Mat left_color, right_color;
+  cv::cvtColor(pair_->left, left_color, cv::COLOR_GRAY2BGR);
+  cv::cvtColor(pair_->right, right_color, cv::COLOR_GRAY2BGR);
+  const cv::Mat gray = matcher.ComputeDisparity(pair_->left, pair_->right);
+  const FrameStereo color = matcher.Compute(left_color, right_color);
+  ASSERT_TRUE(color.ok);
+  EXPECT_EQ(cv::norm(gray, color.disparity, cv::NORM_INF), 0.0);
+}
+
+// Bad frames: never an exception, an invalid plane with the reason.
+TEST(StereoMatcherInvalidTest, BadFramesGiveInvalidPlane) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  const cv::Mat good(449, 824, CV_8UC1, cv::Scalar(100));
+  const cv::Mat small(100, 100, CV_8UC1, cv::Scalar(100));
+  const cv::Mat wide(449, 824, CV_16UC1, cv::Scalar(100));
+
+  const FrameStereo empty = matcher.Compute(cv::Mat(), good);
+  EXPECT_FALSE(empty.ok);
+  EXPECT_FALSE(empty.plane.valid);
+  EXPECT_NE(empty.failure.find("empty"), std::string::npos);
+
+  const FrameStereo mismatch = matcher.Compute(good, small);
+  EXPECT_FALSE(mismatch.ok);
+  EXPECT_NE(mismatch.failure.find("differ in size"), std::string::npos);
+
+  const GroundPlane wrong_size = matcher.ComputeGroundPlane(small, small);
+  EXPECT_FALSE(wrong_size.valid);
+  EXPECT_NE(wrong_size.invalid_reason.find("calibration"), std::string::npos);
+
+  EXPECT_FALSE(matcher.Compute(wide, wide).ok);
+  EXPECT_FALSE(matcher.CheckPair(wide, wide).empty());
+
+  // A textureless pair can be matched but yields no ground plane.
+  const GroundPlane flat = matcher.ComputeGroundPlane(good, good);
+  EXPECT_FALSE(flat.valid);
+  EXPECT_FALSE(flat.invalid_reason.empty());
+}
+
+TEST(StereoMatcherInvalidTest, BadOptionsAreRejected) {
+  StereoOptions options;
+  options.block_size = 4;
+  EXPECT_THROW(StereoMatcher(StereoRig{}, options), std::invalid_argument);
+  options = StereoOptions();
+  options.num_disparities = 20;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options = StereoOptions();
+  options.min_depth_m = 5.0;
+  options.max_depth_m = 4.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace pavemap
