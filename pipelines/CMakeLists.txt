@@ -1,13 +1,16 @@
 pavemap_add_library(NAME pavemap_pipelines
   SRCS
     pipeline_config.cc
+    batch.cc
     reconstruct.cc
+    stage_cache.cc
   PUBLIC_LINK_LIBS pavemap_io pavemap_geo pavemap_synth)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
   main.cc
   cli_common.cc
+  command_batch.cc
   command_reconstruct.cc
   command_synth.cc)
 target_compile_options(pavemap PRIVATE -Wall -Wextra -Werror)

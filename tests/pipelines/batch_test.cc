@@ -1,0 +1,172 @@
+#include "pipelines/batch.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/error.h"
+#include "io/json_file.h"
+#include "pipelines/reconstruct.h"
+#include "support/test_support.h"
+
+namespace pavemap {
+namespace {
+namespace fs = std::filesystem;
+using testing::TempDir;
+using testing::WriteTextFile;
+
+// A tiny but valid pavemap-layout flight of `frames` noise frames (the batch machinery only;
+// the end-to-end tests use synthetic flights).
+void MakeTinyFlight(const std::string& dir, int frames) {
+  WriteTextFile(dir + "/calibration.json",
+                R"({"camera_model":"pinhole","image_width":64,"image_height":48,)"
+                R"("fx":50.0,"fy":50.0,"cx":31.5,"cy":23.5,"baseline_m":0.05})");
+  std::string list = "timestamp_s,left,right\n";
+  cv::RNG rng(7);
+  fs::create_directories(dir + "/left");
+  fs::create_directories(dir + "/right");
+  for (int i = 0; i < frames; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", i);
+    cv::Mat image(48, 64, CV_8UC1);
+    rng.fill(image, cv::RNG::UNIFORM, 0, 255);
+    cv::imwrite(dir + "/left/" + name, image);
+    cv::imwrite(dir + "/right/" + name, image);
+    list += std::to_string(i / 30.0) + ",left/" + name + ",right/" + name + "\n";
+  }
+  WriteTextFile(dir + "/frames.csv", list);
+}
+
+BatchOptions TestBatchOptions(const std::string& root, const std::string& out) {
+  BatchOptions options;
+  options.root_dir = root;
+  options.output_dir = out;
+  options.pavemap_binary = testing::PavemapBinary();
+  options.threads_per_flight = 1;
+  return options;
+}
+
+const nlohmann::json* FindUnit(const nlohmann::json& report, const std::string& name) {
+  for (const nlohmann::json& unit : report["units"]) {
+    if (unit["name"] == name) return &unit;
+  }
+  return nullptr;
+}
+
+TEST(DiscoverFlightsTest, FindsNestedFlightsSortedAndSkipsHiddenAndOutput) {
+  TempDir dir;
+  MakeTinyFlight(dir.File("root/b_flight"), 1);
+  MakeTinyFlight(dir.File("root/2024/a_flight"), 1);
+  MakeTinyFlight(dir.File("root/.hidden/c_flight"), 1);
+  MakeTinyFlight(dir.File("root/out/d_flight"), 1);
+  fs::create_directories(dir.File("root/empty/deeper"));
+  const std::vector<BatchFlight> flights = DiscoverFlights(dir.File("root"), dir.File("root/out"));
+  ASSERT_EQ(flights.size(), 2u);
+  EXPECT_EQ(flights[0].name, "2024/a_flight");
+  EXPECT_EQ(flights[1].name, "b_flight");
+  EXPECT_EQ(fs::path(flights[1].flight_dir), fs::absolute(dir.File("root/b_flight")));
+
+  // The root itself may be the flight.
+  const std::vector<BatchFlight> single = DiscoverFlights(dir.File("root/b_flight"));
+  ASSERT_EQ(single.size(), 1u);
+  EXPECT_EQ(single[0].name, "b_flight");
+}
+
+TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
+  TempDir dir;
+  MakeTinyFlight(dir.File("root/f1"), 3);
+  MakeTinyFlight(dir.File("root/f2"), 3);
+  MakeTinyFlight(dir.File("root/f3"), 3);
+  // Corrupt f2: a frame list row that names a missing image is fine under `skip`, but a
+  // malformed calibration is fatal.
+  WriteTextFile(dir.File("root/f2/calibration.json"), "{\"camera_model\": \"pinhole\", ");
+  BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
+  options.jobs = 2;
+
+  const BatchResult first = RunBatch(options);
+  EXPECT_EQ(first.num_units, 3);
+  EXPECT_EQ(first.num_ok, 2);
+  EXPECT_EQ(first.num_failed, 1);
+  EXPECT_EQ(first.num_reused, 0);
+  EXPECT_EQ(first.exit_code, 1);
+  const nlohmann::json report = ReadJsonFile(dir.File("out/batch_report.json"));
+  EXPECT_EQ(report["num_failed"], 1);
+  const nlohmann::json* failed = FindUnit(report, "f2");
+  ASSERT_NE(failed, nullptr);
+  EXPECT_EQ((*failed)["status"], "failed");
+  EXPECT_EQ((*failed)["exit_code"], 1);
+  EXPECT_NE((*failed)["error"].get<std::string>().find("calibration.json"), std::string::npos)
+      << (*failed)["error"];
+  EXPECT_TRUE(fs::exists((*failed)["log"].get<std::string>()));
+  for (const char* name : {"f1", "f3"}) {
+    const nlohmann::json* ok = FindUnit(report, name);
+    ASSERT_NE(ok, nullptr);
+    EXPECT_EQ((*ok)["status"], "ok");
+    EXPECT_EQ((*ok)["reused"], false);
+    EXPECT_TRUE(fs::exists(dir.File(std::string("out/") + name + "/report.json")));
+  }
+
+  // A rerun skips the finished flights and retries the failed one.
+  const BatchResult second = RunBatch(options);
+  EXPECT_EQ(second.num_reused, 2);
+  EXPECT_EQ(second.num_failed, 1);
+
+  // Repaired, the failed flight runs and nothing else does.
+  MakeTinyFlight(dir.File("root/f2"), 3);
+  const auto f1_report_time = fs::last_write_time(dir.File("out/f1/report.json"));
+  const BatchResult third = RunBatch(options);
+  EXPECT_EQ(third.num_ok, 3);
+  EXPECT_EQ(third.num_reused, 2);
+  EXPECT_EQ(third.exit_code, 0);
+  EXPECT_EQ(fs::last_write_time(dir.File("out/f1/report.json")), f1_report_time);
+
+  // A changed configuration makes every flight unfinished again.
+  options.config.input.keep_color = !options.config.input.keep_color;
+  const BatchResult fourth = RunBatch(options);
+  EXPECT_EQ(fourth.num_reused, 0);
+  EXPECT_EQ(fourth.num_ok, 3);
+}
+
+TEST(BatchTest, AblationRunsTheBaselineIntoItsOwnDirectory) {
+  TempDir dir;
+  MakeTinyFlight(dir.File("root/f1"), 2);
+  BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
+  options.ablation = true;
+  const BatchResult result = RunBatch(options);
+  EXPECT_EQ(result.num_units, 2);
+  EXPECT_EQ(result.num_ok, 2);
+  const nlohmann::json report = ReadJsonFile(dir.File("out/f1/lambda0/report.json"));
+  EXPECT_EQ(report["method"], "lambda0");
+  EXPECT_EQ(ReadJsonFile(dir.File("out/f1/report.json"))["method"], "ours");
+}
+
+TEST(BatchTest, MergeReportsAUnitKilledBeforeItRecordedAStatus) {
+  TempDir dir;
+  MakeTinyFlight(dir.File("root/f1"), 2);
+  BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
+  ASSERT_EQ(RunBatch(options).exit_code, 0);
+  // As if a Slurm task had been killed mid-way: its report is gone, no status was written.
+  fs::remove(dir.File("out/f1/report.json"));
+  fs::remove(dir.File("out/f1/.pavemap/run_status.json"));
+  const BatchResult merged = RunBatchMerge(dir.File("out"));
+  EXPECT_EQ(merged.num_failed, 1);
+  const nlohmann::json report = ReadJsonFile(dir.File("out/batch_report.json"));
+  EXPECT_NE(report["units"][0]["error"].get<std::string>().find("killed"), std::string::npos);
+}
+
+TEST(BatchTest, BadOptionsAreInputErrors) {
+  TempDir dir;
+  BatchOptions options = TestBatchOptions(dir.File("missing"), dir.File("out"));
+  EXPECT_THROW(RunBatch(options), InputError);
+  fs::create_directories(dir.File("empty"));
+  options.root_dir = dir.File("empty");
+  EXPECT_THROW(RunBatch(options), InputError);
+  options.jobs = 0;
+  EXPECT_THROW(options.Check(), InputError);
+}
+
+}  // namespace
+}  // namespace pavemap
