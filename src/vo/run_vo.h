@@ -1,0 +1,59 @@
+#pragma once
+
+// The `pavemap vo FLIGHT -o OUT` stage: streams a flight's frames through the stereo VO and
+// writes into OUT (every file atomically):
+//   map.bin          the sparse map (keyframes, landmarks, observations, frame normals, n_w),
+//                    format in ba/sparse_map_io.h; read by `pavemap ba` and fusion
+//   trajectory.tum   every tracked frame, world_from_cam in the odometry world frame
+//   keyframes.tum    the keyframes (VO poses, before the full BA)
+//   vo_report.json   {"flight", "options", "report"}: per-frame timings and counts, the
+//                    tracking gaps (frames, reason, how tracking resumed), totals
+// The VO never includes the stereo module: the caller's FramePreprocessor fills each frame's
+// dense disparity and ground normal (pipelines/ use src/stereo), or leaves them empty.
+
+#include <nlohmann/json_fwd.hpp>
+
+#include <functional>
+#include <string>
+
+#include "io/flight_reader.h"
+#include "vo/stereo_odometry.h"
+#include "vo/vo_options.h"
+
+namespace pavemap {
+
+inline constexpr char kVoReportFileName[] = "vo_report.json";
+
+struct VoRunOptions {
+  // The flight directory and the output directory (created when missing).
+  std::string flight_dir;
+  std::string output_dir;
+  FlightReaderOptions input;
+  VoOptions vo;
+  // Process only the first this many frames (0 = all), e.g. for quick looks.
+  int max_frames = 0;
+  // Log progress through glog.
+  bool verbose = true;
+
+  // Throws std::invalid_argument naming the field.
+  void Check() const;
+};
+
+// Fills input->disparity and input->ground from the loaded frame (input->left_gray and
+// right_gray are already set). May leave them empty/invalid.
+using VoFramePreprocessor = std::function<void(const StereoFrame& frame, VoFrameInput* input)>;
+
+struct VoRunSummary {
+  int num_frames = 0;    // frames in the flight (or max_frames)
+  int num_loaded = 0;    // frames that could be read
+  int num_tracked = 0;
+  int num_keyframes = 0;
+  int num_gaps = 0;
+  double seconds = 0.0;
+};
+
+// Throws InputError for a bad flight directory. Unreadable frames under the skip policy are
+// warnings and count as untracked (they open or extend a gap in the report).
+VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess);
+
+}  // namespace pavemap
