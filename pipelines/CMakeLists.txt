@@ -4,13 +4,14 @@ pavemap_add_library(NAME pavemap_pipelines
     batch.cc
     reconstruct.cc
     stage_cache.cc
-  PUBLIC_LINK_LIBS pavemap_io pavemap_geo pavemap_synth)
+  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
   main.cc
   cli_common.cc
   command_batch.cc
+  command_ba.cc
   command_reconstruct.cc
   command_synth.cc)
 target_compile_options(pavemap PRIVATE -Wall -Wextra -Werror)

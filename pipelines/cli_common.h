@@ -22,6 +22,8 @@ void AddConfigOptions(CLI::App* command, ConfigArgs* args);
 
 // Each subcommand lives in its own pipelines/command_*.cc and is added to the app here.
 void AddReconstructCommand(CLI::App* app);
+// `pavemap ba OUT`: the full normal-constrained BA of a VO output directory.
+void AddBaCommand(CLI::App* app);
 // `pavemap batch` (local or Slurm) and its internal halves `batch-task`, `batch-merge`.
 void AddBatchCommand(CLI::App* app);
 // `pavemap synth`: renders synthetic stereo flights with ground truth (src/synth).

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
                            PAVEMAP_GIT_REVISION + ")");
   app.require_subcommand(1);
   pavemap::AddReconstructCommand(&app);
+  pavemap::AddBaCommand(&app);
   pavemap::AddBatchCommand(&app);
   pavemap::AddSynthCommand(&app);
 

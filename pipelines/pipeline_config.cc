@@ -42,11 +42,15 @@ void FlattenInto(const nlohmann::ordered_json& j, const std::string& prefix, std
 
 }  // namespace
 
-void PipelineConfig::Check() const { input.Check(); }
+void PipelineConfig::Check() const {
+  input.Check();
+  ba.Check();
+}
 
 nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   nlohmann::ordered_json j;
   j["input"] = InputToJson(config.input);
+  j["ba"] = BaOptionsToJson(config.ba);
   return j;
 }
 
@@ -55,6 +59,9 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   JsonObjectReader reader(json, context);
   if (const nlohmann::json* section = reader.Take("input")) {
     InputFromJson(*section, context, &config.input);
+  }
+  if (const nlohmann::json* section = reader.Take("ba")) {
+    BaOptionsFromJson(*section, context + ": section 'ba'", &config.ba);
   }
   reader.Finish();
   try {

@@ -8,12 +8,14 @@
 #include <string>
 #include <vector>
 
+#include "ba/ba_options.h"
 #include "io/flight_reader.h"
 
 namespace pavemap {
 
 struct PipelineConfig {
   FlightReaderOptions input;
+  BaOptions ba;
 
   void Check() const;
 };
