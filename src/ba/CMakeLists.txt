@@ -5,5 +5,6 @@ pavemap_add_library(NAME pavemap_ba
     ba_options.cc
     bundle_adjuster.cc
     pose_parameterization.cc
+    run_ba.cc
     sparse_map_io.cc
   PUBLIC_LINK_LIBS pavemap_core pavemap_io Ceres::ceres)

@@ -1,0 +1,115 @@
+#include "ba/run_ba.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "ba/sparse_map_io.h"
+#include "core/error.h"
+#include "io/json_file.h"
+#include "io/trajectory_io.h"
+#include "support/test_support.h"
+#include "synthetic_ba_world.h"
+
+namespace pavemap {
+namespace {
+
+using ::testing::HasSubstr;
+
+SparseMap SmallWorldMap(testing::SyntheticBaWorld* world_out = nullptr) {
+  testing::SyntheticBaWorldOptions options;
+  options.num_keyframes = 8;
+  options.frames_between_keyframes = 1;
+  testing::SyntheticBaWorld world = testing::MakeSyntheticBaWorld(options);
+  if (world_out != nullptr) *world_out = world;
+  return world.map;
+}
+
+TEST(RunBa, WritesOptimisedMapTrajectoriesAndReport) {
+  testing::TempDir dir;
+  testing::SyntheticBaWorld world;
+  const SparseMap input = SmallWorldMap(&world);
+  WriteSparseMap(dir.File(kSparseMapFileName), input);
+
+  BaRunOptions options;
+  options.directory = dir.path();
+  options.verbose = false;
+  const BaSummary summary = RunBa(options);
+  EXPECT_TRUE(summary.IsSolutionUsable());
+  EXPECT_EQ(summary.num_keyframes, 8);
+  EXPECT_EQ(summary.num_frames_refined, 7);
+
+  const SparseMap output = ReadSparseMap(dir.File(kOptimisedSparseMapFileName));
+  ASSERT_EQ(output.frames.size(), input.frames.size());
+  const std::vector<StampedPose> keyframes = ReadTumTrajectory(dir.File("keyframes.tum"));
+  const std::vector<StampedPose> trajectory = ReadTumTrajectory(dir.File("trajectory.tum"));
+  const std::vector<StampedPose> vo_trajectory = ReadTumTrajectory(dir.File("trajectory_vo.tum"));
+  EXPECT_EQ(keyframes.size(), 8u);
+  EXPECT_EQ(trajectory.size(), 15u);
+  EXPECT_EQ(ReadTumTrajectory(dir.File("keyframes_vo.tum")).size(), 8u);
+  ASSERT_EQ(vo_trajectory.size(), 15u);
+  // The TUM poses are world_from_cam of the optimised map, closer to the truth than the VO's.
+  double error_ba = 0.0;
+  double error_vo = 0.0;
+  for (size_t i = 0; i < trajectory.size(); ++i) {
+    const Eigen::Vector3d truth = world.truth.frames[i].cam_from_world.Inverse().translation;
+    EXPECT_NEAR((trajectory[i].pose.translation -
+                 output.frames[i].cam_from_world.Inverse().translation).norm(), 0.0, 1e-9);
+    error_ba += (trajectory[i].pose.translation - truth).norm();
+    error_vo += (vo_trajectory[i].pose.translation - truth).norm();
+  }
+  EXPECT_LT(error_ba, 0.5 * error_vo);
+
+  const nlohmann::json report = ReadJsonFile(dir.File("ba_report.json"));
+  EXPECT_EQ(report["summary"]["keyframes"].get<int>(), 8);
+  EXPECT_EQ(report["options"]["normal_weight"].get<double>(), 2000.0);
+
+  // Rerunnable: it reads map.bin, never its own map_ba.bin, so a second run is identical.
+  RunBa(options);
+  const SparseMap again = ReadSparseMap(dir.File(kOptimisedSparseMapFileName));
+  for (size_t i = 0; i < again.frames.size(); ++i) {
+    EXPECT_EQ(again.frames[i].cam_from_world.translation, output.frames[i].cam_from_world.translation);
+  }
+}
+
+TEST(RunBa, MissingOrCorruptMapIsAnInputErrorNamingIt) {
+  testing::TempDir dir;
+  BaRunOptions options;
+  options.directory = dir.path();
+  options.verbose = false;
+  try {
+    RunBa(options);
+    ADD_FAILURE() << "ran without a map";
+  } catch (const InputError& error) {
+    EXPECT_THAT(error.what(), HasSubstr("map.bin"));
+  }
+  testing::WriteTextFile(dir.File("map.bin"), "not a map at all, but long enough to be read");
+  EXPECT_THROW(RunBa(options), InputError);
+}
+
+TEST(BaCommand, RunsFromTheCliWithConfigOverrides) {
+  const std::string binary = testing::PavemapBinary();
+  if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "pavemap binary not built";
+  testing::TempDir dir;
+  WriteSparseMap(dir.File(kSparseMapFileName), SmallWorldMap());
+  std::string output;
+  EXPECT_EQ(testing::RunCommand(binary + " ba " + dir.path() +
+                                    " --set ba.normal_weight=0 --threads 2",
+                                &output),
+            0)
+      << output;
+  const nlohmann::json report = ReadJsonFile(dir.File("ba_report.json"));
+  EXPECT_EQ(report["options"]["normal_weight"].get<double>(), 0.0);
+  EXPECT_EQ(report["options"]["num_threads"].get<int>(), 2);
+  EXPECT_EQ(report["summary"]["residuals"]["ground_normal"].get<int>(), 0);
+  // A misspelt key is a configuration error (exit code 1) that names it.
+  EXPECT_EQ(testing::RunCommand(binary + " ba " + dir.path() + " --set ba.normal_wieght=1",
+                                &output),
+            1);
+  EXPECT_THAT(output, HasSubstr("normal_wieght"));
+}
+
+}  // namespace
+}  // namespace pavemap
