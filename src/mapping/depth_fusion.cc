@@ -1,0 +1,500 @@
+#include "mapping/depth_fusion.h"
+
+#include <pcl/filters/statistical_outlier_removal.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <stdexcept>
+#include <string>
+
+#include "core/timer.h"
+#include "mapping/surface_fit.h"
+
+namespace pavemap {
+namespace {
+
+// Weights are (kWeightSigma / sigma)^2, so that a pixel with a 1 cm vertical error weighs 1
+// and the float sums of colour and normal stay well scaled.
+constexpr double kWeightSigma = 0.01;
+
+int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+enum class TileState { kActive, kRetired, kProcessed };
+
+}  // namespace
+
+// A surface hypothesis of one cell: the running weighted sums of the observations that agree
+// on its height. Several per cell only when views disagree (mismatches, moving objects).
+struct DepthFusion::Hypothesis {
+  double sum_w = 0.0;
+  double sum_wp[3] = {0.0, 0.0, 0.0};
+  double sum_wh = 0.0;   // heights relative to ref_h
+  double sum_wh2 = 0.0;
+  float ref_h = 0.f;
+  float sum_wn[3] = {0.f, 0.f, 0.f};
+  float sum_wc[3] = {0.f, 0.f, 0.f};  // r, g, b
+  float sum_w_normal = 0.f;
+  float sum_w_color = 0.f;
+  float sum_area = 0.f;  // ground area the observing pixels cover, m^2
+  int num_observations = 0;
+  int views = 0;
+  int last_keyframe = std::numeric_limits<int>::min();
+  int next = -1;  // next hypothesis of the same cell
+
+  double MeanHeight() const { return ref_h + sum_wh / sum_w; }
+};
+
+struct FusedVoxel {
+  Eigen::Vector3d position_in_map;
+  Eigen::Vector3f normal_in_map;
+  bool has_normal = false;
+  std::uint8_t rgb[3] = {0, 0, 0};
+  float confidence = 0.f;
+  int views = 0;
+};
+
+struct DepthFusion::Tile {
+  TileState state = TileState::kActive;
+  long last_touched = 0;
+  std::vector<int> heads;  // per cell: first hypothesis, -1 = none
+  std::vector<Hypothesis> hypotheses;
+  std::vector<FusedVoxel> voxels;  // after retirement
+};
+
+cv::Mat DepthFromDisparity(const cv::Mat& disparity_px, const StereoRig& rig) {
+  if (disparity_px.type() != CV_32FC1) {
+    throw std::invalid_argument("DepthFromDisparity: expected a CV_32FC1 disparity map");
+  }
+  cv::Mat depth(disparity_px.size(), CV_32FC1, cv::Scalar(0.f));
+  const double fb = rig.fx * rig.baseline_m;
+  for (int v = 0; v < disparity_px.rows; ++v) {
+    const float* d = disparity_px.ptr<float>(v);
+    float* z = depth.ptr<float>(v);
+    for (int u = 0; u < disparity_px.cols; ++u) {
+      if (std::isfinite(d[u]) && d[u] > 0.f) z[u] = static_cast<float>(fb / d[u]);
+    }
+  }
+  return depth;
+}
+
+DepthFusion::DepthFusion(const MappingOptions& options, const StereoRig& rig,
+                         const Eigen::Vector3d& up_in_map, std::vector<MapPointSink*> sinks)
+    : options_(options), rig_(rig), sinks_(std::move(sinks)) {
+  options_.Check();
+  rig_.Check();
+  if (!(up_in_map.norm() > 1e-9) || !up_in_map.allFinite()) {
+    throw std::invalid_argument("DepthFusion: up_in_map must be a finite non-zero vector");
+  }
+  const Eigen::Vector3d up = up_in_map.normalized();
+  // x: the map's x axis made horizontal (east in ENU), unless up is nearly along it.
+  Eigen::Vector3d seed = std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d x_axis = (seed - seed.dot(up) * up).normalized();
+  const Eigen::Vector3d y_axis = up.cross(x_axis);
+  ground_from_map_.row(0) = x_axis.transpose();
+  ground_from_map_.row(1) = y_axis.transpose();
+  ground_from_map_.row(2) = up.transpose();
+  cells_per_tile_ = static_cast<int>(std::round(options_.fusion.tile_size_m /
+                                                options_.fusion.voxel_size_m));
+}
+
+DepthFusion::~DepthFusion() = default;
+
+DepthFusion::Tile* DepthFusion::FindOrCreateTile(const TileKey& key) {
+  auto it = tiles_.find(key);
+  if (it != tiles_.end()) return it->second.get();
+  auto tile = std::make_unique<Tile>();
+  tile->heads.assign(static_cast<size_t>(cells_per_tile_) * cells_per_tile_, -1);
+  Tile* raw = tile.get();
+  tiles_.emplace(key, std::move(tile));
+  stats_.max_tiles_in_memory = std::max(stats_.max_tiles_in_memory, tiles_in_memory());
+  return raw;
+}
+
+void DepthFusion::Integrate(const FusionFrame& frame) {
+  if (finished_) throw std::logic_error("DepthFusion::Integrate after Finish");
+  const cv::Size size(rig_.width, rig_.height);
+  if (frame.depth_m.type() != CV_32FC1 || frame.depth_m.size() != size) {
+    throw std::invalid_argument("DepthFusion::Integrate: keyframe " +
+                                std::to_string(frame.keyframe_id) +
+                                ": expected a CV_32FC1 depth map of the rig's size " +
+                                std::to_string(size.width) + "x" + std::to_string(size.height));
+  }
+  const bool has_normals = !frame.normal_in_cam.empty();
+  if (has_normals && (frame.normal_in_cam.type() != CV_32FC3 || frame.normal_in_cam.size() != size)) {
+    throw std::invalid_argument("DepthFusion::Integrate: normal map must be CV_32FC3 of the rig's size");
+  }
+  const bool has_color = !frame.color.empty();
+  if (has_color && ((frame.color.type() != CV_8UC3 && frame.color.type() != CV_8UC1) ||
+                    frame.color.size() != size)) {
+    throw std::invalid_argument("DepthFusion::Integrate: colour must be CV_8UC3 or CV_8UC1 of the rig's size");
+  }
+  const bool has_confidence = !frame.confidence.empty();
+  if (has_confidence && (frame.confidence.type() != CV_32FC1 || frame.confidence.size() != size)) {
+    throw std::invalid_argument("DepthFusion::Integrate: confidence must be CV_32FC1 of the rig's size");
+  }
+
+  Timer timer;
+  ++integrate_count_;
+  ++stats_.keyframes;
+  const FusionOptions& f = options_.fusion;
+  // Everything below is in ground-aligned coordinates (x, y horizontal, z = up).
+  const Eigen::Matrix3d ground_from_cam = ground_from_map_ * frame.map_from_cam.rotation.toRotationMatrix();
+  const Eigen::Vector3d cam_in_ground = ground_from_map_ * frame.map_from_cam.translation;
+  const Eigen::Matrix3d map_from_cam_rotation = frame.map_from_cam.rotation.toRotationMatrix();
+  const double inv_voxel = 1.0 / f.voxel_size_m;
+  const double sigma_scale = f.disparity_sigma_px / (rig_.fx * rig_.baseline_m);
+  const double pixel_area_scale = f.pixel_stride * f.pixel_stride / (rig_.fx * rig_.fy);
+
+  TileKey cached_key(std::numeric_limits<int>::min(), 0);
+  Tile* cached_tile = nullptr;
+  std::set<TileKey> finished_keys_hit;
+
+  for (int v = 0; v < rig_.height; v += f.pixel_stride) {
+    const float* depth_row = frame.depth_m.ptr<float>(v);
+    for (int u = 0; u < rig_.width; u += f.pixel_stride) {
+      const double z = depth_row[u];
+      if (!std::isfinite(z) || z <= 0.0) continue;
+      if (z < f.min_depth_m || z > f.max_depth_m) {
+        ++stats_.pixels_rejected_depth;
+        continue;
+      }
+      const Eigen::Vector3d ray((u - rig_.cx) / rig_.fx, (v - rig_.cy) / rig_.fy, 1.0);
+      const Eigen::Vector3d ray_in_ground = ground_from_cam * ray;
+      const Eigen::Vector3d p = cam_in_ground + z * ray_in_ground;
+      // The depth error moves the point along the ray: its vertical part is what matters
+      // for a height map. A floor keeps near-horizontal rays from getting huge weights.
+      const double sigma_z = sigma_scale * z * z;
+      const double sigma_h = std::max(sigma_z * std::abs(ray_in_ground.z()), 0.1 * sigma_z);
+      double w = (kWeightSigma / sigma_h) * (kWeightSigma / sigma_h);
+      // Ground footprint of the pixel (z^2 / (fx fy) over the cosine of the incidence).
+      const double pixel_area = pixel_area_scale * z * z / std::max(std::abs(ray_in_ground.z()), 0.1);
+      if (has_confidence) {
+        const float c = frame.confidence.at<float>(v, u);
+        if (!(c > 0.f)) continue;
+        w *= std::min(1.f, c);
+      }
+
+      const int ix = static_cast<int>(std::floor(p.x() * inv_voxel));
+      const int iy = static_cast<int>(std::floor(p.y() * inv_voxel));
+      const TileKey key(FloorDiv(ix, cells_per_tile_), FloorDiv(iy, cells_per_tile_));
+      if (key != cached_key) {
+        cached_key = key;
+        cached_tile = nullptr;
+        auto it = tiles_.find(key);
+        if (it != tiles_.end()) {
+          cached_tile = it->second->state == TileState::kActive ? it->second.get() : nullptr;
+        } else if (finished_keys_hit.count(key) == 0 && !finished_tiles_.count(key)) {
+          cached_tile = FindOrCreateTile(key);
+        }
+        if (cached_tile == nullptr) finished_keys_hit.insert(key);
+      }
+      if (cached_tile == nullptr) {
+        ++stats_.pixels_late;
+        continue;
+      }
+      Tile& tile = *cached_tile;
+      tile.last_touched = integrate_count_;
+      const int lx = ix - key.first * cells_per_tile_;
+      const int ly = iy - key.second * cells_per_tile_;
+      int& head = tile.heads[static_cast<size_t>(ly) * cells_per_tile_ + lx];
+
+      // The closest agreeing hypothesis of the cell, if any.
+      const double h = p.z();
+      int best = -1;
+      double best_score = std::numeric_limits<double>::infinity();
+      for (int k = head; k >= 0; k = tile.hypotheses[k].next) {
+        const Hypothesis& hyp = tile.hypotheses[k];
+        const double sigma_mean_sq = kWeightSigma * kWeightSigma / hyp.sum_w;
+        const double sigma = std::sqrt(sigma_h * sigma_h + sigma_mean_sq);
+        const double gate = std::max(f.min_gate_m, f.gate_sigmas * sigma);
+        const double distance = std::abs(h - hyp.MeanHeight());
+        if (distance <= gate && distance / gate < best_score) {
+          best_score = distance / gate;
+          best = k;
+        }
+      }
+      if (best < 0) {
+        Hypothesis fresh;
+        fresh.ref_h = static_cast<float>(h);
+        fresh.next = head;
+        tile.hypotheses.push_back(fresh);
+        best = static_cast<int>(tile.hypotheses.size()) - 1;
+        head = best;
+        ++stats_.hypotheses;
+      }
+      Hypothesis& hyp = tile.hypotheses[best];
+      const double dh = h - hyp.ref_h;
+      hyp.sum_w += w;
+      const Eigen::Vector3d p_map = frame.map_from_cam * (z * ray);
+      hyp.sum_wp[0] += w * p_map.x();
+      hyp.sum_wp[1] += w * p_map.y();
+      hyp.sum_wp[2] += w * p_map.z();
+      hyp.sum_wh += w * dh;
+      hyp.sum_wh2 += w * dh * dh;
+      hyp.sum_area += static_cast<float>(pixel_area);
+      ++hyp.num_observations;
+      if (hyp.last_keyframe != frame.keyframe_id) {
+        hyp.last_keyframe = frame.keyframe_id;
+        ++hyp.views;
+      }
+      if (has_normals) {
+        const cv::Vec3f n = frame.normal_in_cam.at<cv::Vec3f>(v, u);
+        const Eigen::Vector3d n_cam(n[0], n[1], n[2]);
+        const double norm = n_cam.norm();
+        if (std::isfinite(norm) && norm > 0.5) {
+          Eigen::Vector3d n_map = map_from_cam_rotation * (n_cam / norm);
+          if (n_map.dot(ground_from_map_.row(2).transpose()) < 0.0) n_map = -n_map;
+          for (int c = 0; c < 3; ++c) hyp.sum_wn[c] += static_cast<float>(w * n_map[c]);
+          hyp.sum_w_normal += static_cast<float>(w);
+        }
+      }
+      if (has_color) {
+        float rgb[3];
+        if (frame.color.type() == CV_8UC3) {
+          const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(v, u);
+          rgb[0] = bgr[2];
+          rgb[1] = bgr[1];
+          rgb[2] = bgr[0];
+        } else {
+          rgb[0] = rgb[1] = rgb[2] = frame.color.at<std::uint8_t>(v, u);
+        }
+        for (int c = 0; c < 3; ++c) hyp.sum_wc[c] += static_cast<float>(w) * rgb[c];
+        hyp.sum_w_color += static_cast<float>(w);
+      }
+      ++stats_.pixels_integrated;
+    }
+  }
+  stats_.integrate_ms += timer.ElapsedMs();
+  RetireStaleTiles(false);
+}
+
+void DepthFusion::Finish() {
+  if (finished_) return;
+  finished_ = true;
+  RetireStaleTiles(true);
+}
+
+void DepthFusion::ExtractVoxels(Tile* tile) {
+  const FusionOptions& f = options_.fusion;
+  const double s2 = f.confidence_sigma_m * f.confidence_sigma_m;
+  const double voxel_area = f.voxel_size_m * f.voxel_size_m;
+  const Eigen::Vector3f up = ground_from_map_.row(2).transpose().cast<float>();
+  for (int head : tile->heads) {
+    if (head < 0) continue;
+    // Views, not weights, decide between competing hypotheses: one close-up mismatch (a
+    // car, a bird) has a far smaller depth sigma than the road, but only one view.
+    int total_views = 0;
+    int best = -1;
+    for (int k = head; k >= 0; k = tile->hypotheses[k].next) {
+      const Hypothesis& candidate = tile->hypotheses[k];
+      total_views += candidate.views;
+      if (best < 0 || candidate.views > tile->hypotheses[best].views ||
+          (candidate.views == tile->hypotheses[best].views &&
+           candidate.sum_w > tile->hypotheses[best].sum_w)) {
+        best = k;
+      }
+    }
+    const Hypothesis& hyp = tile->hypotheses[best];
+    if (hyp.views < f.min_views) {
+      ++stats_.dropped_seen_once;
+      continue;
+    }
+    // Cells at the rim of what the views cover get only the pixels whose depth error pushed
+    // them outward (too deep = too low): a biased tail. Such cells are only partly covered
+    // by each view, which is what this catches.
+    const double coverage = hyp.sum_area / (hyp.views * voxel_area);
+    if (coverage < f.min_coverage) {
+      ++stats_.dropped_partial;
+      continue;
+    }
+    const double support = static_cast<double>(hyp.views) / total_views;
+    if (support < f.min_support_ratio) {
+      ++stats_.dropped_unsupported;
+      continue;
+    }
+    const double chi2 =
+        std::max(0.0, hyp.sum_wh2 - hyp.sum_wh * hyp.sum_wh / hyp.sum_w) / (kWeightSigma * kWeightSigma);
+    const double chi2_per_observation = chi2 / hyp.num_observations;
+    if (hyp.num_observations > 1 && chi2_per_observation > f.max_chi2_per_observation) {
+      ++stats_.dropped_inconsistent;
+      continue;
+    }
+    // Pixels of one keyframe in one cell share their disparity error: count views, not
+    // pixels, as independent observations, and inflate by the observed scatter.
+    const double effective_w = hyp.sum_w * hyp.views / hyp.num_observations;
+    const double sigma_fused_sq = kWeightSigma * kWeightSigma / effective_w *
+                                  std::max(1.0, chi2_per_observation);
+    FusedVoxel voxel;
+    voxel.position_in_map = Eigen::Vector3d(hyp.sum_wp[0], hyp.sum_wp[1], hyp.sum_wp[2]) / hyp.sum_w;
+    if (hyp.sum_w_normal > 0.f) {
+      const Eigen::Vector3f n(hyp.sum_wn[0], hyp.sum_wn[1], hyp.sum_wn[2]);
+      if (n.norm() > 1e-6f * hyp.sum_w_normal) {
+        voxel.normal_in_map = n.normalized();
+        if (voxel.normal_in_map.dot(up) < 0.f) voxel.normal_in_map = -voxel.normal_in_map;
+        voxel.has_normal = true;
+      }
+    }
+    if (hyp.sum_w_color > 0.f) {
+      for (int c = 0; c < 3; ++c) {
+        const float value = hyp.sum_wc[c] / hyp.sum_w_color;
+        voxel.rgb[c] = static_cast<std::uint8_t>(std::clamp(std::lround(value), 0L, 255L));
+      }
+    }
+    voxel.confidence = static_cast<float>(support * s2 / (s2 + sigma_fused_sq));
+    voxel.views = hyp.views;
+    tile->voxels.push_back(voxel);
+  }
+  tile->heads.clear();
+  tile->heads.shrink_to_fit();
+  tile->hypotheses.clear();
+  tile->hypotheses.shrink_to_fit();
+  tile->state = TileState::kRetired;
+}
+
+void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
+  const double tile_size = cells_per_tile_ * options_.fusion.voxel_size_m;
+  const Eigen::Vector2d tile_min(key.first * tile_size, key.second * tile_size);
+  const Eigen::Vector2d tile_max = tile_min + Eigen::Vector2d::Constant(tile_size);
+  const double margin = 0.5 * options_.surface.window_size_m + options_.surface.cell_size_m;
+
+  // Own voxels first, then the neighbours' voxels within the margin (context for the
+  // outlier filter and the surface windows; emitted by their own tile).
+  std::vector<const FusedVoxel*> voxels;
+  std::vector<Eigen::Vector3d> points_xyh;
+  for (const FusedVoxel& voxel : tile->voxels) {
+    voxels.push_back(&voxel);
+    points_xyh.push_back(ground_from_map_ * voxel.position_in_map);
+  }
+  const int num_own = static_cast<int>(voxels.size());
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      if (dx == 0 && dy == 0) continue;
+      auto it = tiles_.find(TileKey(key.first + dx, key.second + dy));
+      if (it == tiles_.end() || it->second->state == TileState::kActive) continue;
+      for (const FusedVoxel& voxel : it->second->voxels) {
+        const Eigen::Vector3d xyh = ground_from_map_ * voxel.position_in_map;
+        if (xyh.x() < tile_min.x() - margin || xyh.x() > tile_max.x() + margin ||
+            xyh.y() < tile_min.y() - margin || xyh.y() > tile_max.y() + margin) {
+          continue;
+        }
+        voxels.push_back(&voxel);
+        points_xyh.push_back(xyh);
+      }
+    }
+  }
+  const Eigen::Vector3d offset(tile_min.x(), tile_min.y(), 0.0);
+  for (Eigen::Vector3d& p : points_xyh) p -= offset;
+
+  // PCL statistical outlier removal over own + context points.
+  std::vector<char> keep(points_xyh.size(), 1);
+  const OutlierFilterOptions& outliers = options_.outliers;
+  if (outliers.mean_k > 0 && static_cast<int>(points_xyh.size()) > outliers.mean_k + 1) {
+    pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+    cloud->points.reserve(points_xyh.size());
+    for (const Eigen::Vector3d& p : points_xyh) {
+      cloud->points.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                                 static_cast<float>(p.z()));
+    }
+    cloud->width = static_cast<std::uint32_t>(cloud->points.size());
+    cloud->height = 1;
+    cloud->is_dense = true;
+    pcl::StatisticalOutlierRemoval<pcl::PointXYZ> filter;
+    filter.setInputCloud(cloud);
+    filter.setMeanK(outliers.mean_k);
+    filter.setStddevMulThresh(outliers.stddev_mul);
+    pcl::Indices kept;
+    filter.filter(kept);
+    std::fill(keep.begin(), keep.end(), 0);
+    for (const auto index : kept) keep[index] = 1;
+  }
+  std::vector<int> order;  // indices into voxels/points_xyh, own kept first
+  for (int i = 0; i < num_own; ++i) {
+    if (keep[i]) {
+      order.push_back(i);
+    } else {
+      ++stats_.dropped_outlier_filter;
+    }
+  }
+  const int num_query = static_cast<int>(order.size());
+  for (int i = num_own; i < static_cast<int>(points_xyh.size()); ++i) {
+    if (keep[i]) order.push_back(i);
+  }
+  std::vector<Eigen::Vector3d> fit_points;
+  fit_points.reserve(order.size());
+  for (int index : order) fit_points.push_back(points_xyh[index]);
+
+  std::vector<float> heights;
+  std::vector<Eigen::Vector3f> surface_normals;
+  HeightsAboveRoad(fit_points, num_query, options_.surface, &heights, &surface_normals);
+
+  const Eigen::Matrix3f map_from_ground = ground_from_map_.transpose().cast<float>();
+  std::vector<MapPoint> points;
+  points.reserve(num_query);
+  for (int q = 0; q < num_query; ++q) {
+    if (!std::isfinite(heights[q])) {
+      ++stats_.dropped_no_surface;
+      continue;
+    }
+    const FusedVoxel& voxel = *voxels[order[q]];
+    MapPoint point;
+    point.position_in_map = voxel.position_in_map;
+    point.normal_in_map = voxel.has_normal ? voxel.normal_in_map : map_from_ground * surface_normals[q];
+    point.red = voxel.rgb[0];
+    point.green = voxel.rgb[1];
+    point.blue = voxel.rgb[2];
+    point.height_m = heights[q];
+    point.confidence = voxel.confidence;
+    point.observations = voxel.views;
+    points.push_back(point);
+  }
+  stats_.points_emitted += static_cast<long>(points.size());
+  ++stats_.tiles_finished;
+  for (MapPointSink* sink : sinks_) sink->Consume(points);
+  tile->state = TileState::kProcessed;
+}
+
+void DepthFusion::RetireStaleTiles(bool all) {
+  Timer timer;
+  bool changed = false;
+  for (auto& [key, tile] : tiles_) {
+    if (tile->state != TileState::kActive) continue;
+    if (all || integrate_count_ - tile->last_touched >= options_.fusion.tile_retire_keyframes) {
+      ExtractVoxels(tile.get());
+      changed = true;
+    }
+  }
+  if (!changed) return;
+  auto neighbours_all = [this](const TileKey& key, auto predicate) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (dx == 0 && dy == 0) continue;
+        auto it = tiles_.find(TileKey(key.first + dx, key.second + dy));
+        if (it != tiles_.end() && !predicate(*it->second)) return false;
+      }
+    }
+    return true;
+  };
+  for (auto& [key, tile] : tiles_) {
+    if (tile->state != TileState::kRetired) continue;
+    if (neighbours_all(key, [](const Tile& t) { return t.state != TileState::kActive; })) {
+      ProcessTile(key, tile.get());
+    }
+  }
+  // A processed tile is kept as context until all its neighbours are processed too.
+  for (auto it = tiles_.begin(); it != tiles_.end();) {
+    if (it->second->state == TileState::kProcessed &&
+        neighbours_all(it->first, [](const Tile& t) { return t.state == TileState::kProcessed; })) {
+      finished_tiles_.insert(it->first);
+      it = tiles_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  stats_.finish_tiles_ms += timer.ElapsedMs();
+}
+
+}  // namespace pavemap

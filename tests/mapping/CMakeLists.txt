@@ -1,0 +1,12 @@
+pavemap_add_test(NAME surface_fit_test SRCS surface_fit_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+pavemap_add_test(NAME depth_fusion_test SRCS depth_fusion_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+pavemap_add_test(NAME ply_map_test SRCS ply_map_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+pavemap_add_test(NAME damage_test SRCS damage_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+pavemap_add_test(NAME mapping_options_test SRCS mapping_options_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+# The PLY test loads map.ply with PCL's own reader. find_package(PCL COMPONENTS io) drags in
+# VTK, whose Debian CMake config is broken without MPI, so pcl_io is linked by name (its
+# PLY reader needs no VTK headers).
+find_package(PCL 1.10 REQUIRED COMPONENTS common)
+find_library(PAVEMAP_PCL_IO_LIBRARY NAMES pcl_io REQUIRED)
+target_include_directories(mapping_ply_map_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(mapping_ply_map_test PRIVATE ${PAVEMAP_PCL_IO_LIBRARY} ${PCL_LIBRARIES})
