@@ -31,15 +31,19 @@ find_package(Threads REQUIRED)
 
 include(cmake/PavemapHelpers.cmake)
 
-# The git revision, for `pavemap --version`.
-execute_process(COMMAND git rev-parse --short=12 HEAD
-  WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-  OUTPUT_VARIABLE PAVEMAP_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE
-  ERROR_QUIET)
-if(NOT PAVEMAP_GIT_REVISION)
-  set(PAVEMAP_GIT_REVISION "unknown")
-endif()
-configure_file(cmake/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pavemap/version.h @ONLY)
+# The git revision, for `pavemap --version`: regenerated on every build (cheap; the header
+# only changes, and only cli_common.cc recompiles, when the revision does).
+set(PAVEMAP_VERSION_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/pavemap/version.h)
+add_custom_target(pavemap_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
+          -DOUTPUT=${PAVEMAP_VERSION_HEADER} -DVERSION=${PROJECT_VERSION}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/generate_version.cmake
+  BYPRODUCTS ${PAVEMAP_VERSION_HEADER}
+  COMMENT "Stamping the git revision into version.h")
+# Also at configure time, so that the header exists for any target that includes it.
+execute_process(COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
+                -DOUTPUT=${PAVEMAP_VERSION_HEADER} -DVERSION=${PROJECT_VERSION}
+                -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/generate_version.cmake)
 
 if(PAVEMAP_BUILD_TESTS)
   enable_testing()
@@ -62,6 +66,7 @@ add_subdirectory(src/mapping)
 add_subdirectory(src/synth)
 add_subdirectory(eval)
 add_subdirectory(pipelines)
+add_dependencies(pavemap pavemap_version)
 if(PAVEMAP_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -2,6 +2,7 @@ pavemap_add_library(NAME pavemap_pipelines
   SRCS
     pipeline_config.cc
     batch.cc
+    check_flight.cc
     reconstruct.cc
     stage_cache.cc
   PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth)
@@ -10,6 +11,8 @@ pavemap_add_library(NAME pavemap_pipelines
 add_executable(pavemap
   main.cc
   cli_common.cc
+  command_check.cc
+  command_config.cc
   command_batch.cc
   command_ba.cc
   command_reconstruct.cc

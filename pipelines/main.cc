@@ -1,15 +1,34 @@
 // pavemap: one binary, one subcommand per job or stage. Each subcommand is a thin layer over
 // a RunX(options) function in a library; this file only wires them up and turns exceptions
-// into one-line messages and exit codes.
+// into one-line messages and exit codes:
+//   0  success
+//   1  bad input or configuration (InputError: the message names the file, line/field and
+//      what was expected)
+//   2  any other failure (I/O error, internal error)
+//   CLI11's own codes (>= 100) for command-line syntax errors (unknown option, missing
+//   argument), with CLI11's message.
 
 #include <glog/logging.h>
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <string>
 
 #include "core/error.h"
 #include "pavemap/version.h"
 #include "pipelines/cli_common.h"
+
+namespace {
+
+// Messages are printed on one line so that scripts and logs can grep them.
+std::string OneLine(std::string text) {
+  for (char& c : text) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  return text;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   google::InitGoogleLogging(argv[0]);
@@ -19,13 +38,17 @@ int main(int argc, char** argv) {
   CLI::App app{
       "pavemap: road pavement reconstruction from stereo flights\n"
       "(normal-constrained stereo VO, full BA, dense PLY map, ATE/RDE against GPS)"};
-  app.set_version_flag("--version",
-                       std::string("pavemap ") + PAVEMAP_VERSION + " (git " +
-                           PAVEMAP_GIT_REVISION + ")");
+  app.set_version_flag("--version", pavemap::VersionString());
   app.require_subcommand(1);
+  // Every option of every subcommand shows its default in --help. Subcommands copy the
+  // parent's option defaults when they are created, so this must come before them.
+  app.option_defaults()->always_capture_default();
+  app.footer("Run 'pavemap CMD --help' for the options of one subcommand.");
   pavemap::AddReconstructCommand(&app);
   pavemap::AddBaCommand(&app);
   pavemap::AddBatchCommand(&app);
+  pavemap::AddConfigCommand(&app);
+  pavemap::AddCheckCommand(&app);
   pavemap::AddSynthCommand(&app);
 
   try {
@@ -33,10 +56,10 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& error) {
     return app.exit(error);
   } catch (const pavemap::InputError& error) {
-    std::cerr << "pavemap: error: " << error.what() << "\n";
+    std::cerr << "pavemap: error: " << OneLine(error.what()) << "\n";
     return 1;
   } catch (const std::exception& error) {
-    std::cerr << "pavemap: error: " << error.what() << "\n";
+    std::cerr << "pavemap: error: " << OneLine(error.what()) << "\n";
     return 2;
   }
   return 0;

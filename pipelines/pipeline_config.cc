@@ -9,26 +9,6 @@
 namespace pavemap {
 namespace {
 
-nlohmann::ordered_json InputToJson(const FlightReaderOptions& options) {
-  nlohmann::ordered_json j;
-  j["layout"] = ToString(options.layout);
-  j["bad_frame_policy"] = ToString(options.bad_frame_policy);
-  j["keep_color"] = options.keep_color;
-  return j;
-}
-
-void InputFromJson(const nlohmann::json& j, const std::string& context,
-                   FlightReaderOptions* options) {
-  JsonObjectReader reader(j, context + ": section 'input'");
-  std::string text;
-  if (reader.Read("layout", &text)) options->layout = ParseFlightLayout(text, reader.context());
-  if (reader.Read("bad_frame_policy", &text)) {
-    options->bad_frame_policy = ParseBadInputPolicy(text, reader.context());
-  }
-  reader.Read("keep_color", &options->keep_color);
-  reader.Finish();
-}
-
 void FlattenInto(const nlohmann::ordered_json& j, const std::string& prefix, std::string* out) {
   for (auto it = j.begin(); it != j.end(); ++it) {
     const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
@@ -49,7 +29,7 @@ void PipelineConfig::Check() const {
 
 nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   nlohmann::ordered_json j;
-  j["input"] = InputToJson(config.input);
+  j["input"] = FlightReaderOptionsToJson(config.input);
   j["ba"] = BaOptionsToJson(config.ba);
   return j;
 }
@@ -58,7 +38,7 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   PipelineConfig config;
   JsonObjectReader reader(json, context);
   if (const nlohmann::json* section = reader.Take("input")) {
-    InputFromJson(*section, context, &config.input);
+    FlightReaderOptionsFromJson(*section, context + ": section 'input'", &config.input);
   }
   if (const nlohmann::json* section = reader.Take("ba")) {
     BaOptionsFromJson(*section, context + ": section 'ba'", &config.ba);
@@ -113,6 +93,10 @@ PipelineConfig LoadPipelineConfig(const std::string& config_path,
     PipelineConfigFromJson(merged, context);
   }
   return PipelineConfigFromJson(merged, context);
+}
+
+std::string PipelineConfigToText(const PipelineConfig& config) {
+  return PipelineConfigToJson(config).dump(2) + "\n";
 }
 
 std::string DescribePipelineConfig() {

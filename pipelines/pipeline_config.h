@@ -29,6 +29,10 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
 PipelineConfig LoadPipelineConfig(const std::string& config_path,
                                   const std::vector<std::string>& overrides);
 
+// The JSON text of a config exactly as configs/default.json holds it (2-space indent,
+// sections in PipelineConfig order, trailing newline).
+std::string PipelineConfigToText(const PipelineConfig& config);
+
 // "section.key = default" lines of every option, for --help.
 std::string DescribePipelineConfig();
 

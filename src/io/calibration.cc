@@ -1,5 +1,6 @@
 #include "io/calibration.h"
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
@@ -88,9 +89,18 @@ Calibration ReadCalibrationJson(const std::string& path) {
     if (rig.width <= 0 || rig.height <= 0) {
       ThrowInputError(path, "fields 'image_width'/'image_height': expected positive integers");
     }
+    const auto check_focal = [&path](const char* name, const cv::Mat& k) {
+      if (!(k.at<double>(0, 0) > 0.0) || !(k.at<double>(1, 1) > 0.0)) {
+        ThrowInputError(path, std::string("field '") + name +
+                                  "': expected positive focal lengths K[0] and K[4]");
+      }
+    };
+    check_focal("left_K", k_left);
+    check_focal("right_K", k_right);
     Calibration rectified = RectifyStereoPair(k_left, dist_left, k_right, dist_right, rotation,
                                               translation, rig.width, rig.height, path);
-    rectified.rig.gps_lever_arm_m = raw_size.gps_lever_arm_m;
+    // The lever arm is measured on the raw left camera; algorithms work in the rectified one.
+    rectified.rig.gps_lever_arm_m = rectified.rectified_from_raw_left * raw_size.gps_lever_arm_m;
     CheckRig(rectified.rig, path);
     return rectified;
   }
@@ -109,9 +119,20 @@ Calibration RectifyStereoPair(const cv::Mat& k_left, const cv::Mat& dist_left,
   cv::stereoRectify(k_left, dist_left, k_right, dist_right, size, right_from_left_rotation,
                     right_from_left_translation, r_left, r_right, p_left, p_right, q,
                     cv::CALIB_ZERO_DISPARITY, 0.0, size);
+  // stereoRectify puts the baseline along x when |t_x| dominates; otherwise the pair is
+  // rectified vertically, which no stage of ours handles.
+  if (std::abs(p_right.at<double>(1, 3)) > 1e-9 * std::abs(p_right.at<double>(0, 3)) ||
+      p_right.at<double>(0, 3) == 0.0) {
+    ThrowInputError(source,
+                    "right-from-left translation is not mainly along x: expected a "
+                    "side-by-side stereo pair (right camera at +x of the left one)");
+  }
   Calibration calibration;
   calibration.source = source;
   calibration.needs_rectification = true;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) calibration.rectified_from_raw_left(r, c) = r_left.at<double>(r, c);
+  }
   StereoRig& rig = calibration.rig;
   rig.width = width;
   rig.height = height;

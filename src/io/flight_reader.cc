@@ -1,15 +1,210 @@
 #include "io/flight_reader.h"
 
+#include <Eigen/LU>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/persistence.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "core/json_fields.h"
 #include "io/csv.h"
 
 namespace pavemap {
 namespace fs = std::filesystem;
+namespace {
+
+std::string SizeText(int width, int height) {
+  return std::to_string(width) + "x" + std::to_string(height);
+}
+
+std::string TrimCell(const std::string& text) {
+  const size_t first = text.find_first_not_of(" \t\r");
+  if (first == std::string::npos) return "";
+  const size_t last = text.find_last_not_of(" \t\r");
+  return text.substr(first, last - first + 1);
+}
+
+// --- KITTI odometry --------------------------------------------------------------------
+
+// calib.txt lines look like "P0: 7.188560e+02 0 6.071928e+02 0 0 7.188560e+02 ...".
+std::map<std::string, std::vector<double>> ReadKittiCalibLines(const std::string& path,
+                                                               std::map<std::string, int>* lines) {
+  std::ifstream in(path);
+  if (!in) ThrowInputError(path, "cannot open (missing or unreadable)");
+  std::map<std::string, std::vector<double>> matrices;
+  std::string line;
+  int line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    std::istringstream stream(line);
+    std::string key;
+    if (!(stream >> key)) continue;
+    if (key.back() != ':') {
+      ThrowInputError(path, line_number, "expected 'NAME: numbers', got '" + key + "'");
+    }
+    key.pop_back();
+    std::vector<double> values;
+    std::string token;
+    while (stream >> token) {
+      double value;
+      if (!ParseFiniteDouble(token, &value)) {
+        ThrowInputError(path, line_number,
+                        "'" + key + "': expected finite numbers, got '" + token + "'");
+      }
+      values.push_back(value);
+    }
+    matrices[key] = values;
+    (*lines)[key] = line_number;
+  }
+  return matrices;
+}
+
+// --- EuRoC MAV -------------------------------------------------------------------------
+
+struct EurocCamera {
+  cv::Mat k;           // 3x3
+  cv::Mat distortion;  // 1x4 radtan
+  Eigen::Matrix4d body_from_cam = Eigen::Matrix4d::Identity();
+  int width = 0;
+  int height = 0;
+};
+
+// sensor.yaml is YAML 1.2 without OpenCV's "%YAML:1.0" directive, which cv::FileStorage
+// needs; with it prepended, OpenCV's parser reads the file as written by the EuRoC tools.
+EurocCamera ReadEurocSensorYaml(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) ThrowInputError(path, "cannot open (missing or unreadable)");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  std::string text = buffer.str();
+  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
+  cv::FileStorage storage;
+  try {
+    storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& error) {
+    ThrowInputError(path, std::string("malformed YAML: ") + error.err);
+  }
+  if (!storage.isOpened()) ThrowInputError(path, "malformed YAML");
+  const auto read_numbers = [&](const cv::FileNode& node, const std::string& field,
+                                size_t count) {
+    if (node.empty()) ThrowInputError(path, "missing field '" + field + "'");
+    std::vector<double> values;
+    bool ok = node.isSeq() && node.size() == count;
+    if (ok) {
+      for (const cv::FileNode& element : node) {
+        if (!element.isReal() && !element.isInt()) ok = false;
+      }
+    }
+    if (ok) node >> values;
+    if (!ok || values.size() != count) {
+      ThrowInputError(path, "field '" + field + "': expected a list of " + std::to_string(count) +
+                                " numbers");
+    }
+    return values;
+  };
+  const auto read_string = [&](const char* field) {
+    const cv::FileNode node = storage[field];
+    if (node.empty() || !node.isString()) {
+      ThrowInputError(path, std::string("field '") + field + "': expected a string");
+    }
+    return static_cast<std::string>(node);
+  };
+  EurocCamera camera;
+  const std::string model = read_string("camera_model");
+  if (model != "pinhole") {
+    ThrowInputError(path, "field 'camera_model': expected 'pinhole', got '" + model + "'");
+  }
+  const std::string distortion_model = read_string("distortion_model");
+  if (distortion_model != "radial-tangential" && distortion_model != "radtan") {
+    ThrowInputError(path, "field 'distortion_model': expected 'radial-tangential', got '" +
+                              distortion_model + "'");
+  }
+  const std::vector<double> resolution = read_numbers(storage["resolution"], "resolution", 2);
+  camera.width = static_cast<int>(resolution[0]);
+  camera.height = static_cast<int>(resolution[1]);
+  if (camera.width <= 0 || camera.height <= 0 || camera.width != resolution[0] ||
+      camera.height != resolution[1]) {
+    ThrowInputError(path, "field 'resolution': expected [width, height] as positive integers");
+  }
+  const std::vector<double> intrinsics = read_numbers(storage["intrinsics"], "intrinsics", 4);
+  if (!(intrinsics[0] > 0.0) || !(intrinsics[1] > 0.0)) {
+    ThrowInputError(path, "field 'intrinsics': expected positive focal lengths [fu, fv, cu, cv]");
+  }
+  camera.k = (cv::Mat_<double>(3, 3) << intrinsics[0], 0.0, intrinsics[2], 0.0, intrinsics[1],
+              intrinsics[3], 0.0, 0.0, 1.0);
+  const std::vector<double> distortion =
+      read_numbers(storage["distortion_coefficients"], "distortion_coefficients", 4);
+  camera.distortion = cv::Mat(1, 4, CV_64F, const_cast<double*>(distortion.data())).clone();
+  const cv::FileNode t_bs = storage["T_BS"];
+  if (t_bs.empty() || !t_bs.isMap()) ThrowInputError(path, "missing field 'T_BS'");
+  const std::vector<double> matrix = read_numbers(t_bs["data"], "T_BS.data", 16);
+  for (int i = 0; i < 16; ++i) camera.body_from_cam(i / 4, i % 4) = matrix[i];
+  return camera;
+}
+
+struct EurocImageRow {
+  int64_t timestamp_ns = 0;
+  std::string file_name;
+  int line = 0;
+};
+
+// data.csv: "#timestamp [ns],filename" then "1403636579763555584,1403636579763555584.png".
+std::vector<EurocImageRow> ReadEurocDataCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) ThrowInputError(path, "cannot open (missing or unreadable)");
+  std::vector<EurocImageRow> rows;
+  std::string line;
+  int line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    const std::string trimmed = TrimCell(line);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    const size_t comma = trimmed.find(',');
+    if (comma == std::string::npos) {
+      ThrowInputError(path, line_number, "expected 'timestamp_ns,filename'");
+    }
+    const std::string stamp = TrimCell(trimmed.substr(0, comma));
+    EurocImageRow row;
+    row.file_name = TrimCell(trimmed.substr(comma + 1));
+    row.line = line_number;
+    size_t used = 0;
+    try {
+      row.timestamp_ns = std::stoll(stamp, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != stamp.size() || row.timestamp_ns < 0) {
+      ThrowInputError(path, line_number,
+                      "expected a timestamp in integer nanoseconds, got '" + stamp + "'");
+    }
+    if (row.file_name.empty()) ThrowInputError(path, line_number, "empty file name");
+    if (!rows.empty() && row.timestamp_ns <= rows.back().timestamp_ns) {
+      ThrowInputError(path, line_number,
+                      std::string(row.timestamp_ns == rows.back().timestamp_ns ? "duplicate"
+                                                                               : "non-monotonic") +
+                          " timestamp " + stamp + " ns: timestamps must increase strictly");
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+cv::Mat ToCvMat3(const Eigen::Matrix3d& m) {
+  cv::Mat out(3, 3, CV_64F);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out.at<double>(r, c) = m(r, c);
+  }
+  return out;
+}
+
+}  // namespace
 
 const char* ToString(FlightLayout layout) {
   switch (layout) {
@@ -34,6 +229,33 @@ FlightLayout ParseFlightLayout(const std::string& name, const std::string& conte
                    "' (expected auto, pavemap, kitti or euroc)");
 }
 
+nlohmann::ordered_json FlightReaderOptionsToJson(const FlightReaderOptions& options) {
+  nlohmann::ordered_json j;
+  j["layout"] = ToString(options.layout);
+  j["bad_frame_policy"] = ToString(options.bad_frame_policy);
+  j["bad_gps_row_policy"] = ToString(options.bad_gps_row_policy);
+  j["keep_color"] = options.keep_color;
+  return j;
+}
+
+void FlightReaderOptionsFromJson(const nlohmann::json& json, const std::string& context,
+                                 FlightReaderOptions* options) {
+  JsonObjectReader reader(json, context);
+  std::string text;
+  if (reader.Read("layout", &text)) {
+    options->layout = ParseFlightLayout(text, context + ": field 'layout'");
+  }
+  if (reader.Read("bad_frame_policy", &text)) {
+    options->bad_frame_policy = ParseBadInputPolicy(text, context + ": field 'bad_frame_policy'");
+  }
+  if (reader.Read("bad_gps_row_policy", &text)) {
+    options->bad_gps_row_policy =
+        ParseBadInputPolicy(text, context + ": field 'bad_gps_row_policy'");
+  }
+  reader.Read("keep_color", &options->keep_color);
+  reader.Finish();
+}
+
 FlightLayout DetectFlightLayout(const std::string& flight_dir) {
   const fs::path dir(flight_dir);
   if (fs::exists(dir / "calibration.json") || fs::exists(dir / "frames.csv")) {
@@ -48,6 +270,7 @@ FlightLayout DetectFlightLayout(const std::string& flight_dir) {
 
 FlightReader::FlightReader(const std::string& flight_dir, const FlightReaderOptions& options)
     : flight_dir_(flight_dir), options_(options) {
+  options_.Check();
   if (!fs::exists(flight_dir_)) ThrowInputError(flight_dir_, "no such flight directory");
   if (!fs::is_directory(flight_dir_)) ThrowInputError(flight_dir_, "is not a directory");
   layout_ = options_.layout;
@@ -72,77 +295,234 @@ FlightReader::FlightReader(const std::string& flight_dir, const FlightReaderOpti
     case FlightLayout::kAuto:
       break;
   }
-  if (frames_.empty()) ThrowInputError(flight_dir_, "empty sequence: the flight has no frames");
-  // The first frame must be readable whatever the policy: it tells whether the flight is
-  // usable at all (wrong calibration size, wrong folder).
-  StereoFrame first;
-  std::string problem;
-  if (!ReadImagePair(frames_.front(), &first, &problem)) {
-    ThrowInputError(frames_.front().left_path, problem);
+  if (frames_.empty()) {
+    ThrowInputError(frame_list_path_, "empty sequence: the flight lists no frames");
   }
+  if (options_.bad_frame_policy == BadInputPolicy::kStrict) CheckAllImagesExist();
+  CheckFirstReadableFrame();
 }
 
 FlightReader::~FlightReader() = default;
 FlightReader::FlightReader(FlightReader&&) noexcept = default;
 
+void FlightReader::CheckFrameTimestamp(const FrameRecord& record) const {
+  if (frames_.empty() || record.timestamp_s > frames_.back().timestamp_s) return;
+  ThrowInputError(frame_list_path_, record.line,
+                  std::string(record.timestamp_s == frames_.back().timestamp_s ? "duplicate"
+                                                                               : "non-monotonic") +
+                      " timestamp " + std::to_string(record.timestamp_s) +
+                      " (previous frame: " + std::to_string(frames_.back().timestamp_s) +
+                      "): timestamps must increase strictly");
+}
+
+void FlightReader::CheckAllImagesExist() const {
+  for (const FrameRecord& record : frames_) {
+    for (const std::string* path : {&record.left_path, &record.right_path}) {
+      if (!fs::is_regular_file(*path)) {
+        ThrowInputError(frame_list_path_, record.line,
+                        "image " + *path + " is missing (frame " + std::to_string(record.index) +
+                            ")");
+      }
+    }
+  }
+}
+
+// The first frame that reads tells whether the calibration belongs to the images: a size
+// mismatch there is an error under every policy. Unreadable frames before it are an error
+// under strict; under skip they are left for LoadFrame to report.
+void FlightReader::CheckFirstReadableFrame() {
+  std::string first_problem;
+  for (const FrameRecord& record : frames_) {
+    StereoFrame frame;
+    std::string problem;
+    const PairStatus status = ReadImagePair(record, &frame, &problem);
+    if (status == PairStatus::kOk) return;
+    if (status == PairStatus::kWrongSize ||
+        options_.bad_frame_policy == BadInputPolicy::kStrict) {
+      ThrowInputError(frame_list_path_, record.line, problem);
+    }
+    if (first_problem.empty()) first_problem = problem;
+  }
+  ThrowInputError(frame_list_path_,
+                  "no frame of the flight is readable (first problem: " + first_problem + ")");
+}
+
 void FlightReader::OpenPavemapLayout() {
   const fs::path dir(flight_dir_);
   calibration_ = ReadCalibrationJson((dir / "calibration.json").string());
-  const std::string frames_path = (dir / "frames.csv").string();
-  CsvTable table = ReadCsv(frames_path);
+  frame_list_path_ = (dir / "frames.csv").string();
+  CsvTable table = ReadCsv(frame_list_path_);
   table.RequireColumns({"timestamp_s", "left", "right"});
   for (int row = 0; row < table.num_rows(); ++row) {
     FrameRecord record;
     record.index = static_cast<int>(frames_.size());
     record.line = table.line(row);
     record.timestamp_s = table.GetDouble(row, "timestamp_s");
+    for (const char* column : {"left", "right"}) {
+      if (table.GetString(row, column).empty()) {
+        ThrowInputError(frame_list_path_, record.line,
+                        std::string("column '") + column + "': expected an image path");
+      }
+    }
     record.left_path = (dir / table.GetString(row, "left")).string();
     record.right_path = (dir / table.GetString(row, "right")).string();
-    if (!frames_.empty() && record.timestamp_s <= frames_.back().timestamp_s) {
-      ThrowInputError(frames_path, record.line,
-                      std::string(record.timestamp_s == frames_.back().timestamp_s
-                                      ? "duplicate"
-                                      : "non-monotonic") +
-                          " timestamp " + std::to_string(record.timestamp_s) +
-                          ": timestamps must increase strictly");
-    }
+    CheckFrameTimestamp(record);
     frames_.push_back(record);
   }
 }
 
-bool FlightReader::ReadImagePair(const FrameRecord& record, StereoFrame* frame,
-                                 std::string* problem) const {
+void FlightReader::OpenKittiLayout() {
+  const fs::path dir(flight_dir_);
+  const std::string calib_path = (dir / "calib.txt").string();
+  std::map<std::string, int> lines;
+  const auto matrices = ReadKittiCalibLines(calib_path, &lines);
+  for (const char* key : {"P0", "P1"}) {
+    const auto it = matrices.find(key);
+    if (it == matrices.end()) {
+      ThrowInputError(calib_path, std::string("missing line '") + key +
+                                      ":' (expected the 3x4 projection matrix of camera " +
+                                      (key[1] == '0' ? "0, left)" : "1, right)"));
+    }
+    if (it->second.size() != 12) {
+      ThrowInputError(calib_path, lines[key],
+                      std::string("'") + key + "': expected 12 numbers (row-major 3x4), got " +
+                          std::to_string(it->second.size()));
+    }
+  }
+  const std::vector<double>& p0 = matrices.at("P0");
+  const std::vector<double>& p1 = matrices.at("P1");
+  StereoRig& rig = calibration_.rig;
+  calibration_.source = calib_path;
+  rig.fx = p0[0];
+  rig.fy = p0[5];
+  rig.cx = p0[2];
+  rig.cy = p0[6];
+  // P_i = K [I | t_i] with t_i = -(position of camera i along x) * fx for rectified KITTI.
+  rig.baseline_m = p1[0] != 0.0 ? -(p1[3] - p0[3]) / p1[0] : 0.0;
+  rig.gps_lever_arm_m.setZero();
+
+  frame_list_path_ = (dir / "times.txt").string();
+  std::ifstream in(frame_list_path_);
+  if (!in) ThrowInputError(frame_list_path_, "cannot open (missing or unreadable)");
+  std::string line;
+  int line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    const std::string trimmed = TrimCell(line);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    FrameRecord record;
+    record.index = static_cast<int>(frames_.size());
+    record.line = line_number;
+    if (!ParseFiniteDouble(trimmed, &record.timestamp_s)) {
+      ThrowInputError(frame_list_path_, line_number,
+                      "expected one timestamp in seconds, got '" + trimmed + "'");
+    }
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", record.index);
+    record.left_path = (dir / "image_0" / name).string();
+    record.right_path = (dir / "image_1" / name).string();
+    CheckFrameTimestamp(record);
+    frames_.push_back(record);
+  }
+  // KITTI's calibration has no image size: take it from the first left image, so that the
+  // size checks then compare every frame with the first one.
+  if (!frames_.empty()) {
+    const std::string& first = frames_.front().left_path;
+    const cv::Mat image = fs::is_regular_file(first) ? cv::imread(first, cv::IMREAD_UNCHANGED)
+                                                     : cv::Mat();
+    if (image.empty()) {
+      ThrowInputError(first, "first left image missing or unreadable (the KITTI layout takes "
+                             "the image size from it)");
+    }
+    rig.width = image.cols;
+    rig.height = image.rows;
+  }
+  try {
+    rig.Check();
+  } catch (const std::invalid_argument& error) {
+    ThrowInputError(calib_path, std::string(error.what()) + " (from P0/P1)");
+  }
+}
+
+void FlightReader::OpenEurocLayout() {
+  const fs::path mav0 = fs::path(flight_dir_) / "mav0";
+  const EurocCamera left = ReadEurocSensorYaml((mav0 / "cam0" / "sensor.yaml").string());
+  const EurocCamera right = ReadEurocSensorYaml((mav0 / "cam1" / "sensor.yaml").string());
+  if (left.width != right.width || left.height != right.height) {
+    ThrowInputError((mav0 / "cam1" / "sensor.yaml").string(),
+                    "field 'resolution': " + SizeText(right.width, right.height) +
+                        " differs from cam0's " + SizeText(left.width, left.height));
+  }
+  // T_BS is body_from_sensor; OpenCV wants x_right = R x_left + t.
+  const Eigen::Matrix4d right_from_left = right.body_from_cam.inverse() * left.body_from_cam;
+  const cv::Mat rotation = ToCvMat3(right_from_left.topLeftCorner<3, 3>());
+  const cv::Mat translation = (cv::Mat_<double>(3, 1) << right_from_left(0, 3),
+                               right_from_left(1, 3), right_from_left(2, 3));
+  const std::string source = (mav0 / "cam1" / "sensor.yaml").string();
+  calibration_ = RectifyStereoPair(left.k, left.distortion, right.k, right.distortion, rotation,
+                                   translation, left.width, left.height, source);
+  try {
+    calibration_.rig.Check();
+  } catch (const std::invalid_argument& error) {
+    ThrowInputError(source, std::string(error.what()) + " (rectified from cam0/cam1 T_BS)");
+  }
+
+  frame_list_path_ = (mav0 / "cam0" / "data.csv").string();
+  const std::vector<EurocImageRow> left_rows = ReadEurocDataCsv(frame_list_path_);
+  const std::vector<EurocImageRow> right_rows =
+      ReadEurocDataCsv((mav0 / "cam1" / "data.csv").string());
+  std::map<int64_t, std::string> right_by_time;
+  for (const EurocImageRow& row : right_rows) right_by_time[row.timestamp_ns] = row.file_name;
+  for (const EurocImageRow& row : left_rows) {
+    FrameRecord record;
+    record.index = static_cast<int>(frames_.size());
+    record.line = row.line;
+    record.timestamp_s = 1e-9 * static_cast<double>(row.timestamp_ns);
+    record.left_path = (mav0 / "cam0" / "data" / row.file_name).string();
+    // The two cameras are triggered together; a left frame without a right one at the same
+    // time is a missing right image (reported by the policy like any other).
+    const auto it = right_by_time.find(row.timestamp_ns);
+    record.right_path =
+        (mav0 / "cam1" / "data" / (it != right_by_time.end() ? it->second : row.file_name))
+            .string();
+    frames_.push_back(record);
+  }
+}
+
+FlightReader::PairStatus FlightReader::ReadImagePair(const FrameRecord& record,
+                                                     StereoFrame* frame,
+                                                     std::string* problem) const {
   const StereoRig& rig = calibration_.rig;
   cv::Mat images[2];
   const std::string* paths[2] = {&record.left_path, &record.right_path};
+  const std::string frame_text = " (frame " + std::to_string(record.index) + ")";
   for (int side = 0; side < 2; ++side) {
-    if (!fs::exists(*paths[side])) {
-      *problem = *paths[side] + ": image missing (frame " + std::to_string(record.index) + ")";
-      return false;
+    if (!fs::is_regular_file(*paths[side])) {
+      *problem = "image " + *paths[side] + " is missing" + frame_text;
+      return PairStatus::kUnreadable;
     }
     // IMREAD_UNCHANGED keeps colour for the map; a truncated or corrupt file reads as empty.
     images[side] = cv::imread(*paths[side], cv::IMREAD_UNCHANGED);
     if (images[side].empty()) {
-      *problem = *paths[side] + ": image unreadable or truncated (frame " +
-                 std::to_string(record.index) + ")";
-      return false;
+      *problem = "image " + *paths[side] + " is unreadable or truncated" + frame_text;
+      return PairStatus::kUnreadable;
     }
     if (images[side].depth() != CV_8U) {
-      *problem = *paths[side] + ": expected an 8-bit image";
-      return false;
+      *problem = "image " + *paths[side] + ": expected 8 bits per channel" + frame_text;
+      return PairStatus::kUnreadable;
     }
   }
   if (images[0].size() != images[1].size()) {
-    *problem = record.right_path + ": size " + std::to_string(images[1].cols) + "x" +
-               std::to_string(images[1].rows) + " differs from the left image's " +
-               std::to_string(images[0].cols) + "x" + std::to_string(images[0].rows);
-    return false;
+    *problem = "right image " + record.right_path + " is " +
+               SizeText(images[1].cols, images[1].rows) + " but the left image is " +
+               SizeText(images[0].cols, images[0].rows) + frame_text;
+    return PairStatus::kWrongSize;
   }
   if (images[0].cols != rig.width || images[0].rows != rig.height) {
-    *problem = record.left_path + ": image size " + std::to_string(images[0].cols) + "x" +
-               std::to_string(images[0].rows) + " differs from the calibration's " +
-               std::to_string(rig.width) + "x" + std::to_string(rig.height);
-    return false;
+    *problem = "image " + record.left_path + " is " + SizeText(images[0].cols, images[0].rows) +
+               " but the calibration (" + calibration_.source + ") expects " +
+               SizeText(rig.width, rig.height) + frame_text;
+    return PairStatus::kWrongSize;
   }
   cv::Mat gray[2];
   cv::Mat left_color;
@@ -165,16 +545,18 @@ bool FlightReader::ReadImagePair(const FrameRecord& record, StereoFrame* frame,
     }
   }
   if (calibration_.needs_rectification) {
-    cv::Mat rectified;
-    cv::remap(gray[0], rectified, calibration_.left_map1, calibration_.left_map2, cv::INTER_LINEAR);
-    gray[0] = rectified;
-    cv::remap(gray[1], rectified, calibration_.right_map1, calibration_.right_map2,
+    // Separate outputs: remap reuses an output Mat's buffer when its size matches.
+    cv::Mat left_rectified, right_rectified, color_rectified;
+    cv::remap(gray[0], left_rectified, calibration_.left_map1, calibration_.left_map2,
               cv::INTER_LINEAR);
-    gray[1] = rectified;
+    cv::remap(gray[1], right_rectified, calibration_.right_map1, calibration_.right_map2,
+              cv::INTER_LINEAR);
+    gray[0] = left_rectified;
+    gray[1] = right_rectified;
     if (!left_color.empty()) {
-      cv::remap(left_color, rectified, calibration_.left_map1, calibration_.left_map2,
+      cv::remap(left_color, color_rectified, calibration_.left_map1, calibration_.left_map2,
                 cv::INTER_LINEAR);
-      left_color = rectified;
+      left_color = color_rectified;
     }
   }
   frame->index = record.index;
@@ -182,15 +564,21 @@ bool FlightReader::ReadImagePair(const FrameRecord& record, StereoFrame* frame,
   frame->left_gray = gray[0];
   frame->right_gray = gray[1];
   frame->left_color = left_color;
-  return true;
+  return PairStatus::kOk;
 }
 
 bool FlightReader::LoadFrame(int i, StereoFrame* frame) {
-  const FrameRecord& record = frames_.at(i);
+  if (i < 0 || i >= num_frames()) {
+    throw std::out_of_range("FlightReader::LoadFrame: frame " + std::to_string(i) +
+                            " outside [0, " + std::to_string(num_frames()) + ")");
+  }
+  const FrameRecord& record = frames_[i];
   std::string problem;
-  if (ReadImagePair(record, frame, &problem)) return true;
-  if (options_.bad_frame_policy == BadInputPolicy::kStrict) throw InputError(problem);
-  warnings_.push_back({record.left_path, record.line, problem + "; frame skipped"});
+  if (ReadImagePair(record, frame, &problem) == PairStatus::kOk) return true;
+  if (options_.bad_frame_policy == BadInputPolicy::kStrict) {
+    ThrowInputError(frame_list_path_, record.line, problem);
+  }
+  warnings_.push_back({frame_list_path_, record.line, problem + "; frame skipped"});
   return false;
 }
 
@@ -207,14 +595,6 @@ std::string FlightReader::groundtruth_dir() const {
 std::string FlightReader::groundtruth_poses_path() const {
   const fs::path path = fs::path(flight_dir_) / "groundtruth" / "poses.tum";
   return fs::exists(path) ? path.string() : std::string();
-}
-
-void FlightReader::OpenKittiLayout() {
-  ThrowInputError(flight_dir_, "the KITTI layout reader is not available yet");
-}
-
-void FlightReader::OpenEurocLayout() {
-  ThrowInputError(flight_dir_, "the EuRoC layout reader is not available yet");
 }
 
 }  // namespace pavemap

@@ -29,4 +29,16 @@ void WriteJsonFile(const std::string& path, const nlohmann::ordered_json& value)
   WriteFileAtomically(path, value.dump(2) + "\n");
 }
 
+nlohmann::ordered_json InputWarningsToJson(const std::vector<InputWarning>& warnings) {
+  nlohmann::ordered_json array = nlohmann::ordered_json::array();
+  for (const InputWarning& warning : warnings) {
+    nlohmann::ordered_json j;
+    j["file"] = warning.file;
+    j["line"] = warning.line;
+    j["message"] = warning.message;
+    array.push_back(j);
+  }
+  return array;
+}
+
 }  // namespace pavemap

@@ -2,6 +2,9 @@
 
 #include <nlohmann/json_fwd.hpp>
 #include <string>
+#include <vector>
+
+#include "core/error.h"
 
 namespace pavemap {
 
@@ -11,5 +14,8 @@ nlohmann::json ReadJsonFile(const std::string& path);
 // Pretty-printed, atomic.
 void WriteJsonFile(const std::string& path, const nlohmann::json& value);
 void WriteJsonFile(const std::string& path, const nlohmann::ordered_json& value);
+
+// [{"file": ..., "line": ..., "message": ...}, ...] for report.json's "warnings".
+nlohmann::ordered_json InputWarningsToJson(const std::vector<InputWarning>& warnings);
 
 }  // namespace pavemap

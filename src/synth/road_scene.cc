@@ -151,6 +151,12 @@ cv::Mat PreparePhoto(const std::string& path, double photo_width_m) {
   cv::GaussianBlur(image, low, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
   cv::max(low, 0.02, low);
   cv::divide(image, low, image);
+  // Equal contrast for every photo (relative standard deviation 0.38), so tiles of different
+  // photographs do not show as patches of different roughness. 0.38 is the contrast of the
+  // procedural asphalt at the same scale.
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(image, mean, stddev);
+  image = (image - mean[0]) * (0.38 / std::max(stddev[0], 1e-3)) + 1.0;
   return image;
 }
 
@@ -202,6 +208,9 @@ void RoadSceneOptions::Check() const {
   if (!(sun_elevation_deg > 5.0 && sun_elevation_deg <= 90.0)) {
     throw std::invalid_argument("field 'sun_elevation_deg': expected a value in (5, 90]");
   }
+  if (!(texture_prefilter_m <= 0.012)) {
+    throw std::invalid_argument("field 'texture_prefilter_m': expected at most 0.012 m (< 0: auto)");
+  }
   if (!(ambient >= 0.0 && ambient <= 1.0)) {
     throw std::invalid_argument("field 'ambient': expected a value in [0, 1]");
   }
@@ -220,6 +229,7 @@ nlohmann::ordered_json RoadSceneOptionsToJson(const RoadSceneOptions& options) {
   j["patches_per_100m"] = options.patches_per_100m;
   j["lane_markings"] = options.lane_markings;
   j["texture_dir"] = options.texture_dir;
+  j["texture_prefilter_m"] = options.texture_prefilter_m;
   j["sun_elevation_deg"] = options.sun_elevation_deg;
   j["ambient"] = options.ambient;
   return j;
@@ -239,6 +249,7 @@ void RoadSceneOptionsFromJson(const nlohmann::json& json, const std::string& con
   reader.Read("patches_per_100m", &options->patches_per_100m);
   reader.Read("lane_markings", &options->lane_markings);
   reader.Read("texture_dir", &options->texture_dir);
+  reader.Read("texture_prefilter_m", &options->texture_prefilter_m);
   reader.Read("sun_elevation_deg", &options->sun_elevation_deg);
   reader.Read("ambient", &options->ambient);
   reader.Finish();
@@ -666,7 +677,7 @@ nlohmann::ordered_json RoadScene::DamageToJson(double s_min, double s_max) const
 std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   // Work on a raster with a margin so gradients and drawn lines at the chunk's edges come out
   // exactly as in the neighbouring chunk.
-  constexpr int kMargin = 2;
+  constexpr int kMargin = 10;
   constexpr int kLineMargin = 64;
   const int rows = kChunkRows + 1 + 2 * kMargin;
   const int cols = kCols + 2 * kMargin;
@@ -684,6 +695,7 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   const LatticeField large(row0, col0, rows, cols, 150, seed_ ^ kLarge);
   const LatticeField very_large(row0, col0, rows, cols, 1000, seed_ ^ kVeryLarge);
   const LatticeField wear(row0, col0, rows, cols, 4, seed_ ^ kWear);
+  const LatticeField large_wear(row0, col0, rows, cols, 12, seed_ ^ kWear ^ 1);
   const LatticeField rough(row0, col0, rows, cols, 6, seed_ ^ kRough);
   const LatticeField grass(row0, col0, rows, cols, 2, seed_ ^ kGrass);
   const LatticeField gravel(row0, col0, rows, cols, 4, seed_ ^ kGravel);
@@ -702,8 +714,10 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   const double s_hi = row_s.back() + 1.0;
 
   const Textures* tex = textures_.get();
-  constexpr double kPhotoCellM = 0.7;
-  constexpr double kPhotoBandM = 0.12;
+  // Photos are ~1.5 x 0.9 m; small cells leave room for random offsets inside a photo, so
+  // tiles of the same photo show different parts of it.
+  constexpr double kPhotoCellM = 0.36;
+  constexpr double kPhotoBandM = 0.14;
   constexpr double kShoulderCellM = 0.9;
 
   // Photo texture lookup: tiles of random photo, orientation, flip, offset and brightness.
@@ -721,12 +735,19 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
         const uint64_t h = synth_internal::Hash3(i, j, seed_ ^ field);
         const cv::Mat& image =
             photos != nullptr ? (*photos)[h % photos->size()] : *single;
+        // Quarter turns, a flip and a small extra rotation (+-5 deg); the offset keeps the
+        // sampled square (cell plus blend band) inside the photo so no mirrored border shows.
         const double angle = (static_cast<int>((h >> 8) & 3) * 0.5 * kPi) +
-                             (((h >> 10) & 1023) / 1023.0 - 0.5) * 0.3;
+                             (((h >> 10) & 1023) / 1023.0 - 0.5) * 0.17;
         const bool flip = ((h >> 20) & 1) != 0;
-        const double brightness = 0.88 + 0.24 * (((h >> 21) & 1023) / 1023.0);
-        const double u_off = ((h >> 31) & 1023) / 1023.0 * image.cols;
-        const double v_off = ((h >> 41) & 1023) / 1023.0 * image.rows;
+        const double brightness = 0.97 + 0.06 * (((h >> 21) & 1023) / 1023.0);
+        const double radius = (0.5 * cell + 0.5 * band) * 1.09 / texel;
+        const double u_span = std::max(0.0, image.cols - 1 - 2.0 * radius);
+        const double v_span = std::max(0.0, image.rows - 1 - 2.0 * radius);
+        const double u_off = std::min(radius, 0.5 * (image.cols - 1)) +
+                             ((h >> 31) & 1023) / 1023.0 * u_span;
+        const double v_off = std::min(radius, 0.5 * (image.rows - 1)) +
+                             ((h >> 41) & 1023) / 1023.0 * v_span;
         const double ls = (s - (i + 0.5) * cell) / texel;
         double ld = (d - (j + 0.5) * cell) / texel;
         if (flip) ld = -ld;
@@ -762,7 +783,6 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
           if (tex != nullptr) {
             a = 0.26 * photo_value(&tex->asphalt, nullptr, s, d, kPhotoCellM, kPhotoBandM,
                                    kPhotoCell);
-            a = 0.26 + 1.3 * (a - 0.26);  // the photos' contrast, a little stronger
             h = 0.0015 * (a / 0.26 - 1.0);
           } else {
             const double fine = stone_fine(r, c);
@@ -784,7 +804,8 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
             if (dash_on) paint = std::max(paint, SmoothStep(0.065, 0.055, ad));
             paint = std::max(paint, SmoothStep(0.08, 0.07, std::abs(ad - edge_d)));
             if (paint > 0.0) {
-              const double worn = SmoothStep(0.22, 0.36, wear(r, c));
+              const double worn =
+                  SmoothStep(0.2, 0.34, 0.6 * wear(r, c) + 0.4 * large_wear(r, c));
               paint *= worn;
               a = a + (0.72 * (0.9 + 0.2 * binder(r, c)) - a) * paint;
               h += 0.001 * paint;
@@ -963,29 +984,24 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
 
   // Shading: the normal of base surface (without the kerb step, whose face is rendered apart)
   // plus detail, from central differences; light from the sun plus ambient.
-  auto chunk = std::make_unique<Chunk>();
-  chunk->index = k;
-  const size_t n = static_cast<size_t>(kChunkRows + 1) * kCols;
-  chunk->height.resize(n);
-  chunk->radiance.resize(n);
-  chunk->surface_class.resize(n);
-  cv::parallel_for_(cv::Range(kMargin, kMargin + kChunkRows + 1), [&](const cv::Range& range) {
+  cv::Mat shaded(rows, cols, CV_32F, cv::Scalar(0));
+  cv::parallel_for_(cv::Range(1, rows - 1), [&](const cv::Range& range) {
     for (int r = range.start; r < range.end; ++r) {
       const double s = row_s[r];
-      // The foot x of a point at (s, d) depends on d only through curvature terms far below
-      // the texel; the profile gradient along s is taken at the centreline.
+      // The profile gradient along s and the heading are taken at the centreline: across the
+      // road they change by curvature terms far below what shading can show.
       const Eigen::Vector2d centre = EnuFromRoadCoordinates(s, 0.0);
       const RoadCoordinates rc0 = Coordinates(centre.x(), centre.y());
       const double heading = HeadingAt(rc0.foot_x);
-      const double grade_s = ProfileSlope(rc0.foot_x) / std::sqrt(1.0 + std::pow(CentrelineSlope(rc0.foot_x), 2));
+      const double slope = CentrelineSlope(rc0.foot_x);
+      const double grade_s = ProfileSlope(rc0.foot_x) / std::sqrt(1.0 + slope * slope);
       const double ch = std::cos(heading), sh = std::sin(heading);
       const float* h_prev = height.ptr<float>(r - 1);
       const float* h_next = height.ptr<float>(r + 1);
       const float* h_row = height.ptr<float>(r);
       const float* a_row = albedo.ptr<float>(r);
-      const uint8_t* c_row = klass.ptr<uint8_t>(r);
-      const size_t out_row = static_cast<size_t>(r - kMargin) * kCols;
-      for (int c = kMargin; c < kMargin + kCols; ++c) {
+      float* out = shaded.ptr<float>(r);
+      for (int c = 1; c < cols - 1; ++c) {
         const double d = (col0 + c) * texel;
         // Keep one side of the kerb for both samples so the step does not enter the slope.
         const int side = d < -kerb_line ? 1 : -1;
@@ -998,13 +1014,28 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
         n_sd.normalize();
         const Eigen::Vector3d n_enu(n_sd.x() * ch - n_sd.y() * sh, n_sd.x() * sh + n_sd.y() * ch,
                                     n_sd.z());
-        const size_t o = out_row + static_cast<size_t>(c - kMargin);
-        chunk->height[o] = h_row[c];
-        chunk->radiance[o] = static_cast<float>(a_row[c] * Shading(n_enu));
-        chunk->surface_class[o] = c_row[c];
+        out[c] = static_cast<float>(a_row[c] * Shading(n_enu));
       }
     }
   });
+  // Anti-aliasing for point-sampled rays (see texture_prefilter_m).
+  const double sigma = std::min(options_.texture_prefilter_m / texel, (kMargin - 2) / 3.0);
+  if (sigma > 0.05) {
+    cv::Mat inner = shaded(cv::Rect(1, 1, cols - 2, rows - 2));
+    cv::GaussianBlur(inner, inner, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+  }
+  auto chunk = std::make_unique<Chunk>();
+  chunk->index = k;
+  const size_t n = static_cast<size_t>(kChunkRows + 1) * kCols;
+  chunk->height.resize(n);
+  chunk->radiance.resize(n);
+  chunk->surface_class.resize(n);
+  for (int r = 0; r < kChunkRows + 1; ++r) {
+    const size_t o = static_cast<size_t>(r) * kCols;
+    std::copy_n(height.ptr<float>(r + kMargin) + kMargin, kCols, chunk->height.data() + o);
+    std::copy_n(shaded.ptr<float>(r + kMargin) + kMargin, kCols, chunk->radiance.data() + o);
+    std::copy_n(klass.ptr<uint8_t>(r + kMargin) + kMargin, kCols, chunk->surface_class.data() + o);
+  }
   return chunk;
 }
 

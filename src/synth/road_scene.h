@@ -52,6 +52,10 @@ struct RoadSceneOptions {
   // Directory with asphalt/*.jpg and shoulder/{grass,gravel,brick}.png photographs; empty:
   // procedural textures.
   std::string texture_dir;
+  // Anti-aliasing of the texture for point-sampled rays: Gaussian sigma (m) applied to the
+  // radiance rasters, about half a pixel's footprint on the ground (a real pixel integrates
+  // over its footprint). < 0: SynthWorld sets it from the flight height and focal length.
+  double texture_prefilter_m = -1.0;
   // Sun elevation (deg) and the share of light that is ambient (Lambertian shading).
   double sun_elevation_deg = 50.0;
   double ambient = 0.35;

@@ -299,7 +299,13 @@ SynthWorld::SynthWorld(const SynthFlightOptions& options) : options_(options) {
   const double length = options_.trajectory.speed_mps *
                         (1.0 + options_.trajectory.speed_variation) * 1.1 * options_.duration_s;
   const uint64_t seed = static_cast<uint64_t>(options_.seed);
-  scene_ = std::make_unique<RoadScene>(options_.scene, seed, start - 20.0, start + length + 20.0);
+  RoadSceneOptions scene_options = options_.scene;
+  if (scene_options.texture_prefilter_m < 0.0) {
+    // Half the ground footprint of a pixel at the nominal height.
+    scene_options.texture_prefilter_m =
+        std::min(0.012, 0.5 * options_.trajectory.height_m / rig_.fx);
+  }
+  scene_ = std::make_unique<RoadScene>(scene_options, seed, start - 20.0, start + length + 20.0);
   trajectory_ = std::make_unique<UavTrajectory>(options_.trajectory, *scene_, seed);
   renderer_ = std::make_unique<StereoRenderer>(scene_.get(), rig_, options_.camera, seed);
 }

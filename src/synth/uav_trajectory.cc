@@ -92,12 +92,12 @@ UavTrajectory::UavTrajectory(const TrajectoryOptions& options, const RoadScene& 
     Wave wave;
     wave.amplitude = {amplitude * share, amplitude * (1.0 - share)};
     wave.omega = {2.0 * kPi / rng.Uniform(period_lo, period_hi),
-                  2.0 * kPi / rng.Uniform(period_lo * 0.4, period_hi * 0.4)};
+                  2.0 * kPi / rng.Uniform(period_lo * 0.5, period_hi * 0.5)};
     wave.phase = {rng.Uniform(0.0, 2.0 * kPi), rng.Uniform(0.0, 2.0 * kPi)};
     return wave;
   };
   speed_wave_ = make_wave(options_.speed_variation, 15.0, 40.0, 0.7);
-  weave_ = make_wave(options_.weave_m, 10.0, 25.0, 0.7);
+  weave_ = make_wave(options_.weave_m, 12.0, 30.0, 0.75);
   height_ = make_wave(options_.height_variation_m, 12.0, 30.0, 0.7);
   yaw_ = make_wave(options_.yaw_wander_deg * kDegToRad, 10.0, 30.0, 0.6);
   jitter_roll_ = make_wave(options_.jitter_deg * kDegToRad, 0.3, 0.8, 0.5);

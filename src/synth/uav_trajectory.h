@@ -32,7 +32,7 @@ struct TrajectoryOptions {
   double camera_tilt_deg = 0.0;
   // Scale of the acceleration/drag coupling of roll and pitch (1 = physical), drag rate (1/s).
   double attitude_coupling = 1.0;
-  double drag_per_s = 0.25;
+  double drag_per_s = 0.2;
   // Amplitude of the high-frequency attitude jitter (degrees).
   double jitter_deg = 0.3;
   // Arc length (m) of the road where the flight starts.

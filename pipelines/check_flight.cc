@@ -1,0 +1,72 @@
+#include "pipelines/check_flight.h"
+
+#include <cstdio>
+
+#include "core/progress.h"
+#include "geo/gps_log.h"
+
+namespace pavemap {
+
+void CheckFlightOptions::Check() const {
+  if (flight_dir.empty()) throw InputError("check: the flight directory is required");
+  input.Check();
+}
+
+CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
+  options.Check();
+  FlightReader reader(options.flight_dir, options.input);
+  CheckFlightSummary summary;
+  summary.layout = reader.layout();
+  summary.rig = reader.rig();
+  summary.rectified_by_reader = reader.calibration().needs_rectification;
+  summary.num_frames = reader.num_frames();
+  summary.first_timestamp_s = reader.frames().front().timestamp_s;
+  summary.last_timestamp_s = reader.frames().back().timestamp_s;
+  if (options.all_frames) {
+    ProgressReporter progress("check: reading frames", reader.num_frames());
+    StereoFrame frame;
+    for (int i = 0; i < reader.num_frames(); ++i) {
+      if (reader.LoadFrame(i, &frame)) ++summary.num_frames_readable;
+      ++summary.num_frames_checked;
+      progress.Update(i + 1);
+    }
+    progress.Finish();
+  }
+  summary.warnings = reader.warnings();
+  const std::string gps_path = reader.gps_path();
+  if (!gps_path.empty()) {
+    summary.has_gps = true;
+    summary.num_gps_fixes = static_cast<int>(
+        ReadGpsCsv(gps_path, options.input.bad_gps_row_policy, &summary.warnings).size());
+  }
+  summary.has_groundtruth = !reader.groundtruth_poses_path().empty();
+  return summary;
+}
+
+std::string FormatCheckFlightSummary(const CheckFlightSummary& summary) {
+  const StereoRig& rig = summary.rig;
+  char text[512];
+  std::snprintf(text, sizeof(text),
+                "layout: %s\n"
+                "rig: %dx%d fx=%.4f fy=%.4f cx=%.4f cy=%.4f baseline=%.6f m%s\n"
+                "frames: %d listed, %.6f s to %.6f s",
+                ToString(summary.layout), rig.width, rig.height, rig.fx, rig.fy, rig.cx, rig.cy,
+                rig.baseline_m, summary.rectified_by_reader ? " (rectified by the reader)" : "",
+                summary.num_frames, summary.first_timestamp_s, summary.last_timestamp_s);
+  std::string out = text;
+  if (summary.num_frames_checked > 0) {
+    out += ", " + std::to_string(summary.num_frames_readable) + " of " +
+           std::to_string(summary.num_frames_checked) + " read cleanly";
+  }
+  out += "\ngps: " + (summary.has_gps ? std::to_string(summary.num_gps_fixes) + " fixes"
+                                      : std::string("none"));
+  out += std::string("\ngroundtruth: ") + (summary.has_groundtruth ? "yes" : "no");
+  out += "\nwarnings: " + std::to_string(summary.warnings.size()) + "\n";
+  for (const InputWarning& warning : summary.warnings) {
+    out += "  " + warning.file + (warning.line > 0 ? ":" + std::to_string(warning.line) : "") +
+           ": " + warning.message + "\n";
+  }
+  return out;
+}
+
+}  // namespace pavemap

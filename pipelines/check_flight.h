@@ -1,0 +1,51 @@
+#pragma once
+
+// `pavemap check FLIGHT`: everything the reader validates, without reconstructing, so that a
+// bad flight is found in seconds instead of after an hour of processing.
+
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "core/stereo_rig.h"
+#include "io/flight_reader.h"
+
+namespace pavemap {
+
+struct CheckFlightOptions {
+  // The flight directory (any supported layout).
+  std::string flight_dir;
+  // Layout and bad-input policies (the "input" config section).
+  FlightReaderOptions input;
+  // Decode every frame (slow for long flights: reads all images once); otherwise only the
+  // checks done on open (first readable frame; under strict, that every image exists).
+  bool all_frames = true;
+
+  // Throws InputError when flight_dir is empty.
+  void Check() const;
+};
+
+struct CheckFlightSummary {
+  FlightLayout layout = FlightLayout::kAuto;
+  StereoRig rig;  // the rectified rig the stages will use
+  bool rectified_by_reader = false;
+  int num_frames = 0;
+  int num_frames_checked = 0;
+  int num_frames_readable = 0;
+  double first_timestamp_s = 0.0;
+  double last_timestamp_s = 0.0;
+  bool has_gps = false;
+  int num_gps_fixes = 0;
+  bool has_groundtruth = false;
+  // Frames and GPS rows dropped under the skip policy, with their lines.
+  std::vector<InputWarning> warnings;
+};
+
+// Throws InputError on any problem the strict policy rejects (and on the unrecoverable ones
+// under skip: missing calibration, bad frame list, calibration not matching the images).
+CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options);
+
+// A few human-readable lines (layout, rig, counts, then one line per warning).
+std::string FormatCheckFlightSummary(const CheckFlightSummary& summary);
+
+}  // namespace pavemap

@@ -1,0 +1,368 @@
+// The pavemap binary as a user meets it: help, version, config handling, and the exit code
+// and one-line message of every bad-input case (through `pavemap check`, which opens and
+// reads a flight exactly as the stages do, and through `pavemap reconstruct` for the
+// headline cases).
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <functional>
+#include <regex>
+
+#include "io/flight_fixture.h"
+#include "support/test_support.h"
+
+namespace pavemap {
+namespace {
+namespace fs = std::filesystem;
+
+using ::testing::HasSubstr;
+using ::testing::Not;
+using testing::TempDir;
+using testing::WriteTextFile;
+
+constexpr int kInputErrorExit = 1;
+
+struct Result {
+  int exit_code;
+  std::string output;  // stdout + stderr
+};
+
+Result Run(const std::string& arguments) {
+  Result result;
+  result.exit_code = testing::RunCommand("'" + testing::PavemapBinary() + "' " + arguments,
+                                         &result.output);
+  return result;
+}
+
+std::string LastLine(const std::string& text) {
+  std::string trimmed = text;
+  while (!trimmed.empty() && trimmed.back() == '\n') trimmed.pop_back();
+  return trimmed.substr(trimmed.rfind('\n') == std::string::npos ? 0 : trimmed.rfind('\n') + 1);
+}
+
+int CountLines(const std::string& text) {
+  return static_cast<int>(std::count(text.begin(), text.end(), '\n'));
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(fs::exists(testing::PavemapBinary()))
+        << "PAVEMAP_BINARY=" << testing::PavemapBinary() << " does not exist (run through ctest)";
+  }
+};
+
+TEST_F(CliTest, HelpListsTheSubcommands) {
+  const Result result = Run("--help");
+  EXPECT_EQ(result.exit_code, 0);
+  for (const char* command : {"reconstruct", "config", "check"}) {
+    EXPECT_THAT(result.output, HasSubstr("\n  " + std::string(command) + " ")) << command;
+  }
+  EXPECT_EQ(Run("").exit_code != 0, true) << "a subcommand is required";
+}
+
+TEST_F(CliTest, EverySubcommandHasHelp) {
+  const std::string help = Run("--help").output;
+  const size_t start = help.find("Subcommands:");
+  ASSERT_NE(start, std::string::npos);
+  std::istringstream lines(help.substr(start));
+  std::string line;
+  int commands = 0;
+  while (std::getline(lines, line)) {
+    std::smatch match;
+    if (!std::regex_match(line, match, std::regex("^  ([a-z][a-z0-9-]*)  .*"))) continue;
+    const Result result = Run(match[1].str() + " --help");
+    EXPECT_EQ(result.exit_code, 0) << match[1] << ":\n" << result.output;
+    EXPECT_THAT(result.output, HasSubstr("Usage:")) << match[1];
+    ++commands;
+  }
+  EXPECT_GE(commands, 3);
+}
+
+TEST_F(CliTest, CommandHelpListsEveryOptionWithItsDefault) {
+  for (const char* command : {"reconstruct", "check", "config"}) {
+    const Result result = Run(std::string(command) + " --help");
+    ASSERT_EQ(result.exit_code, 0) << command;
+    EXPECT_THAT(result.output, HasSubstr("--config")) << command;
+    EXPECT_THAT(result.output, HasSubstr("--set SECTION.KEY=VALUE")) << command;
+    EXPECT_THAT(result.output, HasSubstr("--layout LAYOUT:{auto,pavemap,kitti,euroc}=auto"))
+        << command;
+    // The config keys, each with its default.
+    EXPECT_THAT(result.output, HasSubstr("  input.layout = \"auto\"\n")) << command;
+    EXPECT_THAT(result.output, HasSubstr("  input.bad_frame_policy = \"skip\"\n")) << command;
+    EXPECT_THAT(result.output, HasSubstr("  input.bad_gps_row_policy = \"skip\"\n")) << command;
+    EXPECT_THAT(result.output, HasSubstr("  input.keep_color = true\n")) << command;
+  }
+}
+
+TEST_F(CliTest, VersionPrintsVersionAndGitRevision) {
+  const Result result = Run("--version");
+  EXPECT_EQ(result.exit_code, 0);
+  EXPECT_TRUE(std::regex_match(
+      result.output,
+      std::regex("pavemap [0-9]+\\.[0-9]+\\.[0-9]+ \\(git ([0-9a-f]{7,}(-dirty)?|unknown)\\)\n")))
+      << result.output;
+}
+
+TEST_F(CliTest, ReconstructOfAMissingDirectoryIsOneLineNamingThePath) {
+  TempDir out;
+  const Result result = Run("reconstruct /no/such/dir -o '" + out.File("o") + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(CountLines(result.output), 1) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("/no/such/dir"));
+  EXPECT_EQ(result.output, "pavemap: error: /no/such/dir: no such flight directory\n");
+}
+
+TEST_F(CliTest, ReconstructOfABadCalibrationNamesTheFileAndField) {
+  TempDir dir;
+  testing::WritePavemapFlight(dir.File("f"), {});
+  WriteTextFile(dir.File("f/calibration.json"),
+                R"({"camera_model": "pinhole", "image_width": 64, "image_height": 48,
+                    "fx": 40, "fy": 40, "cx": 31.5, "cy": 23.5, "baseline_m": 0})");
+  const Result result = Run("reconstruct '" + dir.File("f") + "' -o '" + dir.File("o") + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(CountLines(result.output), 1) << result.output;
+  EXPECT_THAT(result.output,
+              HasSubstr(dir.File("f/calibration.json") +
+                        ": field 'baseline_m': expected a positive number"));
+}
+
+TEST_F(CliTest, UnknownOptionIsAnErrorNamingIt) {
+  const Result result = Run("check --frobnicate /tmp");
+  EXPECT_NE(result.exit_code, 0);
+  EXPECT_NE(result.exit_code, kInputErrorExit);  // a command-line error, not bad input
+  EXPECT_THAT(result.output, HasSubstr("--frobnicate"));
+  const Result bad_layout = Run("check /tmp --layout colmap");
+  EXPECT_NE(bad_layout.exit_code, 0);
+  EXPECT_THAT(bad_layout.output, HasSubstr("colmap"));
+}
+
+TEST_F(CliTest, ConfigDumpDefaultsIsConfigsDefaultJson) {
+  const Result result = Run("config --dump-defaults");
+  EXPECT_EQ(result.exit_code, 0);
+  EXPECT_EQ(result.output, testing::ReadTextFile("configs/default.json"))
+      << "regenerate with: scripts/update_default_config.sh";
+  TempDir dir;
+  EXPECT_EQ(Run("config --dump-defaults -o '" + dir.File("d.json") + "'").exit_code, 0);
+  EXPECT_EQ(testing::ReadTextFile(dir.File("d.json")), result.output);
+}
+
+TEST_F(CliTest, ConfigFileAndSetAreApplied) {
+  TempDir dir;
+  WriteTextFile(dir.File("c.json"), R"({"input": {"layout": "kitti"}})");
+  const Result result = Run("config --config '" + dir.File("c.json") +
+                            "' --set input.keep_color=false --set input.bad_frame_policy=strict");
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("\"layout\": \"kitti\""));
+  EXPECT_THAT(result.output, HasSubstr("\"keep_color\": false"));
+  EXPECT_THAT(result.output, HasSubstr("\"bad_frame_policy\": \"strict\""));
+  // --layout is --set input.layout=..., applied last.
+  EXPECT_THAT(Run("config --set input.layout=kitti --layout euroc").output,
+              HasSubstr("\"layout\": \"euroc\""));
+}
+
+TEST_F(CliTest, ConfigErrorsNameTheKeyOrFile) {
+  TempDir dir;
+  Result result = Run("config --set input.nope=1");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(result.output, "pavemap: error: --set input.nope=1: section 'input': unknown key 'nope'\n");
+  WriteTextFile(dir.File("c.json"), R"({"input": {"layuot": "kitti"}})");
+  result = Run("config --config '" + dir.File("c.json") + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(result.output, "pavemap: error: " + dir.File("c.json") +
+                               ": section 'input': unknown key 'layuot'\n");
+  WriteTextFile(dir.File("c.json"), "{\"input\": ");
+  result = Run("config --config '" + dir.File("c.json") + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(CountLines(result.output), 1);
+  EXPECT_THAT(result.output, HasSubstr(dir.File("c.json") + ": malformed JSON"));
+  result = Run("config --config /no/such/config.json");
+  EXPECT_NE(result.exit_code, 0);
+  EXPECT_THAT(result.output, HasSubstr("/no/such/config.json"));
+}
+
+TEST_F(CliTest, CheckOfAGoodFlight) {
+  TempDir dir;
+  testing::PavemapFlightSpec spec;
+  spec.with_gps = true;
+  testing::WritePavemapFlight(dir.path(), spec);
+  const Result result = Run("check '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("layout: pavemap\n"));
+  EXPECT_THAT(result.output, HasSubstr("3 of 3 read cleanly"));
+  EXPECT_THAT(result.output, HasSubstr("gps: 3 fixes"));
+  EXPECT_THAT(result.output, HasSubstr("warnings: 0"));
+}
+
+TEST_F(CliTest, CheckReadsKittiAndEurocLayouts) {
+  TempDir dir;
+  testing::WriteKittiFlight(dir.File("kitti"), {});
+  Result result = Run("check '" + dir.File("kitti") + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("layout: kitti\n"));
+  EXPECT_THAT(result.output, HasSubstr("rig: 72x40 fx=50.0000 fy=52.0000 cx=35.5000 cy=19.5000 "
+                                       "baseline=0.540000 m\n"));
+  result = Run("check --layout kitti '" + dir.File("kitti") + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  result = Run("check --layout euroc '" + dir.File("kitti") + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_THAT(result.output, HasSubstr("mav0/cam0/sensor.yaml: cannot open"));
+  testing::WriteEurocFlight(dir.File("euroc"), testing::MakeRawStereoScene(), 2);
+  result = Run("check '" + dir.File("euroc") + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("layout: euroc\n"));
+  EXPECT_THAT(result.output, HasSubstr("(rectified by the reader)"));
+}
+
+// A good flight, broken by `corrupt`, checked with `extra` arguments: exit code 1 and a last
+// line that is the one error message.
+void ExpectCheckFails(const std::function<void(const std::string&)>& corrupt,
+                      const std::string& extra, const std::string& expected) {
+  TempDir dir;
+  testing::PavemapFlightSpec spec;
+  spec.with_gps = true;
+  testing::WritePavemapFlight(dir.path(), spec);
+  corrupt(dir.path());
+  const Result result = Run("check '" + dir.path() + "' " + extra);
+  EXPECT_EQ(result.exit_code, kInputErrorExit) << result.output;
+  const std::string last = LastLine(result.output);
+  EXPECT_THAT(last, HasSubstr("pavemap: error: ")) << result.output;
+  EXPECT_THAT(last, HasSubstr(expected)) << result.output;
+}
+
+const char kStrictFrames[] = "--set input.bad_frame_policy=strict";
+const char kStrictGps[] = "--set input.bad_gps_row_policy=strict";
+
+void WriteCalibration(const std::string& dir, const std::string& fields) {
+  WriteTextFile(dir + "/calibration.json", "{\"camera_model\": \"pinhole\", " + fields + "}");
+}
+
+TEST_F(CliTest, CheckCalibrationErrors) {
+  ExpectCheckFails([](const std::string& d) { fs::remove(d + "/calibration.json"); }, "",
+                   "calibration.json: cannot open (missing or unreadable)");
+  ExpectCheckFails([](const std::string& d) { WriteTextFile(d + "/calibration.json", "{"); }, "",
+                   "calibration.json: malformed JSON");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": 64, "image_height": 48, "fx": 40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5)");
+      },
+      "", "calibration.json: missing field 'baseline_m'");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": 64, "image_height": 48, "fx": 40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5, "baseline_m": 0.05, "skew": 0)");
+      },
+      "", "calibration.json: unknown key 'skew'");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": "64", "image_height": 48, "fx": 40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5, "baseline_m": 0.05)");
+      },
+      "", "calibration.json: field 'image_width': expected an integer");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": 64, "image_height": 48, "fx": -40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5, "baseline_m": 0.05)");
+      },
+      "", "calibration.json: field 'fx': expected a positive number");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": 64, "image_height": 48, "fx": 40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5, "baseline_m": 0)");
+      },
+      "", "calibration.json: field 'baseline_m': expected a positive number");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteCalibration(d, R"("image_width": 65, "image_height": 48, "fx": 40, "fy": 40,
+                               "cx": 31.5, "cy": 23.5, "baseline_m": 0.05)");
+      },
+      "", "left/000000.png is 64x48 but the calibration (");
+}
+
+TEST_F(CliTest, CheckFrameErrors) {
+  ExpectCheckFails([](const std::string& d) { fs::remove(d + "/left/000001.png"); }, kStrictFrames,
+                   "frames.csv:3: image ");
+  ExpectCheckFails([](const std::string& d) { fs::remove(d + "/left/000001.png"); }, kStrictFrames,
+                   "left/000001.png is missing (frame 1)");
+  ExpectCheckFails(
+      [](const std::string& d) { WriteTextFile(d + "/right/000002.png", "garbage"); },
+      kStrictFrames, "frames.csv:4: image ");
+  ExpectCheckFails(
+      [](const std::string& d) { WriteTextFile(d + "/right/000002.png", "garbage"); },
+      kStrictFrames, "right/000002.png is unreadable or truncated (frame 2)");
+  ExpectCheckFails(
+      [](const std::string& d) { testing::TruncateFileToHalf(d + "/left/000001.png"); },
+      kStrictFrames, "left/000001.png is unreadable or truncated (frame 1)");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        testing::WriteImage(d + "/right/000000.png", testing::NoiseImage(64, 40, 1, 3));
+      },
+      "", "right/000000.png is 64x40 but the left image is 64x48");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteTextFile(d + "/frames.csv",
+                      "timestamp_s,left,right\n0.1,left/000000.png,right/000000.png\n"
+                      "0.0,left/000001.png,right/000001.png\n");
+      },
+      "", "frames.csv:3: non-monotonic timestamp 0.000000");
+  ExpectCheckFails(
+      [](const std::string& d) {
+        WriteTextFile(d + "/frames.csv",
+                      "timestamp_s,left,right\n0.1,left/000000.png,right/000000.png\n"
+                      "0.1,left/000001.png,right/000001.png\n");
+      },
+      "", "frames.csv:3: duplicate timestamp 0.100000");
+  ExpectCheckFails(
+      [](const std::string& d) { WriteTextFile(d + "/frames.csv", "timestamp_s,left,right\n"); },
+      "", "frames.csv: empty sequence");
+}
+
+TEST_F(CliTest, CheckUnderSkipReportsDroppedFramesWithTheirLines) {
+  TempDir dir;
+  testing::WritePavemapFlight(dir.path(), {});
+  testing::TruncateFileToHalf(dir.File("left/000001.png"));
+  const Result result = Run("check '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("2 of 3 read cleanly"));
+  EXPECT_THAT(result.output, HasSubstr("warnings: 1\n  " + dir.File("frames.csv") + ":3: image "));
+  EXPECT_THAT(result.output, HasSubstr("is unreadable or truncated (frame 1); frame skipped"));
+}
+
+void WriteGps(const std::string& dir, const std::string& rows) {
+  WriteTextFile(dir + "/gps.csv", "timestamp_s,latitude_deg,longitude_deg,altitude_m\n" + rows);
+}
+
+TEST_F(CliTest, CheckGpsErrorsUnderStrict) {
+  ExpectCheckFails([](const std::string& d) { WriteGps(d, "0.0,48.1,11.5,520\n0.1,abc,11.5,520\n"); },
+                   kStrictGps,
+                   "gps.csv:3: column 'latitude_deg': expected a finite number, got 'abc'");
+  ExpectCheckFails([](const std::string& d) { WriteGps(d, "0.0,48.1,nan,520\n"); }, kStrictGps,
+                   "gps.csv:2: column 'longitude_deg': expected a finite number, got 'nan'");
+  ExpectCheckFails([](const std::string& d) { WriteGps(d, "0.0,90.5,11.5,520\n"); }, kStrictGps,
+                   "gps.csv:2: latitude 90.500000 outside [-90, 90]");
+  ExpectCheckFails([](const std::string& d) { WriteGps(d, "0.0,48.1,-180.5,520\n"); }, kStrictGps,
+                   "gps.csv:2: longitude -180.500000 outside [-180, 180]");
+  ExpectCheckFails(
+      [](const std::string& d) { WriteGps(d, "0.0,48.1,11.5,520\n0.2,48.1,11.5,520\n0.1,48.1,11.5,520\n"); },
+      kStrictGps, "gps.csv:4: timestamp 0.100000 not after the previous fix's 0.200000");
+  ExpectCheckFails([](const std::string& d) { WriteTextFile(d + "/gps.csv", "time,lat\n0,1\n"); },
+                   "", "gps.csv:1: missing column 'timestamp_s', 'latitude_deg'");
+}
+
+TEST_F(CliTest, CheckGpsUnderSkipDropsRowsWithWarnings) {
+  TempDir dir;
+  testing::WritePavemapFlight(dir.path(), {});
+  WriteGps(dir.path(), "0.0,48.1,11.5,520\n0.1,95,11.5,520\n0.2,48.1,11.5,520\n");
+  const Result result = Run("check --open-only '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("gps: 2 fixes"));
+  EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +
+                                       ":3: latitude 95.000000 outside [-90, 90]; row skipped"));
+  EXPECT_THAT(result.output, Not(HasSubstr("read cleanly")));  // --open-only decodes nothing
+}
+
+}  // namespace
+}  // namespace pavemap
