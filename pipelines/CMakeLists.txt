@@ -5,7 +5,7 @@ pavemap_add_library(NAME pavemap_pipelines
     check_flight.cc
     reconstruct.cc
     stage_cache.cc
-  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth)
+  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth pavemap_stereo)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
@@ -15,6 +15,7 @@ add_executable(pavemap
   command_config.cc
   command_batch.cc
   command_ba.cc
+  command_disparity.cc
   command_reconstruct.cc
   command_synth.cc)
 target_compile_options(pavemap PRIVATE -Wall -Wextra -Werror)

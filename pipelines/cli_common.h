@@ -28,6 +28,8 @@ std::string VersionString();
 
 // Each subcommand lives in its own pipelines/command_*.cc and is added to the app here.
 void AddReconstructCommand(CLI::App* app);
+// `pavemap disparity FLIGHT -o OUT`: the stereo stage alone (src/stereo/disparity_run.h).
+void AddDisparityCommand(CLI::App* app);
 // `pavemap ba OUT`: the full normal-constrained BA of a VO output directory.
 void AddBaCommand(CLI::App* app);
 // `pavemap batch` (local or Slurm) and its internal halves `batch-task`, `batch-merge`.

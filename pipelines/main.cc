@@ -45,6 +45,7 @@ int main(int argc, char** argv) {
   app.option_defaults()->always_capture_default();
   app.footer("Run 'pavemap CMD --help' for the options of one subcommand.");
   pavemap::AddReconstructCommand(&app);
+  pavemap::AddDisparityCommand(&app);
   pavemap::AddBaCommand(&app);
   pavemap::AddBatchCommand(&app);
   pavemap::AddConfigCommand(&app);

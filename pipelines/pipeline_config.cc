@@ -24,12 +24,14 @@ void FlattenInto(const nlohmann::ordered_json& j, const std::string& prefix, std
 
 void PipelineConfig::Check() const {
   input.Check();
+  stereo.Check();
   ba.Check();
 }
 
 nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   nlohmann::ordered_json j;
   j["input"] = FlightReaderOptionsToJson(config.input);
+  j["stereo"] = StereoOptionsToJson(config.stereo);
   j["ba"] = BaOptionsToJson(config.ba);
   return j;
 }
@@ -39,6 +41,9 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   JsonObjectReader reader(json, context);
   if (const nlohmann::json* section = reader.Take("input")) {
     FlightReaderOptionsFromJson(*section, context + ": section 'input'", &config.input);
+  }
+  if (const nlohmann::json* section = reader.Take("stereo")) {
+    StereoOptionsFromJson(*section, context + ": section 'stereo'", &config.stereo);
   }
   if (const nlohmann::json* section = reader.Take("ba")) {
     BaOptionsFromJson(*section, context + ": section 'ba'", &config.ba);

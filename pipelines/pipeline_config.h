@@ -10,11 +10,13 @@
 
 #include "ba/ba_options.h"
 #include "io/flight_reader.h"
+#include "stereo/stereo_options.h"
 
 namespace pavemap {
 
 struct PipelineConfig {
   FlightReaderOptions input;
+  StereoOptions stereo;
   BaOptions ba;
 
   void Check() const;
