@@ -101,6 +101,7 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["gradient_tolerance"] = options.gradient_tolerance;
   j["parameter_tolerance"] = options.parameter_tolerance;
   j["num_threads"] = options.num_threads;
+  j["deterministic"] = options.deterministic;
   j["refine_non_keyframes"] = options.refine_non_keyframes;
   j["frame_rounds"] = options.frame_rounds;
   j["frame_iterations"] = options.frame_iterations;
@@ -131,6 +132,7 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
   reader.Read("gradient_tolerance", &options->gradient_tolerance);
   reader.Read("parameter_tolerance", &options->parameter_tolerance);
   reader.Read("num_threads", &options->num_threads);
+  reader.Read("deterministic", &options->deterministic);
   reader.Read("refine_non_keyframes", &options->refine_non_keyframes);
   reader.Read("frame_rounds", &options->frame_rounds);
   reader.Read("frame_iterations", &options->frame_iterations);

@@ -63,10 +63,14 @@ struct BaOptions {
   double function_tolerance = 1e-7;
   double gradient_tolerance = 1e-10;
   double parameter_tolerance = 1e-8;
-  // Threads of Ceres' Jacobian evaluation and of the non-keyframe re-estimation. 0 = all
-  // cores. The Schur elimination always runs single-threaded (see docs/ba.md): its
-  // multithreaded sums are order-dependent, and results must not depend on this value.
+  // Threads of the non-keyframe re-estimation (frames are independent problems, so the
+  // result does not depend on this) and, when `deterministic` is off, of Ceres. 0 = all cores.
   int num_threads = 0;
+  // Run each Ceres solve on one thread. Ceres' multithreaded Schur elimination and gradient
+  // sums add in scheduling order, so with several threads the full BA differs in the last
+  // bits from run to run and between thread counts (measured: results/ba_scaling.md). Off
+  // trades that for speed on large maps.
+  bool deterministic = true;
 
   // After the full BA, re-estimate every non-keyframe pose against the optimised landmarks
   // (pose-only, with its normal factor and n_w constant).

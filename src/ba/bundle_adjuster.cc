@@ -311,9 +311,10 @@ class FullBaRun {
       solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
       solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
     }
-    // One Ceres thread: its multithreaded Schur elimination and gradient sums add in
-    // scheduling order, which would make results depend on the thread count.
-    solver_options.num_threads = 1;
+    // Deterministic: one Ceres thread, since its multithreaded Schur elimination and
+    // gradient sums add in scheduling order (see BaOptions::deterministic).
+    solver_options.num_threads =
+        options_.deterministic ? 1 : EffectiveThreads(options_.num_threads);
     solver_options.max_num_iterations = options_.max_num_iterations;
     solver_options.function_tolerance = options_.function_tolerance;
     solver_options.gradient_tolerance = options_.gradient_tolerance;

@@ -179,41 +179,44 @@ TEST(BundleAdjuster, NormalFactorAloneRestoresRollAndPitch) {
 }
 
 TEST(BundleAdjuster, NormalFactorRestoresTiltOfKeyframeThatReprojectionCannot) {
-  // A keyframe left with six monocular observations within 60 px of the image centre: a
-  // narrow field of view over a plane, where pitch/roll trade against translation, so
-  // reprojection alone cannot restore a 2°+2° tilt error. Its normal residual can.
-  SyntheticBaWorldOptions world_options;
-  world_options.seed = 4;
-  double tilt_error[2];
-  for (int with_normal = 0; with_normal < 2; ++with_normal) {
-    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
-    const int target = 10;
-    int kept = 0;
-    std::vector<StereoObservation> observations;
-    for (StereoObservation observation : world.map.observations) {
-      if (observation.frame_id == target) {
-        const double radius = std::hypot(observation.measurement.x() - world.map.rig.cx,
-                                         observation.measurement.y() - world.map.rig.cy);
-        if (radius > 60.0 || kept >= 6) continue;
-        ++kept;
-        observation.has_right = false;
+  // A keyframe left with at most six monocular observations within 60 px of the image
+  // centre: a narrow field of view over a plane, where pitch/roll trade against translation,
+  // so reprojection alone cannot restore a 2°+2° tilt error. Its normal residual can, to the
+  // accuracy of the measured normal (0.2° noise). Three worlds, so no seed is special.
+  for (const unsigned seed : {3u, 4u, 5u}) {
+    SyntheticBaWorldOptions world_options;
+    world_options.seed = seed;
+    double tilt_error[2];
+    for (int with_normal = 0; with_normal < 2; ++with_normal) {
+      SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+      const int target = 10;
+      int kept = 0;
+      std::vector<StereoObservation> observations;
+      for (StereoObservation observation : world.map.observations) {
+        if (observation.frame_id == target) {
+          const double radius = std::hypot(observation.measurement.x() - world.map.rig.cx,
+                                           observation.measurement.y() - world.map.rig.cy);
+          if (radius > 60.0 || kept >= 6) continue;
+          ++kept;
+          observation.has_right = false;
+        }
+        observations.push_back(observation);
       }
-      observations.push_back(observation);
+      ASSERT_GE(kept, 2);
+      world.map.observations = observations;
+      Rigid3d& pose = world.map.frames[target].cam_from_world;
+      pose.rotation = Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d::UnitX()) *
+                      Eigen::AngleAxisd(-2.0 * kDeg, Eigen::Vector3d::UnitY()) * pose.rotation;
+      BaOptions options;
+      options.normal_weight = with_normal ? 2000.0 : 0.0;
+      BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+      tilt_error[with_normal] = TiltErrorRad(world.map.frames[target].cam_from_world,
+                                             world.truth.frames[target].cam_from_world,
+                                             world.normal_in_world);
     }
-    ASSERT_EQ(kept, 6);
-    world.map.observations = observations;
-    Rigid3d& pose = world.map.frames[target].cam_from_world;
-    pose.rotation = Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d::UnitX()) *
-                    Eigen::AngleAxisd(-2.0 * kDeg, Eigen::Vector3d::UnitY()) * pose.rotation;
-    BaOptions options;
-    options.normal_weight = with_normal ? 2000.0 : 0.0;
-    BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
-    tilt_error[with_normal] = TiltErrorRad(world.map.frames[target].cam_from_world,
-                                           world.truth.frames[target].cam_from_world,
-                                           world.normal_in_world);
+    EXPECT_GT(tilt_error[0], 1.0 * kDeg) << "seed " << seed;  // reprojection alone
+    EXPECT_LT(tilt_error[1], 0.4 * kDeg) << "seed " << seed;  // with the normal factor
   }
-  EXPECT_GT(tilt_error[0], 1.0 * kDeg);  // reprojection alone: not restored
-  EXPECT_LT(tilt_error[1], 0.1 * kDeg);  // with the normal factor: at the normals' accuracy
 }
 
 TEST(BundleAdjuster, NormalInWorldRecoversKnownGroundTilt) {
@@ -367,10 +370,13 @@ TEST(BundleAdjuster, FramesWithoutObservationsFollowTheirKeyframes) {
       BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
   EXPECT_EQ(summary.num_frames_refined, 0);
   EXPECT_EQ(summary.num_frames_interpolated, 9);
-  // The BA pulls the keyframes back to frame 0's world; the others follow.
+  // The BA pulls the keyframes back to where it puts them without the drift (the
+  // optimum of this noisy world); the others follow their keyframes.
+  SyntheticBaWorld undrifted = MakeSyntheticBaWorld(world_options);
+  BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(undrifted.map), &undrifted.map);
   const PoseErrors keyframes = ErrorsOf(world.map, world, true);
   const PoseErrors others = ErrorsOf(world.map, world, false);
-  EXPECT_LT(keyframes.max_center_m, 0.01);
+  EXPECT_NEAR(keyframes.max_center_m, ErrorsOf(undrifted.map, world, true).max_center_m, 0.002);
   EXPECT_LT(others.max_center_m, keyframes.max_center_m + 0.002);
   EXPECT_LT(others.max_rotation_rad, keyframes.max_rotation_rad + 0.02 * kDeg);
 }

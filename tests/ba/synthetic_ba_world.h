@@ -9,8 +9,10 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "ba/sparse_map.h"
 
@@ -99,8 +101,12 @@ inline SyntheticBaWorld MakeSyntheticBaWorld(const SyntheticBaWorldOptions& opti
   const double x_max = options.frame_spacing_m * (num_frames - 1) + 3.0;
   const double area = (x_max - x_min) * 2.0 * options.corridor_half_width_m;
   const int num_landmarks = static_cast<int>(area * options.landmarks_per_m2);
+  // Landmarks in increasing x, so each frame only looks at the ones below it.
+  std::vector<double> xs(num_landmarks);
+  for (double& x : xs) x = x_min + (x_max - x_min) * uniform(rng);
+  std::sort(xs.begin(), xs.end());
   for (int i = 0; i < num_landmarks; ++i) {
-    const double x = x_min + (x_max - x_min) * uniform(rng);
+    const double x = xs[i];
     const double y = options.corridor_half_width_m * (2.0 * uniform(rng) - 1.0);
     // On the tilted plane through the origin, plus roughness along the normal.
     const Eigen::Vector3d on_plane(x, y, ground_height(x));
@@ -109,7 +115,13 @@ inline SyntheticBaWorld MakeSyntheticBaWorld(const SyntheticBaWorldOptions& opti
 
   for (int f = 0; f < num_frames; ++f) {
     const Rigid3d& cam_from_world = truth.frames[f].cam_from_world;
-    for (int l = 0; l < num_landmarks; ++l) {
+    const double center_x = cam_from_world.Inverse().translation.x();
+    const double reach = 2.0 * options.height_m + 2.0;  // beyond the footprint
+    const int first = static_cast<int>(
+        std::lower_bound(xs.begin(), xs.end(), center_x - reach) - xs.begin());
+    const int end = static_cast<int>(
+        std::upper_bound(xs.begin(), xs.end(), center_x + reach) - xs.begin());
+    for (int l = first; l < end; ++l) {
       const Eigen::Vector3d point_in_cam = cam_from_world * truth.landmarks[l].point_in_world;
       if (point_in_cam.z() < 0.5) continue;
       const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
