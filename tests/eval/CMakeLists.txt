@@ -13,3 +13,6 @@ pavemap_add_test(NAME evaluate_test SRCS evaluate_test.cc
 # Skips when ../shared/data/trajectories/kitti00 is absent.
 pavemap_add_test(NAME kitti_evo_test SRCS kitti_evo_test.cc
   LINK_LIBS pavemap_eval GTest::gtest_main)
+# Runs the pavemap binary.
+pavemap_add_test(NAME evaluate_cli_test SRCS evaluate_cli_test.cc
+  LINK_LIBS pavemap_eval GTest::gtest_main USES_CLI)

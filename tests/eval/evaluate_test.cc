@@ -213,3 +213,28 @@ TEST(EvaluateTest, OptionsJsonRoundTripAndStrictKeys) {
 
 }  // namespace
 }  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
+  testing::TempDir temp;
+  const SyntheticFlight flight = MakeFlightDir(temp.path(), "f", 4);
+  const std::string out = temp.File("eval");
+  RunEvaluate(OptionsFor(flight, out));
+  std::string message;
+  if (!RunEvaluationPlots(out, &message)) {
+    if (message.find("not found") != std::string::npos) GTEST_SKIP() << message;
+    FAIL() << message;
+  }
+  for (const char* name : {"trajectory_xy", "z_vs_time", "error_vs_time"}) {
+    for (const char* extension : {".png", ".pdf"}) {
+      const std::string path = out + "/plots/" + name + extension;
+      ASSERT_TRUE(std::filesystem::exists(path)) << path;
+      EXPECT_GT(std::filesystem::file_size(path), 1000u) << path;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pavemap
