@@ -3,9 +3,10 @@ pavemap_add_library(NAME pavemap_pipelines
     pipeline_config.cc
     batch.cc
     check_flight.cc
+    fuse_stage.cc
     reconstruct.cc
     stage_cache.cc
-  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth pavemap_stereo)
+  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_synth pavemap_stereo pavemap_mapping)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
@@ -17,6 +18,7 @@ add_executable(pavemap
   command_ba.cc
   command_disparity.cc
   command_reconstruct.cc
-  command_synth.cc)
+  command_synth.cc
+  command_fuse.cc)
 target_compile_options(pavemap PRIVATE -Wall -Wextra -Werror)
 target_link_libraries(pavemap PRIVATE pavemap_pipelines CLI11::CLI11)

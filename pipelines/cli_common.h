@@ -41,5 +41,7 @@ void AddConfigCommand(CLI::App* app);
 void AddCheckCommand(CLI::App* app);
 // `pavemap synth`: renders synthetic stereo flights with ground truth (src/synth).
 void AddSynthCommand(CLI::App* app);
+// `pavemap fuse OUT`: dense map of a reconstruction (pipelines/fuse_stage.h).
+void AddFuseCommand(CLI::App* app);
 
 }  // namespace pavemap

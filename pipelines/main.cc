@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
   pavemap::AddConfigCommand(&app);
   pavemap::AddCheckCommand(&app);
   pavemap::AddSynthCommand(&app);
+  pavemap::AddFuseCommand(&app);
 
   try {
     app.parse(argc, argv);

@@ -10,6 +10,7 @@
 
 #include "ba/ba_options.h"
 #include "io/flight_reader.h"
+#include "mapping/mapping_options.h"
 #include "stereo/stereo_options.h"
 
 namespace pavemap {
@@ -18,6 +19,7 @@ struct PipelineConfig {
   FlightReaderOptions input;
   StereoOptions stereo;
   BaOptions ba;
+  MappingOptions mapping;
 
   void Check() const;
 };

@@ -65,20 +65,21 @@ struct DepthFusion::Tile {
   std::vector<FusedVoxel> voxels;  // after retirement
 };
 
-cv::Mat DepthFromDisparity(const cv::Mat& disparity_px, const StereoRig& rig) {
-  if (disparity_px.type() != CV_32FC1) {
-    throw std::invalid_argument("DepthFromDisparity: expected a CV_32FC1 disparity map");
+Eigen::Matrix3d GroundFromMap(const Eigen::Vector3d& up_in_map) {
+  if (!(up_in_map.norm() > 1e-9) || !up_in_map.allFinite()) {
+    throw std::invalid_argument("GroundFromMap: up_in_map must be a finite non-zero vector");
   }
-  cv::Mat depth(disparity_px.size(), CV_32FC1, cv::Scalar(0.f));
-  const double fb = rig.fx * rig.baseline_m;
-  for (int v = 0; v < disparity_px.rows; ++v) {
-    const float* d = disparity_px.ptr<float>(v);
-    float* z = depth.ptr<float>(v);
-    for (int u = 0; u < disparity_px.cols; ++u) {
-      if (std::isfinite(d[u]) && d[u] > 0.f) z[u] = static_cast<float>(fb / d[u]);
-    }
-  }
-  return depth;
+  const Eigen::Vector3d up = up_in_map.normalized();
+  // x: the map's x axis made horizontal (east in ENU), unless up is nearly along it.
+  const Eigen::Vector3d seed =
+      std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d x_axis = (seed - seed.dot(up) * up).normalized();
+  const Eigen::Vector3d y_axis = up.cross(x_axis);
+  Eigen::Matrix3d ground_from_map;
+  ground_from_map.row(0) = x_axis.transpose();
+  ground_from_map.row(1) = y_axis.transpose();
+  ground_from_map.row(2) = up.transpose();
+  return ground_from_map;
 }
 
 DepthFusion::DepthFusion(const MappingOptions& options, const StereoRig& rig,
@@ -86,17 +87,7 @@ DepthFusion::DepthFusion(const MappingOptions& options, const StereoRig& rig,
     : options_(options), rig_(rig), sinks_(std::move(sinks)) {
   options_.Check();
   rig_.Check();
-  if (!(up_in_map.norm() > 1e-9) || !up_in_map.allFinite()) {
-    throw std::invalid_argument("DepthFusion: up_in_map must be a finite non-zero vector");
-  }
-  const Eigen::Vector3d up = up_in_map.normalized();
-  // x: the map's x axis made horizontal (east in ENU), unless up is nearly along it.
-  Eigen::Vector3d seed = std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
-  const Eigen::Vector3d x_axis = (seed - seed.dot(up) * up).normalized();
-  const Eigen::Vector3d y_axis = up.cross(x_axis);
-  ground_from_map_.row(0) = x_axis.transpose();
-  ground_from_map_.row(1) = y_axis.transpose();
-  ground_from_map_.row(2) = up.transpose();
+  ground_from_map_ = GroundFromMap(up_in_map);
   cells_per_tile_ = static_cast<int>(std::round(options_.fusion.tile_size_m /
                                                 options_.fusion.voxel_size_m));
 }

@@ -29,7 +29,8 @@ struct FusionFrame {
   // The left camera's pose in the map frame (enu_from_world * world_from_cam when
   // georeferenced).
   Rigid3d map_from_cam;
-  // CV_32FC1 depth (z in the camera frame, metres); <= 0 or non-finite = no measurement.
+  // CV_32FC1 depth (z in the camera frame, metres); <= 0 or non-finite = no measurement
+  // (stereo's DepthFromDisparity / StereoMatcher::Compute give it).
   cv::Mat depth_m;
   // Optional CV_32FC3 unit normals in the camera frame; a zero or non-finite one is skipped.
   cv::Mat normal_in_cam;
@@ -39,9 +40,6 @@ struct FusionFrame {
   // multiplies the pixel's weight.
   cv::Mat confidence;
 };
-
-// CV_32FC1 depth from a CV_32FC1 disparity (pixels; <= 0 or non-finite = invalid -> 0).
-cv::Mat DepthFromDisparity(const cv::Mat& disparity_px, const StereoRig& rig);
 
 struct FusionStats {
   long keyframes = 0;
@@ -61,6 +59,11 @@ struct FusionStats {
   double integrate_ms = 0.0;           // total time in Integrate (without tile finishing)
   double finish_tiles_ms = 0.0;        // total time filtering/fitting/emitting tiles
 };
+
+// The ground-aligned basis about `up_in_map` (rows: x, y horizontal, z = up; x is the map's
+// x axis made horizontal, so in ENU it is the identity). Throws std::invalid_argument for a
+// zero or non-finite vector.
+Eigen::Matrix3d GroundFromMap(const Eigen::Vector3d& up_in_map);
 
 class DepthFusion {
  public:

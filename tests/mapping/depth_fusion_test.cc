@@ -131,16 +131,5 @@ TEST(DepthFusionTest, WrongImageSizeIsRejected) {
   EXPECT_THROW(fusion.Integrate(frame), std::invalid_argument);
 }
 
-TEST(DepthFusionTest, DepthFromDisparity) {
-  const StereoRig rig = testing::SmallRig();
-  cv::Mat disparity(2, 2, CV_32FC1, cv::Scalar(15.f));
-  disparity.at<float>(0, 0) = 0.f;
-  disparity.at<float>(0, 1) = std::nanf("");
-  const cv::Mat depth = DepthFromDisparity(disparity, rig);
-  EXPECT_EQ(depth.at<float>(0, 0), 0.f);
-  EXPECT_EQ(depth.at<float>(0, 1), 0.f);
-  EXPECT_FLOAT_EQ(depth.at<float>(1, 1), 2.0f);
-}
-
 }  // namespace
 }  // namespace pavemap

@@ -1,0 +1,322 @@
+#include "pipelines/fuse_stage.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "ba/run_ba.h"
+#include "ba/sparse_map_io.h"
+#include "core/error.h"
+#include "core/progress.h"
+#include "core/timer.h"
+#include "geo/enu.h"
+#include "io/atomic_write.h"
+#include "io/flight_reader.h"
+#include "io/json_file.h"
+#include "io/trajectory_io.h"
+#include "mapping/damage.h"
+#include "mapping/depth_fusion.h"
+#include "mapping/ply_map.h"
+#include "stereo/stereo_matcher.h"
+
+namespace pavemap {
+namespace fs = std::filesystem;
+namespace {
+
+struct Keyframe {
+  int frame_index = 0;
+  Rigid3d world_from_cam;
+};
+
+// enu_from_world as the eval stage writes it: a similarity p_enu = s R p_world + t.
+struct Similarity {
+  double scale = 1.0;
+  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+};
+
+std::vector<double> RequireNumbers(const nlohmann::json& j, const char* key, size_t count,
+                                   const std::string& path) {
+  if (!j.contains(key) || !j[key].is_array() || j[key].size() != count) {
+    ThrowInputError(path, std::string("field '") + key + "': expected an array of " +
+                              std::to_string(count) + " numbers");
+  }
+  std::vector<double> values;
+  for (const auto& v : j[key]) {
+    if (!v.is_number()) {
+      ThrowInputError(path, std::string("field '") + key + "': expected numbers");
+    }
+    values.push_back(v.get<double>());
+  }
+  return values;
+}
+
+Similarity ReadEnuFromWorld(const std::string& path, GeodeticPoint* origin) {
+  const nlohmann::json j = ReadJsonFile(path);
+  Similarity s;
+  if (!j.contains("scale") || !j["scale"].is_number() || !(j["scale"].get<double>() > 0.0)) {
+    ThrowInputError(path, "field 'scale': expected a positive number");
+  }
+  s.scale = j["scale"].get<double>();
+  const std::vector<double> q = RequireNumbers(j, "rotation_xyzw", 4, path);
+  s.rotation = Eigen::Quaterniond(q[3], q[0], q[1], q[2]);
+  if (!(s.rotation.norm() > 1e-9)) ThrowInputError(path, "field 'rotation_xyzw': zero quaternion");
+  s.rotation.normalize();
+  const std::vector<double> t = RequireNumbers(j, "translation", 3, path);
+  s.translation = Eigen::Vector3d(t[0], t[1], t[2]);
+  const std::vector<double> o = RequireNumbers(j, "origin_lat_lon_alt", 3, path);
+  *origin = GeodeticPoint{o[0], o[1], o[2]};
+  return s;
+}
+
+GeodeticPoint ReadOriginJson(const std::string& path) {
+  const nlohmann::json j = ReadJsonFile(path);
+  GeodeticPoint origin;
+  for (const char* key : {"latitude_deg", "longitude_deg", "altitude_m"}) {
+    if (!j.contains(key) || !j[key].is_number()) {
+      ThrowInputError(path, std::string("field '") + key + "': expected a number");
+    }
+  }
+  origin.latitude_deg = j["latitude_deg"].get<double>();
+  origin.longitude_deg = j["longitude_deg"].get<double>();
+  origin.altitude_m = j["altitude_m"].get<double>();
+  return origin;
+}
+
+// Keyframes from a TUM file: each flight frame gets the pose with its timestamp (1 ms), and
+// a keyframe is taken whenever the camera has moved spacing_m since the last one.
+std::vector<Keyframe> KeyframesFromPoses(const std::string& path, const FlightReader& reader,
+                                         double spacing_m) {
+  const std::vector<StampedPose> poses = ReadTumTrajectory(path);
+  std::vector<Keyframe> keyframes;
+  size_t next = 0;
+  for (const FrameRecord& record : reader.frames()) {
+    while (next < poses.size() && poses[next].timestamp_s < record.timestamp_s - 1e-3) ++next;
+    if (next >= poses.size()) break;
+    if (std::abs(poses[next].timestamp_s - record.timestamp_s) > 1e-3) continue;
+    const Rigid3d& pose = poses[next].pose;
+    if (keyframes.empty() ||
+        (pose.translation - keyframes.back().world_from_cam.translation).norm() >= spacing_m) {
+      keyframes.push_back({record.index, pose});
+    }
+  }
+  if (keyframes.empty()) {
+    ThrowInputError(path, "no pose matches a frame timestamp of " + reader.flight_dir() +
+                              " (within 1 ms)");
+  }
+  return keyframes;
+}
+
+}  // namespace
+
+const char* ToString(PosesFrame frame) {
+  switch (frame) {
+    case PosesFrame::kWorld:
+      return "world";
+    case PosesFrame::kEnu:
+      return "enu";
+  }
+  return "world";
+}
+
+PosesFrame ParsePosesFrame(const std::string& name, const std::string& context) {
+  if (name == "world") return PosesFrame::kWorld;
+  if (name == "enu") return PosesFrame::kEnu;
+  throw InputError(context + ": unknown poses frame '" + name + "' (expected world or enu)");
+}
+
+void FuseOptions::Check() const {
+  if (output_dir.empty()) throw InputError("fuse: the output directory is required");
+  if (!(keyframe_spacing_m > 0.0)) {
+    throw InputError("fuse: --keyframe-spacing must be positive, got " +
+                     std::to_string(keyframe_spacing_m));
+  }
+  config.Check();
+}
+
+nlohmann::ordered_json FuseSummaryToJson(const FuseSummary& summary) {
+  nlohmann::ordered_json j;
+  j["num_keyframes"] = summary.num_keyframes;
+  j["num_points"] = summary.num_points;
+  j["num_damage_candidates"] = summary.num_damage_candidates;
+  j["georeferenced"] = summary.georeferenced;
+  j["stereo_ms_per_keyframe"] = summary.stereo_ms_per_keyframe;
+  j["fusion_ms_per_keyframe"] = summary.fusion_ms_per_keyframe;
+  j["wall_s"] = summary.wall_s;
+  j["peak_rss_mib"] = summary.peak_rss_mib;
+  return j;
+}
+
+FuseSummary RunFuse(const FuseOptions& options) {
+  options.Check();
+  const Timer wall;
+  const std::string& out = options.output_dir;
+
+  std::string flight_dir = options.flight_dir;
+  if (flight_dir.empty()) {
+    const std::string report = out + "/report.json";
+    if (!fs::exists(report)) {
+      throw InputError("fuse: no --flight given and " + report + " does not exist");
+    }
+    const nlohmann::json j = ReadJsonFile(report);
+    if (!j.contains("flight_dir") || !j["flight_dir"].is_string()) {
+      ThrowInputError(report, "field 'flight_dir': expected a string");
+    }
+    flight_dir = j["flight_dir"].get<std::string>();
+  }
+  FlightReaderOptions input = options.config.input;
+  input.keep_color = true;
+  FlightReader reader(flight_dir, input);
+  const StereoRig& rig = reader.rig();
+
+  // Keyframes, their poses and the road's up direction, in the odometry (or ENU) frame.
+  std::vector<Keyframe> keyframes;
+  Eigen::Vector3d up_in_world = Eigen::Vector3d::UnitZ();
+  std::string pose_source;
+  if (!options.poses_path.empty()) {
+    pose_source = options.poses_path;
+    keyframes = KeyframesFromPoses(options.poses_path, reader, options.keyframe_spacing_m);
+    if (options.poses_frame == PosesFrame::kWorld) {
+      // A down-looking camera: up is against the first keyframe's optical axis.
+      up_in_world = keyframes.front().world_from_cam.rotation * Eigen::Vector3d(0, 0, -1);
+    }
+  } else {
+    std::string path = options.sparse_map_path;
+    if (path.empty()) {
+      path = out + "/ba/" + kOptimisedSparseMapFileName;
+      if (!fs::exists(path)) path = out + "/vo/" + kSparseMapFileName;
+    }
+    pose_source = path;
+    const SparseMap map = ReadSparseMap(path);
+    for (const MapFrame& frame : map.frames) {
+      if (frame.is_keyframe) keyframes.push_back({frame.frame_index, frame.cam_from_world.Inverse()});
+    }
+    if (keyframes.empty()) ThrowInputError(path, "the sparse map has no keyframes");
+    // n_w points from the road toward the camera: up.
+    up_in_world = map.normal_in_world.normalized();
+  }
+  if (options.max_keyframes >= 0 && static_cast<int>(keyframes.size()) > options.max_keyframes) {
+    keyframes.resize(options.max_keyframes);
+  }
+
+  // The map frame.
+  MapGeoreference georeference;
+  Similarity enu_from_world;
+  if (!options.poses_path.empty() && options.poses_frame == PosesFrame::kEnu) {
+    const std::string origin_path = reader.groundtruth_dir() + "/origin.json";
+    if (reader.groundtruth_dir().empty() || !fs::exists(origin_path)) {
+      throw InputError("fuse: ENU poses need the flight's groundtruth/origin.json, not found in " +
+                       flight_dir);
+    }
+    georeference.georeferenced = true;
+    georeference.origin = ReadOriginJson(origin_path);
+  } else {
+    std::string path = options.enu_from_world_path;
+    if (path.empty() && fs::exists(out + "/enu_from_world.json")) path = out + "/enu_from_world.json";
+    if (!path.empty()) {
+      enu_from_world = ReadEnuFromWorld(path, &georeference.origin);
+      georeference.georeferenced = true;
+    }
+  }
+  const Eigen::Vector3d up_in_map = enu_from_world.rotation * up_in_world;
+  LOG(INFO) << "fuse: " << keyframes.size() << " keyframes from " << pose_source << ", map frame "
+            << (georeference.georeferenced ? "ENU" : "odometry");
+
+  CreateDirectories(out);
+  const MappingOptions& mapping = options.config.mapping;
+  PlyMapWriter ply(out + "/map.ply", georeference);
+  DamageDetector damage(mapping.damage, GroundFromMap(up_in_map));
+  DepthFusion fusion(mapping, rig, up_in_map, {&ply, &damage});
+  const StereoMatcher matcher(rig, options.config.stereo);
+  StereoOutputs outputs;
+  outputs.depth = true;
+  outputs.normals = true;
+  outputs.plane = false;
+
+  FuseSummary summary;
+  double stereo_ms = 0.0;
+  ProgressReporter progress("fuse keyframes", static_cast<long>(keyframes.size()));
+  for (size_t k = 0; k < keyframes.size(); ++k) {
+    StereoFrame frame;
+    if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) continue;
+    const Timer stereo_timer;
+    FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray, outputs);
+    stereo_ms += stereo_timer.ElapsedMs();
+    if (!stereo.ok) {
+      LOG(WARNING) << "fuse: keyframe at frame " << keyframes[k].frame_index << ": " << stereo.failure;
+      continue;
+    }
+    FusionFrame fusion_frame;
+    fusion_frame.keyframe_id = static_cast<int>(k);
+    const Rigid3d& world_from_cam = keyframes[k].world_from_cam;
+    // p_map = s R (R_wc p_cam + t_wc) + t = (R R_wc) (s p_cam) + (s R t_wc + t): a rigid
+    // pose on depths scaled by s.
+    fusion_frame.map_from_cam =
+        Rigid3d(enu_from_world.rotation * world_from_cam.rotation,
+                enu_from_world.scale * (enu_from_world.rotation * world_from_cam.translation) +
+                    enu_from_world.translation);
+    fusion_frame.depth_m = stereo.depth;
+    if (enu_from_world.scale != 1.0) fusion_frame.depth_m = stereo.depth * enu_from_world.scale;
+    fusion_frame.normal_in_cam = stereo.normals;
+    fusion_frame.color = frame.left_color.empty() ? frame.left_gray : frame.left_color;
+    fusion_frame.confidence = stereo.confidence;
+    fusion.Integrate(fusion_frame);
+    ++summary.num_keyframes;
+    progress.Update(static_cast<long>(k) + 1);
+  }
+  fusion.Finish();
+  progress.Finish();
+  ply.Commit();
+
+  const std::vector<DamageCandidate> candidates = damage.Candidates();
+  MapToGeodetic to_geodetic;
+  std::shared_ptr<EnuConverter> converter;
+  if (georeference.georeferenced) {
+    converter = std::make_shared<EnuConverter>(georeference.origin);
+    to_geodetic = [converter](const Eigen::Vector3d& p) { return converter->ToGeodetic(p); };
+    WriteDamageGeoJson(out + "/damage.geojson", candidates, to_geodetic);
+  }
+  WriteDamageCsv(out + "/damage.csv", candidates, to_geodetic);
+
+  const FusionStats& stats = fusion.stats();
+  summary.num_points = ply.num_points();
+  summary.num_damage_candidates = static_cast<int>(candidates.size());
+  summary.georeferenced = georeference.georeferenced;
+  const int n = std::max(1, summary.num_keyframes);
+  summary.stereo_ms_per_keyframe = stereo_ms / n;
+  summary.fusion_ms_per_keyframe = (stats.integrate_ms + stats.finish_tiles_ms) / n;
+  summary.wall_s = wall.ElapsedSeconds();
+  summary.peak_rss_mib = PeakRssMiB();
+
+  nlohmann::ordered_json report;
+  report["flight_dir"] = fs::absolute(flight_dir).lexically_normal().string();
+  report["poses"] = pose_source;
+  report["summary"] = FuseSummaryToJson(summary);
+  nlohmann::ordered_json s;
+  s["pixels_integrated"] = stats.pixels_integrated;
+  s["pixels_rejected_depth"] = stats.pixels_rejected_depth;
+  s["pixels_late"] = stats.pixels_late;
+  s["hypotheses"] = stats.hypotheses;
+  s["dropped_seen_once"] = stats.dropped_seen_once;
+  s["dropped_unsupported"] = stats.dropped_unsupported;
+  s["dropped_partial"] = stats.dropped_partial;
+  s["dropped_inconsistent"] = stats.dropped_inconsistent;
+  s["dropped_outlier_filter"] = stats.dropped_outlier_filter;
+  s["dropped_no_surface"] = stats.dropped_no_surface;
+  s["tiles_finished"] = stats.tiles_finished;
+  s["max_tiles_in_memory"] = stats.max_tiles_in_memory;
+  s["integrate_ms"] = stats.integrate_ms;
+  s["finish_tiles_ms"] = stats.finish_tiles_ms;
+  report["fusion"] = s;
+  report["mapping_options"] = MappingOptionsToJson(mapping);
+  WriteJsonFile(out + "/fuse_report.json", report);
+  LOG(INFO) << "fuse: " << summary.num_points << " points, " << summary.num_damage_candidates
+            << " damage candidates, " << summary.fusion_ms_per_keyframe << " ms/keyframe fusion, "
+            << summary.stereo_ms_per_keyframe << " ms/keyframe stereo";
+  return summary;
+}
+
+}  // namespace pavemap
