@@ -39,6 +39,8 @@ void AddBatchCommand(CLI::App* app);
 void AddConfigCommand(CLI::App* app);
 // `pavemap check FLIGHT`: opens and validates a flight without reconstructing it.
 void AddCheckCommand(CLI::App* app);
+// `pavemap evaluate`: ATE/RDE/RPE against GPS or ground truth, tables, plots, --merge.
+void AddEvaluateCommand(CLI::App* app);
 // `pavemap synth`: renders synthetic stereo flights with ground truth (src/synth).
 void AddSynthCommand(CLI::App* app);
 // `pavemap fuse OUT`: dense map of a reconstruction (pipelines/fuse_stage.h).

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   pavemap::AddBatchCommand(&app);
   pavemap::AddConfigCommand(&app);
   pavemap::AddCheckCommand(&app);
+  pavemap::AddEvaluateCommand(&app);
   pavemap::AddSynthCommand(&app);
   pavemap::AddFuseCommand(&app);
 

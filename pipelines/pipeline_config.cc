@@ -26,6 +26,7 @@ void PipelineConfig::Check() const {
   input.Check();
   stereo.Check();
   ba.Check();
+  evaluation.Check();
   mapping.Check();
 }
 
@@ -34,6 +35,7 @@ nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   j["input"] = FlightReaderOptionsToJson(config.input);
   j["stereo"] = StereoOptionsToJson(config.stereo);
   j["ba"] = BaOptionsToJson(config.ba);
+  j["evaluation"] = EvalOptionsToJson(config.evaluation);
   j["mapping"] = MappingOptionsToJson(config.mapping);
   return j;
 }
@@ -49,6 +51,9 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   }
   if (const nlohmann::json* section = reader.Take("ba")) {
     BaOptionsFromJson(*section, context + ": section 'ba'", &config.ba);
+  }
+  if (const nlohmann::json* section = reader.Take("evaluation")) {
+    EvalOptionsFromJson(*section, context + ": section 'evaluation'", &config.evaluation);
   }
   if (const nlohmann::json* section = reader.Take("mapping")) {
     MappingOptionsFromJson(*section, context + ": section 'mapping'", &config.mapping);

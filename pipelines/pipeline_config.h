@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ba/ba_options.h"
+#include "eval/eval_options.h"
 #include "io/flight_reader.h"
 #include "mapping/mapping_options.h"
 #include "stereo/stereo_options.h"
@@ -19,6 +20,7 @@ struct PipelineConfig {
   FlightReaderOptions input;
   StereoOptions stereo;
   BaOptions ba;
+  EvalOptions evaluation;
   MappingOptions mapping;
 
   void Check() const;
