@@ -137,6 +137,10 @@ cv::Mat StereoMatcher::ComputeDisparity(const cv::Mat& left_gray, const cv::Mat&
       out[u] = in[u] >= first_valid ? in[u] * (1.0f / 16.0f) : 0.0f;
     }
   }
+  if (options_.subpixel_iterations > 0) {
+    RefineDisparitySubpixel(left_gray, right_gray, options_.subpixel_radius,
+                            options_.subpixel_iterations, &disparity);
+  }
   return disparity;
 }
 
@@ -204,6 +208,70 @@ GroundPlane StereoMatcher::ComputeGroundPlane(const cv::Mat& left, const cv::Mat
   plane.disparity_coefficients =
       DisparityCoefficientsFromPlane(plane.normal_in_cam, plane.distance_m, rig_);
   return plane;
+}
+
+void RefineDisparitySubpixel(const cv::Mat& left_gray, const cv::Mat& right_gray, int radius,
+                             int iterations, cv::Mat* disparity) {
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
+  CV_Assert(disparity->type() == CV_32FC1 && disparity->size() == left_gray.size());
+  const int rows = disparity->rows, cols = disparity->cols;
+  cv::Mat left, right, gradient;
+  left_gray.convertTo(left, CV_32F);
+  right_gray.convertTo(right, CV_32F);
+  // Bilinear interpolation of texture near the Nyquist limit is biased toward the samples;
+  // a light blur of both images removes that content before the warp.
+  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
+  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
+  cv::Scharr(right, gradient, CV_32F, 1, 0, 1.0 / 32.0);
+  const cv::Mat start = disparity->clone();
+  const cv::Size window(2 * radius + 1, 2 * radius + 1);
+  const auto box = [&](const cv::Mat& image) {
+    cv::Mat sum;
+    cv::boxFilter(image, sum, CV_32F, window, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+    return sum;
+  };
+  // Texture below this (sum of squared gradients per window pixel) keeps the SGBM value.
+  const float min_texture = 1.0f * window.area();
+  cv::Mat map_x(rows, cols, CV_32F), map_y(rows, cols, CV_32F), mask(rows, cols, CV_32F);
+  for (int iteration = 0; iteration < iterations; ++iteration) {
+    for (int v = 0; v < rows; ++v) {
+      const float* d = disparity->ptr<float>(v);
+      float* mx = map_x.ptr<float>(v);
+      float* my = map_y.ptr<float>(v);
+      float* m = mask.ptr<float>(v);
+      for (int u = 0; u < cols; ++u) {
+        const bool valid = d[u] > 0.0f && u - d[u] >= 0.0f && u - d[u] <= cols - 1;
+        mx[u] = valid ? u - d[u] : -10.0f;
+        my[u] = static_cast<float>(v);
+        m[u] = valid ? 1.0f : 0.0f;
+      }
+    }
+    cv::Mat warped, warped_gradient;
+    cv::remap(right, warped, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::remap(gradient, warped_gradient, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    const cv::Mat residual = (warped - left).mul(mask);
+    const cv::Mat g = warped_gradient.mul(mask);
+    const cv::Mat s1 = box(mask), sg = box(g), sr = box(residual), sgg = box(g.mul(g)),
+                  sgr = box(g.mul(residual));
+    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
+      for (int v = range.start; v < range.end; ++v) {
+        float* d = disparity->ptr<float>(v);
+        const float* d0 = start.ptr<float>(v);
+        for (int u = 0; u < cols; ++u) {
+          const float n = s1.at<float>(v, u);
+          if (!(d[u] > 0.0f) || n < 0.5f * window.area()) continue;
+          // Offset-compensated normal equation: r = I_r(u - d) - I_l, dr/dd = -g.
+          const float mean_g = sg.at<float>(v, u) / n;
+          const float hessian = sgg.at<float>(v, u) - mean_g * sg.at<float>(v, u);
+          if (hessian < min_texture) continue;
+          const float rhs = sgr.at<float>(v, u) - mean_g * sr.at<float>(v, u);
+          const float step = std::max(-0.5f, std::min(0.5f, rhs / hessian));
+          const float refined = d[u] + step;
+          if (std::abs(refined - d0[u]) <= 1.0f && refined > 0.0f) d[u] = refined;
+        }
+      }
+    });
+  }
 }
 
 double ValidRatio(const cv::Mat& disparity) {

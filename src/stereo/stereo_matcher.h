@@ -74,6 +74,12 @@ class StereoMatcher {
   int num_disparities_ = 16;
 };
 
+// Refines a disparity map (CV_32F, <= 0 invalid) of a gray pair in place: per pixel, Gauss-
+// Newton on sum_w (I_r(u - d, v) + offset - I_l(u, v))^2 over a (2*radius+1)^2 window.
+// Steps are limited to 0.5 px each and 1 px in total; textureless windows keep their value.
+void RefineDisparitySubpixel(const cv::Mat& left_gray, const cv::Mat& right_gray, int radius,
+                             int iterations, cv::Mat* disparity);
+
 // Per-pixel confidence in [0, 1] from the local valid fraction and disparity spread over a
 // (2*radius+1)^2 window: valid_fraction * exp(-variance / (2 sigma^2)).
 cv::Mat DisparityConfidence(const cv::Mat& disparity, int radius, double sigma_px);

@@ -81,6 +81,8 @@ void StereoOptions::Check() const {
   RequireRange("speckle_range_px", speckle_range_px, 0.0, 64.0);
   if (!(wls_lambda > 0.0)) Invalid("wls_lambda", "a positive number");
   if (!(wls_sigma_color > 0.0)) Invalid("wls_sigma_color", "a positive number");
+  RequireRange("subpixel_iterations", subpixel_iterations, 0, 20);
+  RequireRange("subpixel_radius", subpixel_radius, 1, 16);
   if (!(confidence_sigma_px > 0.0)) Invalid("confidence_sigma_px", "a positive number");
   RequireRange("confidence_radius", confidence_radius, 1, 32);
   RequireRange("normal_radius", normal_radius, 1, 64);
@@ -128,6 +130,8 @@ nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& o) {
   j["wls_filter"] = o.wls_filter;
   j["wls_lambda"] = o.wls_lambda;
   j["wls_sigma_color"] = o.wls_sigma_color;
+  j["subpixel_iterations"] = o.subpixel_iterations;
+  j["subpixel_radius"] = o.subpixel_radius;
   j["confidence_sigma_px"] = o.confidence_sigma_px;
   j["confidence_radius"] = o.confidence_radius;
   j["normal_radius"] = o.normal_radius;
@@ -148,7 +152,7 @@ nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& o) {
 
 void StereoOptionsFromJson(const nlohmann::json& json, const std::string& context,
                            StereoOptions* o) {
-  JsonObjectReader reader(json, context + ": section 'stereo'");
+  JsonObjectReader reader(json, context);
   std::string text;
   if (reader.Read("mode", &text)) o->mode = ParseSgbmMode(text, reader.context());
   reader.Read("min_depth_m", &o->min_depth_m);
@@ -166,6 +170,8 @@ void StereoOptionsFromJson(const nlohmann::json& json, const std::string& contex
   reader.Read("wls_filter", &o->wls_filter);
   reader.Read("wls_lambda", &o->wls_lambda);
   reader.Read("wls_sigma_color", &o->wls_sigma_color);
+  reader.Read("subpixel_iterations", &o->subpixel_iterations);
+  reader.Read("subpixel_radius", &o->subpixel_radius);
   reader.Read("confidence_sigma_px", &o->confidence_sigma_px);
   reader.Read("confidence_radius", &o->confidence_radius);
   reader.Read("normal_radius", &o->normal_radius);

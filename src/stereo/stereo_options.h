@@ -67,6 +67,13 @@ struct StereoOptions {
   double wls_lambda = 8000.0;
   double wls_sigma_color = 1.5;
 
+  // Sub-pixel refinement after SGBM: Gauss-Newton iterations of a window-wise Lucas-Kanade
+  // fit along x (with a brightness offset), on a (2*subpixel_radius+1)^2 window. Removes the
+  // pixel locking of SGBM's parabola fit, which at 3-7 px disparity dominates the normal
+  // map's error. 0 disables.
+  int subpixel_iterations = 2;
+  int subpixel_radius = 3;
+
   // --- Confidence ---
   // Local disparity standard deviation (pixels) at which confidence falls to exp(-1/2).
   double confidence_sigma_px = 0.5;
@@ -114,7 +121,7 @@ struct StereoOptions {
 };
 
 nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& options);
-// Unknown keys are InputErrors naming `context` and the key.
+// Unknown keys are InputErrors naming `context` (e.g. "cfg.json: section 'stereo'") and the key.
 void StereoOptionsFromJson(const nlohmann::json& json, const std::string& context,
                            StereoOptions* options);
 

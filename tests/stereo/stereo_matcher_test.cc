@@ -66,7 +66,7 @@ TEST_F(StereoMatcherTest, DisparityMatchesTruthOnTexturedPlane) {
     }
   }
   EXPECT_GT(stereo.valid_ratio, 0.85);
-  EXPECT_LT(Median(errors), 0.15);
+  EXPECT_LT(Median(errors), 0.06);  // after the sub-pixel refinement (0.15 without)
   EXPECT_LT(static_cast<double>(bad) / errors.size(), 0.01);
   // Confidence is in [0, 1], zero exactly where the disparity is invalid.
   double min_value = 0.0, max_value = 0.0;
@@ -97,7 +97,7 @@ TEST_F(StereoMatcherTest, NormalMapOfTiltedPlane) {
   }
   EXPECT_GT(angles.size(), 0.8 * stereo.normals.total());
   // A 31x31 window at 7 px disparity: per-pixel normals within a few degrees.
-  EXPECT_LT(Median(angles), 12.0);
+  EXPECT_LT(Median(angles), 4.0);
   // Depth and points agree with the disparity, and points lie on the plane.
   const int u = 400, v = 200;
   const float d = stereo.disparity.at<float>(v, u);
