@@ -346,62 +346,74 @@ cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, i
                                double min_valid_fraction) {
   CV_Assert(disparity.type() == CV_32FC1 && radius >= 1);
   const int rows = disparity.rows, cols = disparity.cols;
-  // Per-pixel moments of the valid samples; absolute coordinates in double precision, centred
-  // per window below (the cancellation costs < 1e-9 relative at these image sizes).
-  cv::Mat w(rows, cols, CV_64F), wu(rows, cols, CV_64F), wv(rows, cols, CV_64F),
-      wd(rows, cols, CV_64F), wuu(rows, cols, CV_64F), wuv(rows, cols, CV_64F),
-      wvv(rows, cols, CV_64F), wud(rows, cols, CV_64F), wvd(rows, cols, CV_64F);
+  // Moments of the valid samples in three 3-channel images (three box filters instead of
+  // nine). Coordinates are taken about the principal point so float sums keep ~1e-4 relative
+  // precision after centring (boxFilter accumulates in double internally).
+  cv::Mat m0(rows, cols, CV_32FC3), m1(rows, cols, CV_32FC3), m2(rows, cols, CV_32FC3);
   for (int v = 0; v < rows; ++v) {
     const float* d = disparity.ptr<float>(v);
+    cv::Vec3f* a = m0.ptr<cv::Vec3f>(v);
+    cv::Vec3f* b = m1.ptr<cv::Vec3f>(v);
+    cv::Vec3f* c = m2.ptr<cv::Vec3f>(v);
+    const float y = static_cast<float>(v - rig.cy);
     for (int u = 0; u < cols; ++u) {
-      const double valid = d[u] > 0.0f ? 1.0 : 0.0;
-      const double value = valid * d[u];
-      w.at<double>(v, u) = valid;
-      wu.at<double>(v, u) = valid * u;
-      wv.at<double>(v, u) = valid * v;
-      wd.at<double>(v, u) = value;
-      wuu.at<double>(v, u) = valid * u * u;
-      wuv.at<double>(v, u) = valid * u * v;
-      wvv.at<double>(v, u) = valid * v * v;
-      wud.at<double>(v, u) = value * u;
-      wvd.at<double>(v, u) = value * v;
+      if (!(d[u] > 0.0f)) {
+        a[u] = b[u] = c[u] = cv::Vec3f(0, 0, 0);
+        continue;
+      }
+      const float x = static_cast<float>(u - rig.cx);
+      a[u] = cv::Vec3f(1.0f, x, y);
+      b[u] = cv::Vec3f(d[u], x * x, x * y);
+      c[u] = cv::Vec3f(y * y, x * d[u], y * d[u]);
     }
   }
-  const cv::Mat s1 = BoxSum(w, radius), su = BoxSum(wu, radius), sv = BoxSum(wv, radius),
-                sd = BoxSum(wd, radius), suu = BoxSum(wuu, radius), suv = BoxSum(wuv, radius),
-                svv = BoxSum(wvv, radius), sud = BoxSum(wud, radius), svd = BoxSum(wvd, radius);
-  const double min_count =
-      std::max(3.0, min_valid_fraction * (2.0 * radius + 1) * (2.0 * radius + 1));
+  const cv::Size window(2 * radius + 1, 2 * radius + 1);
+  cv::Mat s0, s1, s2;
+  cv::boxFilter(m0, s0, CV_32F, window, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::boxFilter(m1, s1, CV_32F, window, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::boxFilter(m2, s2, CV_32F, window, cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  const double min_count = std::max(3.0, min_valid_fraction * window.area());
   cv::Mat normals(rows, cols, CV_32FC3, cv::Scalar::all(0));
   cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
     for (int v = range.start; v < range.end; ++v) {
       const float* d = disparity.ptr<float>(v);
+      const cv::Vec3f* a = s0.ptr<cv::Vec3f>(v);
+      const cv::Vec3f* b = s1.ptr<cv::Vec3f>(v);
+      const cv::Vec3f* c = s2.ptr<cv::Vec3f>(v);
       cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
+      const double y0 = v - rig.cy;
       for (int u = 0; u < cols; ++u) {
-        const double n = s1.at<double>(v, u);
+        const double n = a[u][0];
         if (!(d[u] > 0.0f) || n < min_count) continue;
-        // Moments about the window centre (u, v).
-        const double cu = su.at<double>(v, u) - u * n;
-        const double cv_ = sv.at<double>(v, u) - v * n;
-        const double cuu = suu.at<double>(v, u) - 2.0 * u * su.at<double>(v, u) + u * u * n;
-        const double cvv = svv.at<double>(v, u) - 2.0 * v * sv.at<double>(v, u) + v * v * n;
-        const double cuv = suv.at<double>(v, u) - u * sv.at<double>(v, u) -
-                           v * su.at<double>(v, u) + u * v * n;
-        const double sd_ = sd.at<double>(v, u);
-        const double cud = sud.at<double>(v, u) - u * sd_;
-        const double cvd = svd.at<double>(v, u) - v * sd_;
-        Eigen::Matrix3d normal_matrix;
-        normal_matrix << cuu, cuv, cu, cuv, cvv, cv_, cu, cv_, n;
-        const double det = normal_matrix.determinant();
+        const double x0 = u - rig.cx;
+        const double sx = a[u][1], sy = a[u][2], sd = b[u][0];
+        // Moments about the window centre (x0, y0).
+        const double cx = sx - x0 * n;
+        const double cy = sy - y0 * n;
+        const double cxx = b[u][1] - 2.0 * x0 * sx + x0 * x0 * n;
+        const double cxy = b[u][2] - x0 * sy - y0 * sx + x0 * y0 * n;
+        const double cyy = c[u][0] - 2.0 * y0 * sy + y0 * y0 * n;
+        const double cxd = c[u][1] - x0 * sd;
+        const double cyd = c[u][2] - y0 * sd;
+        // Solve [cxx cxy cx; cxy cyy cy; cx cy n] [a b c0] = [cxd cyd sd] by Cramer's rule.
+        const double det = cxx * (cyy * n - cy * cy) - cxy * (cxy * n - cy * cx) +
+                           cx * (cxy * cy - cyy * cx);
         if (!(std::abs(det) > 1e-6 * n * n * n)) continue;
-        const Eigen::Vector3d abc = normal_matrix.inverse() * Eigen::Vector3d(cud, cvd, sd_);
-        // Disparity a*du + b*dv + c0 around (u, v); m ~ plane normal away from the camera.
-        const Eigen::Vector3d m(abc(0) * rig.fx, abc(1) * rig.fy,
-                                abc(2) - abc(0) * (u - rig.cx) - abc(1) * (v - rig.cy));
-        const double norm = m.norm();
-        if (!(norm > 0.0) || !(abc(2) > 0.0)) continue;
-        out[u] = cv::Vec3f(static_cast<float>(-m(0) / norm), static_cast<float>(-m(1) / norm),
-                           static_cast<float>(-m(2) / norm));
+        const double slope_u = (cxd * (cyy * n - cy * cy) - cxy * (cyd * n - cy * sd) +
+                                cx * (cyd * cy - cyy * sd)) / det;
+        const double slope_v = (cxx * (cyd * n - sd * cy) - cxd * (cxy * n - cy * cx) +
+                                cx * (cxy * sd - cyd * cx)) / det;
+        const double centre = (cxx * (cyy * sd - cy * cyd) - cxy * (cxy * sd - cx * cyd) +
+                               cxd * (cxy * cy - cyy * cx)) / det;
+        if (!(centre > 0.0)) continue;
+        // Disparity slope_u*dx + slope_v*dy + centre around the pixel; m ~ the plane normal
+        // pointing away from the camera (see PlaneFromDisparityCoefficients).
+        const double mx = slope_u * rig.fx, my = slope_v * rig.fy;
+        const double mz = centre - slope_u * x0 - slope_v * y0;
+        const double norm = std::sqrt(mx * mx + my * my + mz * mz);
+        if (!(norm > 0.0)) continue;
+        out[u] = cv::Vec3f(static_cast<float>(-mx / norm), static_cast<float>(-my / norm),
+                           static_cast<float>(-mz / norm));
       }
     }
   });

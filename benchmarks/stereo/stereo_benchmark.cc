@@ -1,0 +1,109 @@
+// Per-frame cost of the stereo stage on an 824x449 pair (a rendered textured plane at 3 m,
+// the flight rig of DESIGN.md). results/stereo.md records a run with the machine's load.
+
+#include <benchmark/benchmark.h>
+
+#include <ctime>
+
+#include "stereo/plane_pair_renderer.h"
+#include "stereo/stereo_matcher.h"
+
+namespace pavemap {
+namespace {
+
+const testing::PlanePair& Pair() {
+  static const testing::PlanePair pair =
+      testing::RenderPlanePair(StereoRig(), testing::TiltedNormal(8.0, -5.0), 3.0, 21);
+  return pair;
+}
+
+StereoOptions OptionsFor(int mode, int subpixel_iterations) {
+  StereoOptions options;
+  options.mode = static_cast<SgbmMode>(mode);
+  options.subpixel_iterations = subpixel_iterations;
+  return options;
+}
+
+// CPU time of the whole process (all OpenCV worker threads) per iteration: less sensitive to
+// other jobs on a shared machine than wall time, which Google Benchmark reports as Time.
+class ProcessCpu {
+ public:
+  ProcessCpu() : start_(std::clock()) {}
+  void Report(benchmark::State& state) const {
+    state.counters["process_cpu_ms"] = benchmark::Counter(
+        1e3 * static_cast<double>(std::clock() - start_) / CLOCKS_PER_SEC / state.iterations());
+  }
+
+ private:
+  std::clock_t start_;
+};
+
+void SetModeLabel(benchmark::State& state) {
+  state.SetLabel(ToString(static_cast<SgbmMode>(state.range(0))));
+}
+
+// SGBM alone (no sub-pixel refinement), per mode.
+void BM_Sgbm(benchmark::State& state) {
+  const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 0));
+  const ProcessCpu cpu;
+  for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeDisparity(Pair().left, Pair().right));
+  cpu.Report(state);
+  SetModeLabel(state);
+}
+
+// The default disparity: SGBM + sub-pixel refinement.
+void BM_Disparity(benchmark::State& state) {
+  const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
+  const ProcessCpu cpu;
+  for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeDisparity(Pair().left, Pair().right));
+  cpu.Report(state);
+  SetModeLabel(state);
+}
+
+// Keyframe work: disparity + confidence + normal map + full-resolution plane fit.
+void BM_FullFrame(benchmark::State& state) {
+  const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
+  StereoOutputs outputs;
+  outputs.normals = true;
+  const ProcessCpu cpu;
+  for (auto _ : state) benchmark::DoNotOptimize(matcher.Compute(Pair().left, Pair().right, outputs));
+  cpu.Report(state);
+  SetModeLabel(state);
+}
+
+// Every-frame work: the ground-plane fast path (half resolution + photometric refinement).
+void BM_GroundPlaneFast(benchmark::State& state) {
+  const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
+  const ProcessCpu cpu;
+  for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeGroundPlane(Pair().left, Pair().right));
+  cpu.Report(state);
+  SetModeLabel(state);
+}
+
+void BM_NormalMap(benchmark::State& state) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  const cv::Mat disparity = matcher.ComputeDisparity(Pair().left, Pair().right);
+  const ProcessCpu cpu;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(NormalMapFromDisparity(disparity, StereoRig(), 15, 0.5));
+  }
+  cpu.Report(state);
+}
+
+void Modes(benchmark::internal::Benchmark* b) {
+  for (SgbmMode mode : {SgbmMode::kSgbm3Way, SgbmMode::kSgbm, SgbmMode::kHh4, SgbmMode::kHh}) {
+    b->Arg(static_cast<int>(mode));
+  }
+  b->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+
+BENCHMARK(BM_Sgbm)->Apply(Modes);
+BENCHMARK(BM_Disparity)->Apply(Modes);
+BENCHMARK(BM_FullFrame)->Apply(Modes);
+BENCHMARK(BM_GroundPlaneFast)->Apply(Modes);
+BENCHMARK(BM_NormalMap)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace pavemap
+
+BENCHMARK_MAIN();
