@@ -211,6 +211,9 @@ void RoadSceneOptions::Check() const {
   if (!(texture_prefilter_m <= 0.012)) {
     throw std::invalid_argument("field 'texture_prefilter_m': expected at most 0.012 m (< 0: auto)");
   }
+  if (!(raster_half_width_m <= 30.0)) {
+    throw std::invalid_argument("field 'raster_half_width_m': expected at most 30 m (< 0: auto)");
+  }
   if (!(ambient >= 0.0 && ambient <= 1.0)) {
     throw std::invalid_argument("field 'ambient': expected a value in [0, 1]");
   }
@@ -230,6 +233,7 @@ nlohmann::ordered_json RoadSceneOptionsToJson(const RoadSceneOptions& options) {
   j["lane_markings"] = options.lane_markings;
   j["texture_dir"] = options.texture_dir;
   j["texture_prefilter_m"] = options.texture_prefilter_m;
+  j["raster_half_width_m"] = options.raster_half_width_m;
   j["sun_elevation_deg"] = options.sun_elevation_deg;
   j["ambient"] = options.ambient;
   return j;
@@ -250,6 +254,7 @@ void RoadSceneOptionsFromJson(const nlohmann::json& json, const std::string& con
   reader.Read("lane_markings", &options->lane_markings);
   reader.Read("texture_dir", &options->texture_dir);
   reader.Read("texture_prefilter_m", &options->texture_prefilter_m);
+  reader.Read("raster_half_width_m", &options->raster_half_width_m);
   reader.Read("sun_elevation_deg", &options->sun_elevation_deg);
   reader.Read("ambient", &options->ambient);
   reader.Finish();
@@ -257,6 +262,10 @@ void RoadSceneOptionsFromJson(const nlohmann::json& json, const std::string& con
 
 // ---------------------------------------------------------------------------------------------
 // Textures from photographs.
+
+struct RoadScene::Scratch {
+  cv::Mat height, relief, albedo, klass, shaded, mask;
+};
 
 struct RoadScene::Textures {
   std::vector<cv::Mat> asphalt;  // normalised photos, mean 1
@@ -269,6 +278,8 @@ RoadScene::RoadScene(const RoadSceneOptions& options, uint64_t seed, double s_mi
                      double s_max_m)
     : options_(options), seed_(seed) {
   options_.Check();
+  const double half_width = options_.raster_half_width_m > 0.0 ? options_.raster_half_width_m : 12.0;
+  half_cols_ = static_cast<int>(std::ceil(std::max(half_width, options_.road_half_width_m + 1.0) / kTexelM));
   Rng rng(seed ^ 0x726f6164ULL);
   road_yaw_rad_ = rng.Uniform(-kPi, kPi);
   road_cos_ = std::cos(road_yaw_rad_);
@@ -387,50 +398,48 @@ double RoadScene::HeadingAt(double x_road) const {
 }
 
 void RoadScene::BuildArcLengthTable(double x_min, double x_max) {
-  table_x0_ = x_min;
-  const int n = static_cast<int>(std::ceil((x_max - x_min) / table_dx_)) + 2;
-  arc_length_.assign(n, 0.0);
-  // Trapezoid rule from x = 0 so that s(0) = 0 exactly.
+  table_inv_dx_ = 1.0 / table_dx_;
   const int i_zero = static_cast<int>(std::lround(-x_min / table_dx_));
   table_x0_ = -i_zero * table_dx_;
+  const int n = static_cast<int>(std::ceil((x_max - table_x0_) / table_dx_)) + 2;
+  table_.assign(n, TableNode{0.0, 0.0, 0.0, 0.0});
   auto speed = [this](double x) {
     const double slope = CentrelineSlope(x);
     return std::sqrt(1.0 + slope * slope);
   };
+  // Trapezoid rule from x = 0 so that s(0) = 0 exactly.
   for (int i = i_zero + 1; i < n; ++i) {
     const double x = table_x0_ + i * table_dx_;
-    arc_length_[i] = arc_length_[i - 1] + 0.5 * table_dx_ * (speed(x - table_dx_) + speed(x));
+    table_[i].s = table_[i - 1].s + 0.5 * table_dx_ * (speed(x - table_dx_) + speed(x));
   }
   for (int i = i_zero - 1; i >= 0; --i) {
     const double x = table_x0_ + i * table_dx_;
-    arc_length_[i] = arc_length_[i + 1] - 0.5 * table_dx_ * (speed(x) + speed(x + table_dx_));
+    table_[i].s = table_[i + 1].s - 0.5 * table_dx_ * (speed(x) + speed(x + table_dx_));
   }
-  centre_y_.resize(n);
-  centre_slope_.resize(n);
-  profile_z_.resize(n);
   for (int i = 0; i < n; ++i) {
     const double x = table_x0_ + i * table_dx_;
-    centre_y_[i] = CentrelineY(x);
-    centre_slope_[i] = CentrelineSlope(x);
-    profile_z_[i] = ProfileZ(x);
+    table_[i].y = CentrelineY(x);
+    table_[i].slope = CentrelineSlope(x);
+    table_[i].z = ProfileZ(x);
   }
 }
 
-double RoadScene::Lerp(const std::vector<double>& table, double x) const {
-  const double f = (x - table_x0_) / table_dx_;
-  const int n = static_cast<int>(table.size());
-  int i = static_cast<int>(std::floor(f));
-  i = std::clamp(i, 0, n - 2);
-  const double t = f - i;
-  return table[i] + (table[i + 1] - table[i]) * t;
+double RoadScene::ArcLength(double x) const {
+  int i;
+  double t;
+  TableIndex(x, &i, &t);
+  return table_[i].s + (table_[i + 1].s - table_[i].s) * t;
 }
-
-double RoadScene::ArcLength(double x) const { return Lerp(arc_length_, x); }
 
 RoadCoordinates RoadScene::Coordinates(double x, double y) const {
   const Eigen::Vector2d road = RoadFromEnu(x, y);
-  const double f0 = Lerp(centre_y_, road.x());
-  const double f1 = Lerp(centre_slope_, road.x());
+  int i;
+  double t;
+  TableIndex(road.x(), &i, &t);
+  const TableNode& a = table_[i];
+  const TableNode& b = table_[i + 1];
+  const double f0 = a.y + (b.y - a.y) * t;
+  const double f1 = a.slope + (b.slope - a.slope) * t;
   const double e = road.y() - f0;
   const double norm2 = 1.0 + f1 * f1;
   RoadCoordinates rc;
@@ -446,7 +455,7 @@ Eigen::Vector2d RoadScene::EnuFromRoadCoordinates(double s, double d) const {
   // Invert the arc length by bisection, then place the point along the normal and polish it
   // with Newton steps on Coordinates() so the two agree to well below a millimetre.
   double lo = table_x0_;
-  double hi = table_x0_ + table_dx_ * (arc_length_.size() - 1);
+  double hi = table_x0_ + table_dx_ * (table_.size() - 1);
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
     if (ArcLength(mid) < s) lo = mid; else hi = mid;
@@ -512,7 +521,11 @@ double RoadScene::CrossHeight(double d, double kerb, int kerb_side) const {
 
 double RoadScene::BaseHeight(const RoadCoordinates& rc, int kerb_side) const {
   const double kerb = rc.d < 0.0 ? KerbHeightAt(rc.s) : 0.0;
-  return Lerp(profile_z_, rc.foot_x) + CrossHeight(rc.d, kerb, kerb_side);
+  int i;
+  double t;
+  TableIndex(rc.foot_x, &i, &t);
+  const double profile = table_[i].z + (table_[i + 1].z - table_[i].z) * t;
+  return profile + CrossHeight(rc.d, kerb, kerb_side);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -674,15 +687,18 @@ nlohmann::ordered_json RoadScene::DamageToJson(double s_min, double s_max) const
 // ---------------------------------------------------------------------------------------------
 // Chunk rasters.
 
-std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
+std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) {
+  std::lock_guard<std::mutex> build_lock(build_mutex_);
+  if (!scratch_) scratch_ = std::make_unique<Scratch>();
   // Work on a raster with a margin so gradients and drawn lines at the chunk's edges come out
   // exactly as in the neighbouring chunk.
   constexpr int kMargin = 10;
   constexpr int kLineMargin = 64;
   const int rows = kChunkRows + 1 + 2 * kMargin;
-  const int cols = kCols + 2 * kMargin;
+  const int out_cols = 2 * half_cols_ + 1;
+  const int cols = out_cols + 2 * kMargin;
   const int64_t row0 = k * kChunkRows - kMargin;  // global texel index of raster row 0
-  const int64_t col0 = -kHalfCols - kMargin;
+  const int64_t col0 = -half_cols_ - kMargin;
   const double texel = kTexelM;
   const double w = options_.road_half_width_m;
   const double kerb_line = -kerb_line_d();
@@ -700,9 +716,17 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   const LatticeField grass(row0, col0, rows, cols, 2, seed_ ^ kGrass);
   const LatticeField gravel(row0, col0, rows, cols, 4, seed_ ^ kGravel);
 
-  cv::Mat height(rows, cols, CV_32F);
-  cv::Mat albedo(rows, cols, CV_32F);
-  cv::Mat klass(rows, cols, CV_8U);
+  cv::Mat& height = scratch_->height;
+  cv::Mat& albedo = scratch_->albedo;
+  cv::Mat& klass = scratch_->klass;
+  // Geometry (what rays hit: potholes, cracks, patches) and relief (aggregate and grass
+  // bumps of a few mm, far below stereo resolution): the relief only shades, so the rays see a
+  // smooth surface and converge in one or two steps.
+  cv::Mat& relief = scratch_->relief;
+  relief.create(rows, cols, CV_32F);
+  height.create(rows, cols, CV_32F);
+  albedo.create(rows, cols, CV_32F);
+  klass.create(rows, cols, CV_8U);
 
   // Per row: s, the kerb height there, and the patches/potholes overlapping the row.
   std::vector<double> row_s(rows), row_kerb(rows);
@@ -766,6 +790,7 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
       const double s = row_s[r];
       const double kerb = row_kerb[r];
       float* h_row = height.ptr<float>(r);
+      float* relief_row = relief.ptr<float>(r);
       float* a_row = albedo.ptr<float>(r);
       uint8_t* c_row = klass.ptr<uint8_t>(r);
       const double dash_phase = std::fmod(s, 9.0) < 0 ? std::fmod(s, 9.0) + 9.0 : std::fmod(s, 9.0);
@@ -861,7 +886,8 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
           }
           a *= lowfreq;
         }
-        h_row[c] = static_cast<float>(h);
+        h_row[c] = 0.0f;
+        relief_row[c] = static_cast<float>(h);
         a_row[c] = static_cast<float>(a);
         c_row[c] = static_cast<uint8_t>(cls);
       }
@@ -937,7 +963,8 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   {
     const int mask_rows = rows + 2 * kLineMargin;
     const int mask_cols = cols + 2 * kLineMargin;
-    cv::Mat mask;
+    cv::Mat& mask = scratch_->mask;
+    bool mask_clear = false;
     constexpr int kShift = 4;
     for (const Crack& crack : cracks_) {
       bool near = false;
@@ -948,7 +975,11 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
         }
       }
       if (!near) continue;
-      if (mask.empty()) mask = cv::Mat::zeros(mask_rows, mask_cols, CV_8U);
+      if (!mask_clear) {
+        mask.create(mask_rows, mask_cols, CV_8U);
+        mask.setTo(0);
+        mask_clear = true;
+      }
       std::vector<cv::Point> points;
       for (const Eigen::Vector2d& p : crack.polyline_sd) {
         const double x = (p.y() / texel - col0 + kLineMargin) * (1 << kShift);
@@ -963,7 +994,7 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
       cv::polylines(mask, std::vector<std::vector<cv::Point>>{points}, false,
                     cv::Scalar(std::min(255, value)), thickness, cv::LINE_AA, kShift);
     }
-    if (!mask.empty()) {
+    if (mask_clear) {
       for (int r = 0; r < rows; ++r) {
         const uint8_t* m_row = mask.ptr<uint8_t>(r + kLineMargin) + kLineMargin;
         float* h_row = height.ptr<float>(r);
@@ -984,7 +1015,8 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
 
   // Shading: the normal of base surface (without the kerb step, whose face is rendered apart)
   // plus detail, from central differences; light from the sun plus ambient.
-  cv::Mat shaded(rows, cols, CV_32F, cv::Scalar(0));
+  cv::Mat& shaded = scratch_->shaded;
+  shaded.create(rows, cols, CV_32F);
   cv::parallel_for_(cv::Range(1, rows - 1), [&](const cv::Range& range) {
     for (int r = range.start; r < range.end; ++r) {
       const double s = row_s[r];
@@ -999,6 +1031,9 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
       const float* h_prev = height.ptr<float>(r - 1);
       const float* h_next = height.ptr<float>(r + 1);
       const float* h_row = height.ptr<float>(r);
+      const float* q_prev = relief.ptr<float>(r - 1);
+      const float* q_next = relief.ptr<float>(r + 1);
+      const float* q_row = relief.ptr<float>(r);
       const float* a_row = albedo.ptr<float>(r);
       float* out = shaded.ptr<float>(r);
       for (int c = 1; c < cols - 1; ++c) {
@@ -1007,8 +1042,10 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
         const int side = d < -kerb_line ? 1 : -1;
         const double b_minus = CrossHeight(d - texel, row_kerb[r], side);
         const double b_plus = CrossHeight(d + texel, row_kerb[r], side);
-        const double dz_dd = (b_plus + h_row[c + 1] - b_minus - h_row[c - 1]) / (2.0 * texel);
-        const double dz_ds = grade_s + (h_next[c] - h_prev[c]) / (2.0 * texel);
+        const double dz_dd = (b_plus + h_row[c + 1] + q_row[c + 1] - b_minus - h_row[c - 1] -
+                              q_row[c - 1]) / (2.0 * texel);
+        const double dz_ds =
+            grade_s + (h_next[c] + q_next[c] - h_prev[c] - q_prev[c]) / (2.0 * texel);
         // Normal in (s, d, up), then to ENU.
         Eigen::Vector3d n_sd(-dz_ds, -dz_dd, 1.0);
         n_sd.normalize();
@@ -1022,19 +1059,31 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) const {
   const double sigma = std::min(options_.texture_prefilter_m / texel, (kMargin - 2) / 3.0);
   if (sigma > 0.05) {
     cv::Mat inner = shaded(cv::Rect(1, 1, cols - 2, rows - 2));
-    cv::GaussianBlur(inner, inner, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(inner, inner, cv::Size(0, 0), sigma, sigma,
+                     cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
   }
-  auto chunk = std::make_unique<Chunk>();
+  std::unique_ptr<Chunk> chunk;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!spare_chunks_.empty()) {
+      chunk = std::move(spare_chunks_.back());
+      spare_chunks_.pop_back();
+    }
+  }
+  if (!chunk) chunk = std::make_unique<Chunk>();
   chunk->index = k;
-  const size_t n = static_cast<size_t>(kChunkRows + 1) * kCols;
+  chunk->half_cols = half_cols_;
+  chunk->cols = out_cols;
+  const size_t n = static_cast<size_t>(kChunkRows + 1) * out_cols;
   chunk->height.resize(n);
   chunk->radiance.resize(n);
   chunk->surface_class.resize(n);
   for (int r = 0; r < kChunkRows + 1; ++r) {
-    const size_t o = static_cast<size_t>(r) * kCols;
-    std::copy_n(height.ptr<float>(r + kMargin) + kMargin, kCols, chunk->height.data() + o);
-    std::copy_n(shaded.ptr<float>(r + kMargin) + kMargin, kCols, chunk->radiance.data() + o);
-    std::copy_n(klass.ptr<uint8_t>(r + kMargin) + kMargin, kCols, chunk->surface_class.data() + o);
+    const size_t o = static_cast<size_t>(r) * out_cols;
+    std::copy_n(height.ptr<float>(r + kMargin) + kMargin, out_cols, chunk->height.data() + o);
+    std::copy_n(shaded.ptr<float>(r + kMargin) + kMargin, out_cols, chunk->radiance.data() + o);
+    std::copy_n(klass.ptr<uint8_t>(r + kMargin) + kMargin, out_cols,
+                chunk->surface_class.data() + o);
   }
   return chunk;
 }
@@ -1069,6 +1118,7 @@ void RoadScene::EvictOutside(int64_t k_min, int64_t k_max) {
   std::lock_guard<std::mutex> lock(mutex_);
   for (auto it = chunks_.begin(); it != chunks_.end();) {
     if (it->first < k_min || it->first > k_max) {
+      if (spare_chunks_.size() < 2) spare_chunks_.push_back(std::move(it->second));
       it = chunks_.erase(it);
     } else {
       ++it;
@@ -1085,19 +1135,21 @@ struct TexelPosition {
 
 inline TexelPosition Locate(const RoadScene::Chunk& chunk, double s, double d) {
   const double fr = s / RoadScene::kTexelM - static_cast<double>(chunk.index) * RoadScene::kChunkRows;
-  double fc = d / RoadScene::kTexelM + RoadScene::kHalfCols;
-  fc = std::clamp(fc, 0.0, static_cast<double>(RoadScene::kCols - 1) - 1e-6);
+  double fc = d / RoadScene::kTexelM + chunk.half_cols;
+  fc = std::clamp(fc, 0.0, static_cast<double>(chunk.cols - 1) - 1e-6);
   TexelPosition p;
-  p.row = std::clamp(static_cast<int>(std::floor(fr)), 0, RoadScene::kChunkRows - 1);
+  int row = static_cast<int>(fr);
+  row -= (fr < row) ? 1 : 0;
+  p.row = std::clamp(row, 0, RoadScene::kChunkRows - 1);
   p.col = static_cast<int>(fc);
   p.fr = static_cast<float>(std::clamp(fr - p.row, 0.0, 1.0));
   p.fc = static_cast<float>(fc - p.col);
   return p;
 }
 
-inline double Bilinear(const std::vector<float>& raster, const TexelPosition& p) {
-  const float* r0 = &raster[static_cast<size_t>(p.row) * RoadScene::kCols + p.col];
-  const float* r1 = r0 + RoadScene::kCols;
+inline double Bilinear(const std::vector<float>& raster, int cols, const TexelPosition& p) {
+  const float* r0 = &raster[static_cast<size_t>(p.row) * cols + p.col];
+  const float* r1 = r0 + cols;
   const float top = r0[0] + (r0[1] - r0[0]) * p.fc;
   const float bottom = r1[0] + (r1[1] - r1[0]) * p.fc;
   return top + (bottom - top) * p.fr;
@@ -1106,18 +1158,18 @@ inline double Bilinear(const std::vector<float>& raster, const TexelPosition& p)
 }  // namespace
 
 double RoadScene::DetailHeight(const Chunk& chunk, double s, double d) {
-  return Bilinear(chunk.height, Locate(chunk, s, d));
+  return Bilinear(chunk.height, chunk.cols, Locate(chunk, s, d));
 }
 
 double RoadScene::DetailRadiance(const Chunk& chunk, double s, double d) {
-  return Bilinear(chunk.radiance, Locate(chunk, s, d));
+  return Bilinear(chunk.radiance, chunk.cols, Locate(chunk, s, d));
 }
 
 SurfaceClass RoadScene::DetailClass(const Chunk& chunk, double s, double d) {
   const TexelPosition p = Locate(chunk, s, d);
   const int row = p.row + (p.fr >= 0.5f ? 1 : 0);
-  const int col = std::min(p.col + (p.fc >= 0.5f ? 1 : 0), kCols - 1);
-  return static_cast<SurfaceClass>(chunk.surface_class[static_cast<size_t>(row) * kCols + col]);
+  const int col = std::min(p.col + (p.fc >= 0.5f ? 1 : 0), chunk.cols - 1);
+  return static_cast<SurfaceClass>(chunk.surface_class[static_cast<size_t>(row) * chunk.cols + col]);
 }
 
 double RoadScene::Height(double x, double y) {

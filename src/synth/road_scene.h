@@ -56,6 +56,9 @@ struct RoadSceneOptions {
   // radiance rasters, about half a pixel's footprint on the ground (a real pixel integrates
   // over its footprint). < 0: SynthWorld sets it from the flight height and focal length.
   double texture_prefilter_m = -1.0;
+  // Half-width (m) of the textured rasters across the road; < 0: SynthWorld sets it from the
+  // camera footprint (up to 14 m). Beyond it the outermost texels repeat.
+  double raster_half_width_m = -1.0;
   // Sun elevation (deg) and the share of light that is ambient (Lambertian shading).
   double sun_elevation_deg = 50.0;
   double ambient = 0.35;
@@ -151,13 +154,12 @@ class RoadScene {
   // --- fine detail rasters ---
   static constexpr double kTexelM = 0.004;
   static constexpr int kChunkRows = 500;  // texels along s per chunk (2 m)
-  static constexpr double kHalfWidthM = 12.0;
-  static constexpr int kHalfCols = 3000;  // kHalfWidthM / kTexelM
-  static constexpr int kCols = 2 * kHalfCols + 1;
   struct Chunk {
     int64_t index = 0;
-    // (kChunkRows + 1) x kCols, row r at s = (index * kChunkRows + r) * kTexelM, column c at
-    // d = (c - kHalfCols) * kTexelM.
+    int half_cols = 0;  // the raster spans d in [-half_cols, half_cols] * kTexelM
+    int cols = 0;       // 2 * half_cols + 1
+    // (kChunkRows + 1) x cols, row r at s = (index * kChunkRows + r) * kTexelM, column c at
+    // d = (c - half_cols) * kTexelM. Beyond the raster the outermost column is repeated.
     std::vector<float> height;     // detail height (m) added to the base surface
     std::vector<float> radiance;   // albedo x Lambertian shading (flat ground: albedo)
     std::vector<uint8_t> surface_class;
@@ -166,7 +168,9 @@ class RoadScene {
   // valid until the next EvictOutside call).
   const Chunk* GetChunk(int64_t k);
   static int64_t ChunkIndexOf(double s) {
-    return static_cast<int64_t>(std::floor(s / (kTexelM * kChunkRows)));
+    const double f = s * (1.0 / (kTexelM * kChunkRows));
+    const int64_t k = static_cast<int64_t>(f);
+    return k - ((f < static_cast<double>(k)) ? 1 : 0);
   }
   // Frees chunks outside [k_min, k_max] (call between frames, never while rendering).
   void EvictOutside(int64_t k_min, int64_t k_max);
@@ -199,6 +203,9 @@ class RoadScene {
     std::vector<const Chunk*> chunks_;
   };
 
+  // Half-width (m) of the detail rasters across the road.
+  double raster_half_width_m() const { return half_cols_ * kTexelM; }
+
   // Lambertian shading factor of a surface normal (ENU), 1 for flat ground.
   double Shading(const Eigen::Vector3d& normal_in_enu) const;
   const Eigen::Vector3d& sun_direction_enu() const { return sun_direction_enu_; }
@@ -215,13 +222,19 @@ class RoadScene {
 
  private:
   struct Textures;
-  std::unique_ptr<Chunk> BuildChunk(int64_t k) const;
+  std::unique_ptr<Chunk> BuildChunk(int64_t k);
   void LayOutDamage(double s_min_m, double s_max_m);
   void BuildArcLengthTable(double x_min, double x_max);
   double ArcLength(double x_road) const;
 
   RoadSceneOptions options_;
   uint64_t seed_;
+  int half_cols_ = 0;
+  // Scratch rasters of BuildChunk, reused so that building does not page-fault fresh memory.
+  struct Scratch;
+  std::unique_ptr<Scratch> scratch_;
+  mutable std::mutex build_mutex_;
+  std::vector<std::unique_ptr<Chunk>> spare_chunks_;
   double road_yaw_rad_ = 0.0, road_cos_ = 1.0, road_sin_ = 0.0;
   // F(x) = sum a_i sin(k_i x + p_i) - F(0): lateral; G(x) = grade x + b sin(q x + r): vertical.
   std::array<double, 2> lateral_amplitude_{}, lateral_wavenumber_{}, lateral_phase_{};
@@ -231,9 +244,21 @@ class RoadScene {
   // Tables over road-frame x (linear interpolation; errors of a few micrometres): the arc
   // length, the centreline offset F and slope F', the vertical profile G. The hot per-pixel
   // queries use them instead of evaluating sines.
-  double table_x0_ = 0.0, table_dx_ = 0.05;
-  std::vector<double> arc_length_, centre_y_, centre_slope_, profile_z_;
-  double Lerp(const std::vector<double>& table, double x) const;
+  struct TableNode {
+    double y, slope, s, z;  // F(x), F'(x), arc length s(x), profile G(x)
+  };
+  double table_x0_ = 0.0, table_dx_ = 0.05, table_inv_dx_ = 20.0;
+  std::vector<TableNode> table_;
+  // Index and fraction of x in the table (clamped to its ends).
+  void TableIndex(double x, int* i, double* t) const {
+    const double f = (x - table_x0_) * table_inv_dx_;
+    int k = static_cast<int>(f);
+    k -= (f < k) ? 1 : 0;  // floor without a libm call
+    const int last = static_cast<int>(table_.size()) - 2;
+    k = k < 0 ? 0 : (k > last ? last : k);
+    *i = k;
+    *t = f - k;
+  }
   Eigen::Vector3d sun_direction_enu_;
 
   std::vector<Pothole> potholes_;

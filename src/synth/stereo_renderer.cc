@@ -16,7 +16,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 // Height tolerance of the ray-surface intersection (m).
-constexpr double kHitTolerance = 2e-5;
+constexpr double kHitTolerance = 1e-4;  // 0.1 mm: < 1e-3 px of disparity at 2.5 m
 // Radiance of rays that meet no surface (near-horizontal rays of strongly tilted cameras).
 constexpr float kSkyRadiance = 0.7f;
 
@@ -47,7 +47,9 @@ class RayCaster {
 
   // Fills one image row of radiance and depth.
   void CastRow(int v, float* radiance, float* depth) const {
-    double guess = -1.0;
+    // The guess is extrapolated from the two previous pixels of the row: on the smooth
+    // surface it is already within tolerance, so most pixels cost one evaluation.
+    double guess = -1.0, previous = -1.0;
     const double y_n = (v - rig_.cy) / rig_.fy;
     for (int u = 0; u < rig_.width; ++u) {
       const Eigen::Vector3d ray = rotation_ * Eigen::Vector3d((u - rig_.cx) / rig_.fx, y_n, 1.0);
@@ -63,10 +65,11 @@ class RayCaster {
       if (!Intersect(ray, guess, &t, &rc, &face)) {
         radiance[u] = kSkyRadiance;
         depth[u] = 0.0f;
-        guess = -1.0;
+        guess = previous = -1.0;
         continue;
       }
-      guess = t;
+      guess = previous > 0.0 ? 2.0 * t - previous : t;
+      previous = t;
       depth[u] = static_cast<float>(t);
       radiance[u] = static_cast<float>(face ? FaceRadiance(rc) : SurfaceRadiance(rc));
     }
@@ -403,12 +406,18 @@ void StereoRenderer::RenderFrame(int frame_index, double t,
   IdealImage left_ideal = RenderIdeal(world_from_left);
   IdealImage right_ideal = RenderIdeal(WorldFromRight(world_from_left));
   if (effects_.motion_blur_exposure_s > 0.0) {
-    // Average sub-frames over the exposure, centred on t (the central one is rendered).
+    // Average sub-frames over the exposure, centred on t; with an odd count the middle one is
+    // the frame already rendered (which also gives the depth at t).
     const int n = effects_.motion_blur_samples;
     cv::Mat left_sum = cv::Mat::zeros(left_ideal.radiance.size(), CV_32F);
     cv::Mat right_sum = cv::Mat::zeros(right_ideal.radiance.size(), CV_32F);
     for (int i = 0; i < n; ++i) {
       const double dt = (static_cast<double>(i) / (n - 1) - 0.5) * effects_.motion_blur_exposure_s;
+      if (2 * i == n - 1) {
+        left_sum += left_ideal.radiance;
+        right_sum += right_ideal.radiance;
+        continue;
+      }
       const Rigid3d pose = pose_at(t + dt);
       left_sum += RenderIdeal(pose).radiance;
       right_sum += RenderIdeal(WorldFromRight(pose)).radiance;

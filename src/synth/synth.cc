@@ -305,6 +305,18 @@ SynthWorld::SynthWorld(const SynthFlightOptions& options) : options_(options) {
     scene_options.texture_prefilter_m =
         std::min(0.012, 0.5 * options_.trajectory.height_m / rig_.fx);
   }
+  if (scene_options.raster_half_width_m < 0.0) {
+    // The widest lateral reach of the image footprint (corner rays at the highest point,
+    // with tilt, roll and yaw wander) plus the weave and a margin.
+    const TrajectoryOptions& t = options_.trajectory;
+    const double half_diagonal =
+        std::hypot(std::max(rig_.cx, rig_.width - rig_.cx) / rig_.fx,
+                   std::max(rig_.cy, rig_.height - rig_.cy) / rig_.fy);
+    const double angle = std::atan(half_diagonal) + (std::abs(t.camera_tilt_deg) + 8.0) * M_PI / 180.0;
+    const double reach = (t.height_m + t.height_variation_m + 0.3) * std::tan(angle);
+    scene_options.raster_half_width_m =
+        std::clamp(reach + t.weave_m + 1.0, scene_options.road_half_width_m + 1.5, 14.0);
+  }
   scene_ = std::make_unique<RoadScene>(scene_options, seed, start - 20.0, start + length + 20.0);
   trajectory_ = std::make_unique<UavTrajectory>(options_.trajectory, *scene_, seed);
   renderer_ = std::make_unique<StereoRenderer>(scene_.get(), rig_, options_.camera, seed);

@@ -96,7 +96,7 @@ TEST(SynthRender, DepthLiesOnTheHeightfield) {
       ASSERT_GT(d, 0.0f);
       const Eigen::Vector3d p = world_from_left * rig.Backproject(u, v, d);
       ++total;
-      if (std::abs(p.z() - world.SurfaceHeight(p.x(), p.y())) < 2e-4) ++on_surface;
+      if (std::abs(p.z() - world.SurfaceHeight(p.x(), p.y())) < 5e-4) ++on_surface;
     }
   }
   EXPECT_GT(on_surface, 0.995 * total);
@@ -143,7 +143,7 @@ TEST(SynthRender, KerbFaceAndStep) {
       EXPECT_GT(p.z(), scene.BaseHeight(prc, -1) - 1e-3);
       EXPECT_LT(p.z(), scene.BaseHeight(prc, 1) + 1e-3);
     } else {
-      EXPECT_NEAR(p.z(), scene.Height(p.x(), p.y()), 2e-4) << u;
+      EXPECT_NEAR(p.z(), scene.Height(p.x(), p.y()), 5e-4) << u;
     }
     if (std::abs(prc.d - (line + 0.05)) < 0.01) road_z = p.z();
     if (std::abs(prc.d - (line - 0.05)) < 0.01) verge_z = p.z();
