@@ -8,11 +8,13 @@
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "core/error.h"
 #include "eval/evaluate.h"
 #include "io/calibration.h"
+#include "io/json_file.h"
 #include "pipelines/cli_common.h"
 #include "pipelines/pipeline_config.h"
 
@@ -63,6 +65,18 @@ void ResolveFlightDefaults(const std::string& flight_dir, EvaluateOptions* optio
     // The GPS antenna offset of this flight's rig, applied before alignment.
     options->eval.lever_arm_m = ReadCalibrationJson(calibration.string()).rig.gps_lever_arm_m;
   }
+  // A synthetic flight's ENU origin (groundtruth/origin.json) puts GPS, ground truth and
+  // trajectory_enu.tum in one frame; real flights use the first fix.
+  const fs::path origin = fs::path(flight_dir) / "groundtruth" / "origin.json";
+  if (options->eval.enu_origin.empty() && fs::exists(origin)) {
+    const nlohmann::json j = ReadJsonFile(origin.string());
+    for (const char* key : {"latitude_deg", "longitude_deg", "altitude_m"}) {
+      if (!j.is_object() || !j.contains(key) || !j[key].is_number()) {
+        ThrowInputError(origin.string(), std::string("expected a number field '") + key + "'");
+      }
+      options->eval.enu_origin.push_back(j[key].get<double>());
+    }
+  }
   if (options->flight_name.empty()) {
     options->flight_name = fs::absolute(fs::path(flight_dir)).lexically_normal().filename().string();
     if (options->flight_name.empty()) {
@@ -95,7 +109,8 @@ void AddEvaluateCommand(CLI::App* app) {
                       "Timestamps file of a KITTI-format reference");
   command->add_option("--flight", args->flight_dir,
                       "Flight directory: reference defaults to its gps.csv (else "
-                      "groundtruth/poses.tum), lever arm to its calibration.json");
+                      "groundtruth/poses.tum), lever arm to its calibration.json, ENU origin to "
+                      "its groundtruth/origin.json");
   command->add_option("-o,--output", options->output_dir, "Output directory")->required();
   command->add_option("--name", options->flight_name,
                       "Row label of this flight in the tables (default: the flight directory)");
