@@ -41,7 +41,7 @@ out.append(f"- load average (1/5/15 min) before: {load_before}, after: {load_aft
            " wall time is inflated by the load.")
 out.append("- world: tests/ba/synthetic_ba_world.h — 3 m height, 5 cm baseline, 0.3 m between keyframes,"
            " 12 landmarks/m² on a 7 m wide road, 0.5-px noise at level 0, 0.5°/3 cm pose and 3 cm point"
-           " perturbations, λ = 2000; keyframes only (no non-keyframe re-estimation); two solves"
+           " perturbations, λ = 10000 (the default); keyframes only (no non-keyframe re-estimation); two solves"
            " (χ² rejection in between when anything is rejected).\n")
 out.append("| keyframes | landmarks | residuals | LM iterations | linear solver | CPU time (s) | wall time (s) |")
 out.append("|---:|---:|---:|---:|---|---:|---:|")

@@ -35,9 +35,10 @@ struct BaOptions {
   double reprojection_loss_scale = 2.7955;
 
   // λ of paper Eq. 8: weight of each keyframe's ground-normal residual against the
-  // reprojection residuals (same meaning and default as vo.normal_weight). 0 = no normal
-  // terms: the plain stereo BA of the ablation.
-  double normal_weight = 2000.0;
+  // reprojection residuals (same meaning and default as vo.normal_weight: about 1 / σ_n² for
+  // a frame normal good to σ_n ≈ 0.5°). 0 = no normal terms: the plain stereo BA of the
+  // ablation.
+  double normal_weight = 10000.0;
   // Huber scale of the normal residual, whose norm is about the angle in radians.
   double normal_loss_scale = 0.035;
   // Ratio between pyramid levels of the features (features.scale_factor): an observation at

@@ -134,7 +134,7 @@ TEST(BundleAdjuster, NoiseFreeWorldIsRecoveredExactly) {
 }
 
 TEST(BundleAdjuster, NoisyWorldIsRecoveredWithinTolerances) {
-  for (const double lambda : {0.0, 2000.0}) {
+  for (const double lambda : {0.0, BaOptions{}.normal_weight}) {
     SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
     BaOptions options;
     options.normal_weight = lambda;
@@ -208,7 +208,7 @@ TEST(BundleAdjuster, NormalFactorRestoresTiltOfKeyframeThatReprojectionCannot) {
       pose.rotation = Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d::UnitX()) *
                       Eigen::AngleAxisd(-2.0 * kDeg, Eigen::Vector3d::UnitY()) * pose.rotation;
       BaOptions options;
-      options.normal_weight = with_normal ? 2000.0 : 0.0;
+      options.normal_weight = with_normal ? BaOptions{}.normal_weight : 0.0;
       BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
       tilt_error[with_normal] = TiltErrorRad(world.map.frames[target].cam_from_world,
                                              world.truth.frames[target].cam_from_world,

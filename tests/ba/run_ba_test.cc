@@ -64,7 +64,7 @@ TEST(RunBa, WritesOptimisedMapTrajectoriesAndReport) {
 
   const nlohmann::json report = ReadJsonFile(dir.File("ba_report.json"));
   EXPECT_EQ(report["summary"]["keyframes"].get<int>(), 8);
-  EXPECT_EQ(report["options"]["normal_weight"].get<double>(), 2000.0);
+  EXPECT_EQ(report["options"]["normal_weight"].get<double>(), BaOptions{}.normal_weight);
 
   // Rerunnable: it reads map.bin, never its own map_ba.bin, so a second run is identical.
   RunBa(options);

@@ -1,0 +1,230 @@
+#!/usr/bin/env bash
+# The accuracy benchmark in the paper's format (Tables I and II, on our synthetic flights):
+# plain stereo VO + full BA with λ = 0 (the ORB-SLAM2-like baseline, "lambda0") against the
+# default λ ("ours"), ATE and RDE against the ground-truth poses and against the noisy GPS.
+# Writes results/accuracy.md and results/accuracy.json.
+#
+#   scripts/benchmark_accuracy.sh [options]
+#     --build DIR        build directory holding pipelines/pavemap (default: build)
+#     --work DIR         scratch directory for flights and runs (default: /tmp/pavemap_accuracy)
+#     --flights DIR      use already rendered flights (one directory per flight) instead of
+#                        rendering `pavemap synth --preset benchmark`
+#     --duration-s S     render shorter flights (default: the preset's 60–180 s)
+#     --max-frames N     render only the first N frames of each flight
+#     --stages           run `pavemap vo` + `pavemap ba` instead of `pavemap reconstruct`
+#                        (same VO and BA; skips the dense map, which does not change poses)
+#     --threads N        threads per run (default 0 = all cores; results do not depend on it)
+#     --output NAME      results/NAME.md and results/NAME.json (default: accuracy)
+# The textures come from ../shared/data/textures when it exists (procedural otherwise).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root="$(pwd)"
+
+build=build
+work=/tmp/pavemap_accuracy
+flights=""
+duration=""
+max_frames=""
+stages=0
+threads=0
+output=accuracy
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --build) build="$2"; shift 2 ;;
+    --work) work="$2"; shift 2 ;;
+    --flights) flights="$2"; shift 2 ;;
+    --duration-s) duration="$2"; shift 2 ;;
+    --max-frames) max_frames="$2"; shift 2 ;;
+    --stages) stages=1; shift ;;
+    --threads) threads="$2"; shift 2 ;;
+    --output) output="$2"; shift 2 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    *) echo "benchmark_accuracy.sh: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+pavemap="$root/$build/pipelines/pavemap"
+[[ -x "$pavemap" ]] || { echo "missing $pavemap (build the pavemap target)" >&2; exit 1; }
+mkdir -p "$work" results
+command_log="$work/commands.txt"
+: > "$command_log"
+run() { echo "$*" >> "$command_log"; "$@"; }
+
+# 1. Flights.
+if [[ -z "$flights" ]]; then
+  flights="$work/flights"
+  synth_args=(synth --preset benchmark -o "$flights")
+  [[ -d ../shared/data/textures ]] && synth_args+=(--texture-dir "$(cd ../shared/data/textures && pwd)")
+  [[ -n "$duration" ]] && synth_args+=(--duration-s "$duration")
+  [[ -n "$max_frames" ]] && synth_args+=(--max-frames "$max_frames")
+  run nice "$pavemap" "${synth_args[@]}"
+fi
+mapfile -t flight_dirs < <(find "$flights" -mindepth 1 -maxdepth 1 -type d -exec test -f '{}/frames.csv' \; -print | sort)
+[[ ${#flight_dirs[@]} -gt 0 ]] || { echo "no flights under $flights" >&2; exit 1; }
+
+# 2. Runs: the two methods differ only in λ (VO and full BA alike).
+declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0" [ours]="")
+for flight in "${flight_dirs[@]}"; do
+  name="$(basename "$flight")"
+  for method in lambda0 ours; do
+    out="$work/runs/$name/$method"
+    # shellcheck disable=SC2206
+    sets=(${method_sets[$method]})
+    if [[ $stages -eq 1 ]]; then
+      run nice "$pavemap" vo "$flight" -o "$out/vo" "${sets[@]}"
+      run nice "$pavemap" ba "$out/vo" --threads "$threads" "${sets[@]}"
+      vo_trajectory="$out/vo/trajectory_vo.tum"
+      ba_trajectory="$out/vo/trajectory.tum"
+    else
+      run nice "$pavemap" reconstruct "$flight" -o "$out" --method "$method" --threads "$threads" "${sets[@]}"
+      vo_trajectory="$out/vo/trajectory.tum"
+      ba_trajectory="$out/trajectory.tum"
+    fi
+    ln -sf "$vo_trajectory" "$out/vo_only.tum"
+    ln -sf "$ba_trajectory" "$out/full_ba.tum"
+  done
+  # 3. Evaluation of all four trajectories against the ground truth and against the GPS.
+  estimates=()
+  for method in lambda0 ours; do
+    estimates+=(--estimate "${method}_vo=$work/runs/$name/$method/vo_only.tum")
+    estimates+=(--estimate "${method}=$work/runs/$name/$method/full_ba.tum")
+  done
+  # Ground-truth poses are of the left camera: no --flight, so no GPS lever arm is applied.
+  run "$pavemap" evaluate --reference "$flight/groundtruth/poses.tum" \
+    "${estimates[@]}" -o "$work/eval_groundtruth/$name" --name "$name" --no-plots
+  if [[ -f "$flight/gps.csv" ]]; then
+    run "$pavemap" evaluate --flight "$flight" "${estimates[@]}" -o "$work/eval_gps/$name" \
+      --name "$name" --no-plots
+  fi
+done
+
+# 4. Tables in the paper's layout, the target checks, and the JSON they came from.
+python3 - "$work" "$output" "$command_log" "$stages" "${flight_dirs[@]}" <<'PY'
+import datetime, json, math, os, subprocess, sys
+
+work, output, command_log, stages = sys.argv[1:5]
+flights = sys.argv[5:]
+methods = [("lambda0_vo", "λ=0 VO only"), ("lambda0", "λ=0 + full BA (baseline)"),
+           ("ours_vo", "ours VO only"), ("ours", "ours + full BA")]
+
+def path_length(poses_tum):
+    points = []
+    for line in open(poses_tum):
+        if line.startswith("#") or not line.strip():
+            continue
+        values = [float(v) for v in line.split()]
+        points.append(values[1:4])
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))
+
+data = {"flights": [], "methods": [m for m, _ in methods]}
+for flight in flights:
+    name = os.path.basename(flight)
+    entry = {"name": name, "distance_m": path_length(os.path.join(flight, "groundtruth", "poses.tum"))}
+    for reference in ("groundtruth", "gps"):
+        metrics_path = os.path.join(work, "eval_" + reference, name, "metrics.json")
+        if not os.path.exists(metrics_path):
+            continue
+        metrics = json.load(open(metrics_path))
+        entry[reference] = {e["name"]: {"ate_horizontal": e["metrics"]["ate_horizontal"],
+                                        "rde": e["metrics"]["rde"],
+                                        "ate_vertical": e["metrics"]["ate_vertical"],
+                                        "samples": e["association"]["used"]}
+                            for e in metrics["estimates"]}
+    data["flights"].append(entry)
+
+def stat(entry, reference, method, metric, key):
+    value = entry.get(reference, {}).get(method, {}).get(metric, {}).get(key)
+    return value if value is not None else float("nan")
+
+def table(reference, metric, title):
+    lines = [f"**{title}** (m)", "",
+             "| Flight | " + " | ".join(f"{label} Mean | Median | RMSE | SD" for _, label in methods) + " |",
+             "|---|" + "---:|" * (4 * len(methods))]
+    totals = {m: {k: [] for k in ("mean", "median", "rmse", "sd")} for m, _ in methods}
+    for entry in data["flights"]:
+        if reference not in entry:
+            continue
+        cells = []
+        for m, _ in methods:
+            for k in ("mean", "median", "rmse", "sd"):
+                v = stat(entry, reference, m, metric, k)
+                totals[m][k].append(v)
+                cells.append(f"{v:.4f}")
+        lines.append(f"| {entry['name']} | " + " | ".join(cells) + " |")
+    cells = []
+    for m, _ in methods:
+        for k in ("mean", "median", "rmse", "sd"):
+            vs = totals[m][k]
+            cells.append(f"{sum(vs) / len(vs):.4f}" if vs else "–")
+    lines.append("| **Total** | " + " | ".join(cells) + " |")
+    lines += ["", "Total = mean of the per-flight statistics (the paper's Total row).", ""]
+    return lines
+
+def pct(value, distance):
+    return 100.0 * value / distance if distance > 0 else float("nan")
+
+checks = []
+rows = []
+ate = lambda e, m: stat(e, "groundtruth", m, "ate_horizontal", "rmse")
+rde = lambda e, m: stat(e, "groundtruth", m, "rde", "mean")
+for e in data["flights"]:
+    d = e["distance_m"]
+    rows.append(f"| {e['name']} | {d:.1f} | " + " | ".join(f"{pct(ate(e, m), d):.3f}" for m, _ in methods) +
+                f" | {100 * (1 - ate(e, 'ours') / ate(e, 'lambda0')):+.1f} |")
+flights_ok = [e for e in data["flights"] if "groundtruth" in e]
+if flights_ok:
+    all_within = all(pct(ate(e, "ours"), e["distance_m"]) <= 0.1 for e in flights_ok)
+    reductions = [1 - ate(e, "ours") / ate(e, "lambda0") for e in flights_ok]
+    mean_reduction = sum(reductions) / len(reductions)
+    never_worse = all(r >= 0 for r in reductions)
+    rde_lower = sum(rde(e, "ours") for e in flights_ok) < sum(rde(e, "lambda0") for e in flights_ok)
+    rde_lower_each = sum(rde(e, "ours") <= rde(e, "lambda0") for e in flights_ok)
+    ba_helps = [(e["name"], ate(e, "ours") < ate(e, "ours_vo"), ate(e, "lambda0") < ate(e, "lambda0_vo"))
+                for e in flights_ok]
+    checks = [
+        ("ATE RMSE (ours) ≤ 0.1 % of distance on every flight", all_within,
+         ", ".join(f"{pct(ate(e, 'ours'), e['distance_m']):.3f} %" for e in flights_ok)),
+        ("ours ≥ 20 % lower ATE RMSE than λ = 0, averaged over flights", mean_reduction >= 0.20,
+         f"mean reduction {100 * mean_reduction:+.1f} %"),
+        ("ours not worse than λ = 0 on any flight", never_worse,
+         ", ".join(f"{100 * r:+.1f} %" for r in reductions)),
+        ("RDE lower with the normal factor (mean over flights)", rde_lower,
+         f"lower on {rde_lower_each}/{len(flights_ok)} flights"),
+        ("full BA lowers ATE vs VO alone on every flight (ours)", all(b for _, b, _ in ba_helps),
+         ", ".join(f"{n}: {'yes' if b else 'no'}" for n, b, _ in ba_helps)),
+        ("full BA lowers ATE vs VO alone on every flight (λ = 0)", all(b for _, _, b in ba_helps),
+         ", ".join(f"{n}: {'yes' if b else 'no'}" for n, _, b in ba_helps)),
+    ]
+    data["checks"] = [{"target": t, "met": bool(ok), "measured": s} for t, ok, s in checks]
+
+commit = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True).stdout.strip()
+dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+load = open("/proc/loadavg").read().split()[:3]
+data["provenance"] = {"date_utc": f"{datetime.datetime.utcnow():%Y-%m-%d %H:%M}", "commit": commit,
+                      "dirty_tree": bool(dirty), "cpu": cpu, "nproc": nproc, "loadavg_end": load,
+                      "mode": "vo+ba stages" if stages == "1" else "reconstruct"}
+json.dump(data, open(f"results/{output}.json", "w"), indent=1)
+
+out = [f"# Accuracy: normal factor vs λ = 0, VO alone vs full BA", "",
+       f"Produced by `scripts/benchmark_accuracy.sh` (commands below; raw numbers in `results/{output}.json`); do not edit by hand.", "",
+       f"- date (UTC) {data['provenance']['date_utc']}, commit {commit}{' (working tree had uncommitted changes of other modules)' if dirty else ''}",
+       f"- machine: {nproc} cores, {cpu}; load average at the end {' '.join(load)} (accuracy does not depend on load)",
+       f"- mode: {data['provenance']['mode']}; methods: λ = 0 for VO and BA (`--set vo.normal_weight=0 --set ba.normal_weight=0`) vs the defaults",
+       f"- ATE: horizontal, after SE(3) Umeyama alignment; RDE: Δ = 20 samples (paper §IV-C); `pavemap evaluate`", ""]
+if checks:
+    out += ["## Targets (issue 6), against the ground truth", "", "| target | met | measured |", "|---|---|---|"]
+    out += [f"| {t} | {'yes' if ok else '**no**'} | {s} |" for t, ok, s in checks]
+    out += ["", "| Flight | distance (m) | " + " | ".join(f"{label} ATE RMSE (% of distance)" for _, label in methods) +
+            " | ours vs λ=0 |", "|---|---:|" + "---:|" * (len(methods) + 1)] + rows + [""]
+out += ["## Against the ground-truth poses", ""]
+out += table("groundtruth", "ate_horizontal", "ATE (horizontal)")
+out += table("groundtruth", "rde", "RDE")
+if any("gps" in e for e in data["flights"]):
+    out += ["## Against the noisy GPS (as the paper)", ""]
+    out += table("gps", "ate_horizontal", "ATE (horizontal)")
+    out += table("gps", "rde", "RDE")
+out += ["## Commands", "", "```"] + [l.rstrip() for l in open(command_log)] + ["```", ""]
+open(f"results/{output}.md", "w").write("\n".join(out))
+print("\n".join(out))
+PY
