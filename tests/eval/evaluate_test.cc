@@ -238,3 +238,22 @@ TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
 
 }  // namespace
 }  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+TEST(EvaluateTest, SameInputGivesByteIdenticalOutputs) {
+  testing::TempDir temp;
+  const SyntheticFlight flight = MakeFlightDir(temp.path(), "f", 6);
+  RunEvaluate(OptionsFor(flight, temp.File("run1")));
+  RunEvaluate(OptionsFor(flight, temp.File("run2")));
+  for (const char* file : {"metrics.json", "ate.csv", "rde.csv", "table_ate_horizontal.tex",
+                           "table_rde.csv", "tables.md"}) {
+    EXPECT_EQ(testing::ReadTextFile(temp.File(std::string("run1/") + file)),
+              testing::ReadTextFile(temp.File(std::string("run2/") + file)))
+        << file;
+  }
+}
+
+}  // namespace
+}  // namespace pavemap
