@@ -29,7 +29,9 @@ done
 
 missing=()
 for pkg in "${want[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
+  # No pipe into grep -q: under pipefail an early-exiting grep can fail the pipeline.
+  status="$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null || true)"
+  if [ "$status" != "install ok installed" ]; then
     missing+=("$pkg")
   fi
 done

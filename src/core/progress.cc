@@ -2,9 +2,25 @@
 
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <cstdio>
 
 namespace pavemap {
+
+std::string FormatProgressLine(const std::string& label, long done, long total,
+                               double elapsed_s) {
+  const double rate = elapsed_s > 0.0 ? done / elapsed_s : 0.0;
+  char line[512];
+  if (done > 0 && rate > 0.0) {
+    const double eta = std::max(0L, total - done) / rate;
+    std::snprintf(line, sizeof(line), "%s [%ld/%ld] %.1f/s, elapsed %.1f s, ETA %.1f s",
+                  label.c_str(), done, total, rate, elapsed_s, eta);
+  } else {
+    std::snprintf(line, sizeof(line), "%s [%ld/%ld] elapsed %.1f s, ETA ?", label.c_str(), done,
+                  total, elapsed_s);
+  }
+  return line;
+}
 
 ProgressReporter::ProgressReporter(std::string label, long total, double interval_s)
     : label_(std::move(label)), total_(total), interval_s_(interval_s) {}
@@ -26,13 +42,9 @@ void ProgressReporter::Finish() {
 }
 
 void ProgressReporter::Print(long done) {
-  const double elapsed = timer_.ElapsedSeconds();
-  const double rate = elapsed > 0.0 ? done / elapsed : 0.0;
-  const double eta = rate > 0.0 ? (total_ - done) / rate : 0.0;
-  char line[256];
-  std::snprintf(line, sizeof(line), "%s [%ld/%ld] %.1f/s, elapsed %.1f s, ETA %.1f s",
-                label_.c_str(), done, total_, rate, elapsed, eta);
-  LOG(INFO) << line;
+  last_line_ = FormatProgressLine(label_, done, total_, timer_.ElapsedSeconds());
+  ++num_lines_printed_;
+  LOG(INFO) << last_line_;
 }
 
 }  // namespace pavemap

@@ -29,7 +29,7 @@ struct Result {
   std::string output;  // stdout + stderr
 };
 
-Result Run(const std::string& arguments) {
+Result RunPavemap(const std::string& arguments) {
   Result result;
   result.exit_code = testing::RunCommand("'" + testing::PavemapBinary() + "' " + arguments,
                                          &result.output);
@@ -55,16 +55,16 @@ class CliTest : public ::testing::Test {
 };
 
 TEST_F(CliTest, HelpListsTheSubcommands) {
-  const Result result = Run("--help");
+  const Result result = RunPavemap("--help");
   EXPECT_EQ(result.exit_code, 0);
   for (const char* command : {"reconstruct", "config", "check"}) {
     EXPECT_THAT(result.output, HasSubstr("\n  " + std::string(command) + " ")) << command;
   }
-  EXPECT_EQ(Run("").exit_code != 0, true) << "a subcommand is required";
+  EXPECT_EQ(RunPavemap("").exit_code != 0, true) << "a subcommand is required";
 }
 
 TEST_F(CliTest, EverySubcommandHasHelp) {
-  const std::string help = Run("--help").output;
+  const std::string help = RunPavemap("--help").output;
   const size_t start = help.find("Subcommands:");
   ASSERT_NE(start, std::string::npos);
   std::istringstream lines(help.substr(start));
@@ -73,7 +73,7 @@ TEST_F(CliTest, EverySubcommandHasHelp) {
   while (std::getline(lines, line)) {
     std::smatch match;
     if (!std::regex_match(line, match, std::regex("^  ([a-z][a-z0-9-]*)  .*"))) continue;
-    const Result result = Run(match[1].str() + " --help");
+    const Result result = RunPavemap(match[1].str() + " --help");
     EXPECT_EQ(result.exit_code, 0) << match[1] << ":\n" << result.output;
     EXPECT_THAT(result.output, HasSubstr("Usage:")) << match[1];
     ++commands;
@@ -83,7 +83,7 @@ TEST_F(CliTest, EverySubcommandHasHelp) {
 
 TEST_F(CliTest, CommandHelpListsEveryOptionWithItsDefault) {
   for (const char* command : {"reconstruct", "check", "config"}) {
-    const Result result = Run(std::string(command) + " --help");
+    const Result result = RunPavemap(std::string(command) + " --help");
     ASSERT_EQ(result.exit_code, 0) << command;
     EXPECT_THAT(result.output, HasSubstr("--config")) << command;
     EXPECT_THAT(result.output, HasSubstr("--set SECTION.KEY=VALUE")) << command;
@@ -98,7 +98,7 @@ TEST_F(CliTest, CommandHelpListsEveryOptionWithItsDefault) {
 }
 
 TEST_F(CliTest, VersionPrintsVersionAndGitRevision) {
-  const Result result = Run("--version");
+  const Result result = RunPavemap("--version");
   EXPECT_EQ(result.exit_code, 0);
   EXPECT_TRUE(std::regex_match(
       result.output,
@@ -108,7 +108,7 @@ TEST_F(CliTest, VersionPrintsVersionAndGitRevision) {
 
 TEST_F(CliTest, ReconstructOfAMissingDirectoryIsOneLineNamingThePath) {
   TempDir out;
-  const Result result = Run("reconstruct /no/such/dir -o '" + out.File("o") + "'");
+  const Result result = RunPavemap("reconstruct /no/such/dir -o '" + out.File("o") + "'");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_EQ(CountLines(result.output), 1) << result.output;
   EXPECT_THAT(result.output, HasSubstr("/no/such/dir"));
@@ -121,7 +121,7 @@ TEST_F(CliTest, ReconstructOfABadCalibrationNamesTheFileAndField) {
   WriteTextFile(dir.File("f/calibration.json"),
                 R"({"camera_model": "pinhole", "image_width": 64, "image_height": 48,
                     "fx": 40, "fy": 40, "cx": 31.5, "cy": 23.5, "baseline_m": 0})");
-  const Result result = Run("reconstruct '" + dir.File("f") + "' -o '" + dir.File("o") + "'");
+  const Result result = RunPavemap("reconstruct '" + dir.File("f") + "' -o '" + dir.File("o") + "'");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_EQ(CountLines(result.output), 1) << result.output;
   EXPECT_THAT(result.output,
@@ -130,55 +130,55 @@ TEST_F(CliTest, ReconstructOfABadCalibrationNamesTheFileAndField) {
 }
 
 TEST_F(CliTest, UnknownOptionIsAnErrorNamingIt) {
-  const Result result = Run("check --frobnicate /tmp");
+  const Result result = RunPavemap("check --frobnicate /tmp");
   EXPECT_NE(result.exit_code, 0);
   EXPECT_NE(result.exit_code, kInputErrorExit);  // a command-line error, not bad input
   EXPECT_THAT(result.output, HasSubstr("--frobnicate"));
-  const Result bad_layout = Run("check /tmp --layout colmap");
+  const Result bad_layout = RunPavemap("check /tmp --layout colmap");
   EXPECT_NE(bad_layout.exit_code, 0);
   EXPECT_THAT(bad_layout.output, HasSubstr("colmap"));
 }
 
 TEST_F(CliTest, ConfigDumpDefaultsIsConfigsDefaultJson) {
-  const Result result = Run("config --dump-defaults");
+  const Result result = RunPavemap("config --dump-defaults");
   EXPECT_EQ(result.exit_code, 0);
   EXPECT_EQ(result.output, testing::ReadTextFile("configs/default.json"))
       << "regenerate with: scripts/update_default_config.sh";
   TempDir dir;
-  EXPECT_EQ(Run("config --dump-defaults -o '" + dir.File("d.json") + "'").exit_code, 0);
+  EXPECT_EQ(RunPavemap("config --dump-defaults -o '" + dir.File("d.json") + "'").exit_code, 0);
   EXPECT_EQ(testing::ReadTextFile(dir.File("d.json")), result.output);
 }
 
 TEST_F(CliTest, ConfigFileAndSetAreApplied) {
   TempDir dir;
   WriteTextFile(dir.File("c.json"), R"({"input": {"layout": "kitti"}})");
-  const Result result = Run("config --config '" + dir.File("c.json") +
+  const Result result = RunPavemap("config --config '" + dir.File("c.json") +
                             "' --set input.keep_color=false --set input.bad_frame_policy=strict");
   ASSERT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("\"layout\": \"kitti\""));
   EXPECT_THAT(result.output, HasSubstr("\"keep_color\": false"));
   EXPECT_THAT(result.output, HasSubstr("\"bad_frame_policy\": \"strict\""));
   // --layout is --set input.layout=..., applied last.
-  EXPECT_THAT(Run("config --set input.layout=kitti --layout euroc").output,
+  EXPECT_THAT(RunPavemap("config --set input.layout=kitti --layout euroc").output,
               HasSubstr("\"layout\": \"euroc\""));
 }
 
 TEST_F(CliTest, ConfigErrorsNameTheKeyOrFile) {
   TempDir dir;
-  Result result = Run("config --set input.nope=1");
+  Result result = RunPavemap("config --set input.nope=1");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_EQ(result.output, "pavemap: error: --set input.nope=1: section 'input': unknown key 'nope'\n");
   WriteTextFile(dir.File("c.json"), R"({"input": {"layuot": "kitti"}})");
-  result = Run("config --config '" + dir.File("c.json") + "'");
+  result = RunPavemap("config --config '" + dir.File("c.json") + "'");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_EQ(result.output, "pavemap: error: " + dir.File("c.json") +
                                ": section 'input': unknown key 'layuot'\n");
   WriteTextFile(dir.File("c.json"), "{\"input\": ");
-  result = Run("config --config '" + dir.File("c.json") + "'");
+  result = RunPavemap("config --config '" + dir.File("c.json") + "'");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_EQ(CountLines(result.output), 1);
   EXPECT_THAT(result.output, HasSubstr(dir.File("c.json") + ": malformed JSON"));
-  result = Run("config --config /no/such/config.json");
+  result = RunPavemap("config --config /no/such/config.json");
   EXPECT_NE(result.exit_code, 0);
   EXPECT_THAT(result.output, HasSubstr("/no/such/config.json"));
 }
@@ -188,7 +188,7 @@ TEST_F(CliTest, CheckOfAGoodFlight) {
   testing::PavemapFlightSpec spec;
   spec.with_gps = true;
   testing::WritePavemapFlight(dir.path(), spec);
-  const Result result = Run("check '" + dir.path() + "'");
+  const Result result = RunPavemap("check '" + dir.path() + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("layout: pavemap\n"));
   EXPECT_THAT(result.output, HasSubstr("3 of 3 read cleanly"));
@@ -199,18 +199,18 @@ TEST_F(CliTest, CheckOfAGoodFlight) {
 TEST_F(CliTest, CheckReadsKittiAndEurocLayouts) {
   TempDir dir;
   testing::WriteKittiFlight(dir.File("kitti"), {});
-  Result result = Run("check '" + dir.File("kitti") + "'");
+  Result result = RunPavemap("check '" + dir.File("kitti") + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("layout: kitti\n"));
   EXPECT_THAT(result.output, HasSubstr("rig: 72x40 fx=50.0000 fy=52.0000 cx=35.5000 cy=19.5000 "
                                        "baseline=0.540000 m\n"));
-  result = Run("check --layout kitti '" + dir.File("kitti") + "'");
+  result = RunPavemap("check --layout kitti '" + dir.File("kitti") + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
-  result = Run("check --layout euroc '" + dir.File("kitti") + "'");
+  result = RunPavemap("check --layout euroc '" + dir.File("kitti") + "'");
   EXPECT_EQ(result.exit_code, kInputErrorExit);
   EXPECT_THAT(result.output, HasSubstr("mav0/cam0/sensor.yaml: cannot open"));
   testing::WriteEurocFlight(dir.File("euroc"), testing::MakeRawStereoScene(), 2);
-  result = Run("check '" + dir.File("euroc") + "'");
+  result = RunPavemap("check '" + dir.File("euroc") + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("layout: euroc\n"));
   EXPECT_THAT(result.output, HasSubstr("(rectified by the reader)"));
@@ -225,7 +225,7 @@ void ExpectCheckFails(const std::function<void(const std::string&)>& corrupt,
   spec.with_gps = true;
   testing::WritePavemapFlight(dir.path(), spec);
   corrupt(dir.path());
-  const Result result = Run("check '" + dir.path() + "' " + extra);
+  const Result result = RunPavemap("check '" + dir.path() + "' " + extra);
   EXPECT_EQ(result.exit_code, kInputErrorExit) << result.output;
   const std::string last = LastLine(result.output);
   EXPECT_THAT(last, HasSubstr("pavemap: error: ")) << result.output;
@@ -324,7 +324,7 @@ TEST_F(CliTest, CheckUnderSkipReportsDroppedFramesWithTheirLines) {
   TempDir dir;
   testing::WritePavemapFlight(dir.path(), {});
   testing::TruncateFileToHalf(dir.File("left/000001.png"));
-  const Result result = Run("check '" + dir.path() + "'");
+  const Result result = RunPavemap("check '" + dir.path() + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("2 of 3 read cleanly"));
   EXPECT_THAT(result.output, HasSubstr("warnings: 1\n  " + dir.File("frames.csv") + ":3: image "));
@@ -356,7 +356,7 @@ TEST_F(CliTest, CheckGpsUnderSkipDropsRowsWithWarnings) {
   TempDir dir;
   testing::WritePavemapFlight(dir.path(), {});
   WriteGps(dir.path(), "0.0,48.1,11.5,520\n0.1,95,11.5,520\n0.2,48.1,11.5,520\n");
-  const Result result = Run("check --open-only '" + dir.path() + "'");
+  const Result result = RunPavemap("check --open-only '" + dir.path() + "'");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("gps: 2 fixes"));
   EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +

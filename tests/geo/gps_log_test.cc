@@ -1,0 +1,137 @@
+#include "geo/gps_log.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "support/test_support.h"
+
+namespace pavemap {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::TempDir;
+using testing::WriteTextFile;
+
+const char kHeader[] = "timestamp_s,latitude_deg,longitude_deg,altitude_m\n";
+
+std::string StrictError(const std::string& rows, const char* header = kHeader) {
+  TempDir dir;
+  WriteTextFile(dir.File("gps.csv"), header + rows);
+  try {
+    ReadGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, nullptr);
+  } catch (const InputError& error) {
+    const std::string message = error.what();
+    // Strip the temporary directory so expectations can be literal.
+    return message.substr(message.find("gps.csv"));
+  }
+  return "(no error)";
+}
+
+TEST(GpsLogTest, ReadsFixesWithOptionalSigmas) {
+  TempDir dir;
+  WriteTextFile(dir.File("gps.csv"),
+                "timestamp_s,latitude_deg,longitude_deg,altitude_m,horizontal_sigma_m,"
+                "vertical_sigma_m\n"
+                "0.0,48.1,11.5,520.0,0.02,0.05\n"
+                "0.2,48.1000001,11.5000002,520.5,,\n");
+  std::vector<InputWarning> warnings;
+  const std::vector<GpsFix> fixes =
+      ReadGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, &warnings);
+  ASSERT_EQ(fixes.size(), 2u);
+  EXPECT_TRUE(warnings.empty());
+  EXPECT_DOUBLE_EQ(fixes[0].horizontal_sigma_m, 0.02);
+  EXPECT_DOUBLE_EQ(fixes[0].vertical_sigma_m, 0.05);
+  EXPECT_LT(fixes[1].horizontal_sigma_m, 0.0);  // not given
+  EXPECT_DOUBLE_EQ(fixes[1].latitude_deg, 48.1000001);
+  EXPECT_DOUBLE_EQ(fixes[1].altitude_m, 520.5);
+  EXPECT_EQ(fixes[1].line, 3);
+}
+
+TEST(GpsLogTest, WriteThenReadRoundTrips) {
+  TempDir dir;
+  std::vector<GpsFix> fixes(3);
+  for (int i = 0; i < 3; ++i) {
+    fixes[i].timestamp_s = 0.1 * i;
+    fixes[i].latitude_deg = -33.8 + 1e-6 * i;
+    fixes[i].longitude_deg = 151.2 - 2e-6 * i;
+    fixes[i].altitude_m = 40 + i;
+    fixes[i].horizontal_sigma_m = 0.5;
+    fixes[i].vertical_sigma_m = 1.0;
+  }
+  WriteGpsCsv(dir.File("gps.csv"), fixes);
+  const std::vector<GpsFix> read = ReadGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, nullptr);
+  ASSERT_EQ(read.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(read[i].latitude_deg, fixes[i].latitude_deg, 1e-10);
+    EXPECT_NEAR(read[i].longitude_deg, fixes[i].longitude_deg, 1e-10);
+    EXPECT_NEAR(read[i].altitude_m, fixes[i].altitude_m, 1e-4);
+    EXPECT_DOUBLE_EQ(read[i].vertical_sigma_m, 1.0);
+  }
+}
+
+TEST(GpsLogTest, StrictRejectsEachBadRowNamingTheLine) {
+  EXPECT_EQ(StrictError("0.0,48.1,11.5,520\n0.1,forty,11.5,520\n"),
+            "gps.csv:3: column 'latitude_deg': expected a finite number, got 'forty'");
+  EXPECT_EQ(StrictError("0.0,48.1,11.5,NaN\n"),
+            "gps.csv:2: column 'altitude_m': expected a finite number, got 'NaN'");
+  EXPECT_EQ(StrictError("nan,48.1,11.5,520\n"),
+            "gps.csv:2: column 'timestamp_s': expected a finite number, got 'nan'");
+  EXPECT_EQ(StrictError("0.0,-90.0001,11.5,520\n"),
+            "gps.csv:2: latitude -90.000100 outside [-90, 90]");
+  EXPECT_EQ(StrictError("0.0,48.1,180.25,520\n"),
+            "gps.csv:2: longitude 180.250000 outside [-180, 180]");
+  EXPECT_EQ(StrictError("1.0,48.1,11.5,520\n0.5,48.1,11.5,520\n"),
+            "gps.csv:3: timestamp 0.500000 not after the previous fix's 1.000000 (times must be "
+            "sorted)");
+  EXPECT_EQ(StrictError("1.0,48.1,11.5,520\n1.0,48.1,11.5,520\n"),
+            "gps.csv:3: timestamp 1.000000 not after the previous fix's 1.000000 (times must be "
+            "sorted)");
+  EXPECT_EQ(StrictError("0.0,48.1,11.5,520,-1\n",
+                        "timestamp_s,latitude_deg,longitude_deg,altitude_m,horizontal_sigma_m\n"),
+            "gps.csv:2: column 'horizontal_sigma_m': expected a non-negative number");
+  EXPECT_EQ(StrictError("0.0,48.1,11.5\n", "timestamp_s,latitude_deg,longitude_deg\n"),
+            "gps.csv:1: missing column 'altitude_m' (header is "
+            "'timestamp_s,latitude_deg,longitude_deg')");
+  EXPECT_EQ(StrictError("0.0,48.1,11.5\n"),
+            "gps.csv:2: expected 4 comma-separated values as in the header, got 3");
+  // The boundaries themselves are valid.
+  EXPECT_EQ(StrictError("0.0,90,180,0\n0.1,-90,-180,0\n"), "(no error)");
+}
+
+TEST(GpsLogTest, SkipDropsBadRowsAndRecordsTheirLines) {
+  TempDir dir;
+  WriteTextFile(dir.File("gps.csv"), std::string(kHeader) +
+                                         "0.0,48.1,11.5,520\n"    // 2 ok
+                                         "0.1,91.0,11.5,520\n"    // 3 latitude
+                                         "0.2,48.1,x,520\n"       // 4 non-numeric
+                                         "0.3,48.1,11.5,520\n"    // 5 ok
+                                         "0.25,48.1,11.5,520\n"   // 6 unsorted
+                                         "0.4,48.1,11.5,520\n");  // 7 ok
+  std::vector<InputWarning> warnings;
+  const std::vector<GpsFix> fixes = ReadGpsCsv(dir.File("gps.csv"), BadInputPolicy::kSkip, &warnings);
+  ASSERT_EQ(fixes.size(), 3u);
+  EXPECT_EQ(fixes[0].line, 2);
+  EXPECT_EQ(fixes[1].line, 5);
+  EXPECT_EQ(fixes[2].line, 7);
+  ASSERT_EQ(warnings.size(), 3u);
+  EXPECT_EQ(warnings[0].file, dir.File("gps.csv"));
+  EXPECT_EQ(warnings[0].line, 3);
+  EXPECT_EQ(warnings[0].message, "latitude 91.000000 outside [-90, 90]; row skipped");
+  EXPECT_EQ(warnings[1].line, 4);
+  EXPECT_THAT(warnings[1].message, HasSubstr("column 'longitude_deg'"));
+  EXPECT_EQ(warnings[2].line, 6);
+  EXPECT_THAT(warnings[2].message, HasSubstr("not after the previous fix's 0.300000"));
+}
+
+TEST(GpsLogTest, MissingFile) {
+  try {
+    ReadGpsCsv("/no/such/gps.csv", BadInputPolicy::kSkip, nullptr);
+    FAIL();
+  } catch (const InputError& error) {
+    EXPECT_STREQ(error.what(), "/no/such/gps.csv: cannot open (missing or unreadable)");
+  }
+}
+
+}  // namespace
+}  // namespace pavemap
