@@ -68,12 +68,12 @@ int RunSynth(int argc, char** argv) {
   std::printf("Rendered textured planes, %dx%d, fx %.0f px, baseline %.2f m, image noise sigma %.1f"
               " gray levels, tilts uniform in +-15 deg about x and y, %d frames per distance.\n\n",
               rig.width, rig.height, rig.fx, rig.baseline_m, noise, frames);
-  std::printf("| altitude (m) | true disparity (px) | valid %% | disparity MAE (px) | median |err| (px) | bad-0.5 %% | normal map median err (deg) | n_k fast+refined median / p90 (deg) | n_k fast, no refinement | n_k full-res + refined | n_k full-res, no refinement | n_k full-res metric SVD |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| altitude (m) | true disparity (px) | valid %% | disparity MAE (px) | median |err| (px) | bad-0.5 %% | normal map median err (deg) | n_k fast+refined median / p90 (deg) | n_k fast, no refinement | n_k full-res + refined | n_k full-res, no refinement | n_k full-res metric SVD | WLS: disparity MAE / normal map err |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (double distance : distances) {
     std::mt19937 random(static_cast<unsigned>(100 * distance));
     std::uniform_real_distribution<double> tilt(-15.0, 15.0);
-    std::vector<double> valid, mae, median_error, bad, normal_map;
+    std::vector<double> valid, mae, median_error, bad, normal_map, wls_mae, wls_normal_map;
     NormalErrors errors;
     for (int f = 0; f < frames; ++f) {
       const Eigen::Vector3d normal = testing::TiltedNormal(tilt(random), tilt(random));
@@ -103,6 +103,26 @@ int RunSynth(int argc, char** argv) {
           angles.push_back(testing::AngleDeg(Eigen::Vector3d(n[0], n[1], n[2]), normal));
         }
       }
+      {
+        // The same with opencv_contrib's WLS filter.
+        StereoOptions wls_options = options;
+        wls_options.wls_filter = true;
+        const StereoMatcher wls(rig, wls_options);
+        const FrameStereo filtered = wls.Compute(pair.left, pair.right, outputs);
+        std::vector<double> wls_errors, wls_angles;
+        for (int v = 0; v < rig.height; ++v) {
+          for (int u = 0; u < rig.width; ++u) {
+            const float d = filtered.disparity.at<float>(v, u);
+            if (d > 0.0f) wls_errors.push_back(std::abs(d - pair.true_disparity.at<float>(v, u)));
+            const cv::Vec3f n = filtered.normals.at<cv::Vec3f>(v, u);
+            if (n != cv::Vec3f(0, 0, 0)) {
+              wls_angles.push_back(testing::AngleDeg(Eigen::Vector3d(n[0], n[1], n[2]), normal));
+            }
+          }
+        }
+        wls_mae.push_back(Mean(wls_errors));
+        wls_normal_map.push_back(Median(wls_angles));
+      }
       valid.push_back(100.0 * stereo.valid_ratio);
       mae.push_back(Mean(abs_errors));
       median_error.push_back(Median(abs_errors));
@@ -123,11 +143,183 @@ int RunSynth(int argc, char** argv) {
       const StereoMatcher metric(rig, raw_options);
       errors.full_metric.push_back(angle(metric.Compute(pair.left, pair.right).plane));
     }
-    std::printf("| %.1f | %.2f | %.1f | %.3f | %.3f | %.2f | %.2f | %.3f / %.3f | %.3f | %.3f | %.3f | %.3f |\n",
+    std::printf("| %.1f | %.2f | %.1f | %.3f | %.3f | %.2f | %.2f | %.3f / %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.2f |\n",
                 distance, rig.DisparityFromDepth(distance), Mean(valid), Mean(mae),
                 Mean(median_error), Mean(bad), Median(normal_map), Median(errors.fast_refined),
                 Percentile(errors.fast_refined, 0.9), Median(errors.fast_raw),
-                Median(errors.full_refined), Median(errors.full_raw), Median(errors.full_metric));
+                Median(errors.full_refined), Median(errors.full_raw), Median(errors.full_metric),
+                Mean(wls_mae), Median(wls_normal_map));
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+struct DisparityScore {
+  double bad2 = 0.0;     // % of ground-truth pixels with |error| > 2 px or no estimate
+  double mae = 0.0;      // mean |error| over ground-truth pixels with an estimate
+  double density = 0.0;  // % of ground-truth pixels with an estimate
+  double ms = 0.0;
+};
+
+DisparityScore Score(const cv::Mat& estimate, const cv::Mat& truth, double ms) {
+  DisparityScore score;
+  long total = 0, bad = 0, estimated = 0;
+  double sum = 0.0;
+  for (int v = 0; v < truth.rows; ++v) {
+    for (int u = 0; u < truth.cols; ++u) {
+      const float t = truth.at<float>(v, u);
+      if (!(t > 0.0f)) continue;
+      ++total;
+      const float e = estimate.at<float>(v, u);
+      if (!(e > 0.0f)) {
+        ++bad;
+        continue;
+      }
+      ++estimated;
+      const double error = std::abs(e - t);
+      sum += error;
+      if (error > 2.0) ++bad;
+    }
+  }
+  score.bad2 = 100.0 * bad / std::max(1L, total);
+  score.mae = sum / std::max(1L, estimated);
+  score.density = 100.0 * estimated / std::max(1L, total);
+  score.ms = ms;
+  return score;
+}
+
+cv::Mat FromRaw16(const cv::Mat& raw, int min_disparity) {
+  cv::Mat out(raw.size(), CV_32F, cv::Scalar(0));
+  for (int v = 0; v < raw.rows; ++v) {
+    for (int u = 0; u < raw.cols; ++u) {
+      const int16_t d = raw.at<int16_t>(v, u);
+      if (d >= std::max(1, min_disparity * 16)) out.at<float>(v, u) = d / 16.0f;
+    }
+  }
+  return out;
+}
+
+int RunMiddlebury(int argc, char** argv) {
+  if (argc < 3) return 2;
+  const std::string data = argv[2];
+  struct Scene {
+    std::string name, left, right, truth;
+    double truth_scale;
+  };
+  const std::vector<Scene> scenes = {
+      {"Aloe", data + "/middlebury_aloe/aloeL.jpg", data + "/middlebury_aloe/aloeR.jpg",
+       data + "/middlebury_aloe/aloeGT.png", 1.0},
+      {"Motorcycle", data + "/middlebury_motorcycle/motorcycle_left.png",
+       data + "/middlebury_motorcycle/motorcycle_right.png",
+       data + "/middlebury_motorcycle/disp_gt_x256.png", 1.0 / 256.0}};
+  std::printf("| scene | method | bad-2.0 %% (invalid = bad) | MAE (px, estimated pixels) | density %% | time (ms) |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  for (const Scene& scene : scenes) {
+    const cv::Mat left = cv::imread(scene.left, cv::IMREAD_GRAYSCALE);
+    const cv::Mat right = cv::imread(scene.right, cv::IMREAD_GRAYSCALE);
+    const cv::Mat raw_truth = cv::imread(scene.truth, cv::IMREAD_UNCHANGED);
+    if (left.empty() || right.empty() || raw_truth.empty()) {
+      std::fprintf(stderr, "%s: missing images\n", scene.name.c_str());
+      return 1;
+    }
+    cv::Mat truth;
+    raw_truth.convertTo(truth, CV_32F, scene.truth_scale);
+    double max_truth = 0.0;
+    cv::minMaxLoc(truth, nullptr, &max_truth);
+    const int num_disparities = (static_cast<int>(max_truth) + 16) / 16 * 16;
+    // OpenCV out of the box: StereoSGBM::create(0, numDisparities, 3) with its defaults
+    // (P1 = P2 = 0, uniqueness 10, no speckle filter, MODE_SGBM); only the range is set.
+    {
+      Timer timer;
+      cv::Ptr<cv::StereoSGBM> sgbm = cv::StereoSGBM::create(0, num_disparities, 3);
+      cv::Mat raw;
+      sgbm->compute(left, right, raw);
+      const double ms = timer.ElapsedMs();
+      const DisparityScore s = Score(FromRaw16(raw, 0), truth, ms);
+      std::printf("| %s | OpenCV SGBM defaults | %.2f | %.3f | %.1f | %.0f |\n", scene.name.c_str(),
+                  s.bad2, s.mae, s.density, s.ms);
+    }
+    // OpenCV's samples/cpp/stereo_match.cpp settings (block 3, P1/P2 = 8/32*cn*bs^2,
+    // uniqueness 10, speckle 100/32, disp12MaxDiff 1).
+    {
+      Timer timer;
+      cv::Ptr<cv::StereoSGBM> sgbm = cv::StereoSGBM::create(0, num_disparities, 3, 8 * 9, 32 * 9,
+                                                            1, 63, 10, 100, 32);
+      cv::Mat raw;
+      sgbm->compute(left, right, raw);
+      const double ms = timer.ElapsedMs();
+      const DisparityScore s = Score(FromRaw16(raw, 0), truth, ms);
+      std::printf("| %s | OpenCV stereo_match sample | %.2f | %.3f | %.1f | %.0f |\n",
+                  scene.name.c_str(), s.bad2, s.mae, s.density, s.ms);
+    }
+    StereoRig rig;
+    rig.width = left.cols;
+    rig.height = left.rows;
+    rig.cx = 0.5 * (left.cols - 1);
+    rig.cy = 0.5 * (left.rows - 1);
+    for (int variant = 0; variant < 4; ++variant) {
+      StereoOptions options;
+      options.min_disparity = 0;
+      options.num_disparities = num_disparities;
+      std::string label = "pavemap defaults";
+      if (variant == 1) {
+        options.subpixel_iterations = 0;
+        label = "pavemap, no sub-pixel refinement";
+      } else if (variant == 2) {
+        options.wls_filter = true;
+        label = "pavemap + WLS filter";
+      } else if (variant == 3) {
+        options.mode = SgbmMode::kHh4;
+        label = "pavemap, mode hh4";
+      }
+      const StereoMatcher matcher(rig, options);
+      Timer timer;
+      const cv::Mat disparity = matcher.ComputeDisparity(left, right);
+      const double ms = timer.ElapsedMs();
+      const DisparityScore s = Score(disparity, truth, ms);
+      std::printf("| %s | %s | %.2f | %.3f | %.1f | %.0f |\n", scene.name.c_str(), label.c_str(),
+                  s.bad2, s.mae, s.density, s.ms);
+    }
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+int RunPavement(int argc, char** argv) {
+  if (argc < 3) return 2;
+  const std::string data = argv[2];
+  std::printf("| model | pairs | valid-pixel ratio (mean) | plane valid | inlier ratio (mean) | plane RMS (mm, mean) | plane distance (m, mean) |\n");
+  std::printf("|---|---|---|---|---|---|---|\n");
+  for (const char* model : {"model1", "model2", "model3"}) {
+    std::vector<double> valid_ratio, inliers, rms, distance;
+    int pairs = 0, valid = 0;
+    for (int i = 1; i <= 30; ++i) {
+      const std::string dir = data + "/real_pavement/" + model;
+      const cv::Mat left = cv::imread(dir + "/L" + std::to_string(i) + ".png", cv::IMREAD_GRAYSCALE);
+      const cv::Mat right = cv::imread(dir + "/R" + std::to_string(i) + ".png", cv::IMREAD_GRAYSCALE);
+      if (left.empty() || right.empty()) continue;
+      StereoRig rig;
+      rig.width = left.cols;
+      rig.height = left.rows;
+      rig.fx = rig.fy = 695.0;
+      rig.cx = 0.5 * (left.cols - 1);
+      rig.cy = 0.5 * (left.rows - 1);
+      rig.baseline_m = 0.1194;
+      StereoOptions options;
+      options.min_depth_m = 0.5;
+      options.max_depth_m = 1.1;
+      const StereoMatcher matcher(rig, options);
+      StereoOutputs outputs;
+      const FrameStereo stereo = matcher.Compute(left, right, outputs);
+      ++pairs;
+      valid_ratio.push_back(stereo.valid_ratio);
+      if (stereo.plane.valid) ++valid;
+      inliers.push_back(stereo.plane.inlier_ratio);
+      rms.push_back(1e3 * stereo.plane.rms_m);
+      distance.push_back(stereo.plane.distance_m);
+    }
+    std::printf("| %s | %d | %.3f | %d/%d | %.3f | %.2f | %.3f |\n", model, pairs, Mean(valid_ratio),
+                valid, pairs, Mean(inliers), Mean(rms), Mean(distance));
     std::fflush(stdout);
   }
   return 0;
@@ -143,6 +335,8 @@ int main(int argc, char** argv) {
   }
   const std::string mode = argv[1];
   if (mode == "synth") return pavemap::RunSynth(argc, argv);
+  if (mode == "middlebury") return pavemap::RunMiddlebury(argc, argv);
+  if (mode == "pavement") return pavemap::RunPavement(argc, argv);
   std::fprintf(stderr, "unknown mode %s\n", mode.c_str());
   return 2;
 }
