@@ -123,4 +123,68 @@ PointAlignment AlignPoints(const std::vector<Eigen::Vector3d>& source,
   return result;
 }
 
+PointAlignment AlignPointsWithKnownUp(const std::vector<Eigen::Vector3d>& source,
+                                      const std::vector<Eigen::Vector3d>& target,
+                                      const Eigen::Vector3d& up_in_source,
+                                      const std::string& context) {
+  if (source.size() != target.size()) {
+    throw InputError(context + ": alignment needs as many source as target points (" +
+                     std::to_string(source.size()) + " vs " + std::to_string(target.size()) +
+                     ")");
+  }
+  if (!up_in_source.allFinite() || up_in_source.norm() < 1e-12) {
+    throw InputError(context + ": the up direction for the alignment is not a finite non-zero "
+                     "vector");
+  }
+  const int n = static_cast<int>(source.size());
+  if (n < 2) {
+    throw InputError(context + ": alignment with a known up direction needs at least 2 "
+                     "associated samples, got " + std::to_string(n));
+  }
+  const Eigen::Quaterniond level =
+      Eigen::Quaterniond::FromTwoVectors(up_in_source.normalized(), Eigen::Vector3d::UnitZ());
+  Eigen::Vector3d source_mean = Eigen::Vector3d::Zero();
+  Eigen::Vector3d target_mean = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    if (!source[i].allFinite() || !target[i].allFinite()) {
+      throw InputError(context + ": alignment point pair " + std::to_string(i + 1) +
+                       " is not finite (NaN or infinite)");
+    }
+    source_mean += level * source[i] / n;
+    target_mean += target[i] / n;
+  }
+  // Yaw maximising Σ <Rz(θ) a_i, b_i> over the centred horizontal components.
+  double cos_sum = 0.0;
+  double sin_sum = 0.0;
+  double spread = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector2d a = (level * source[i] - source_mean).head<2>();
+    const Eigen::Vector2d b = (target[i] - target_mean).head<2>();
+    cos_sum += a.dot(b);
+    sin_sum += a.x() * b.y() - a.y() * b.x();
+    spread += a.squaredNorm();
+  }
+  if (spread <= 1e-18 * n || std::hypot(cos_sum, sin_sum) <= 1e-18 * n) {
+    throw InputError(context + ": degenerate alignment: the " + std::to_string(n) +
+                     " samples do not move horizontally, so no heading can be fitted");
+  }
+  const double yaw = std::atan2(sin_sum, cos_sum);
+  PointAlignment result;
+  result.num_points = n;
+  Sim3d& s = result.target_from_source;
+  s.rotation = (Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) * level)
+                   .normalized();
+  s.translation = target_mean - s.rotation * (level.conjugate() * source_mean);
+  if (n >= 3) {
+    Eigen::Matrix3Xd points(3, n);
+    for (int i = 0; i < n; ++i) points.col(i) = source[i];
+    const Eigen::Vector2d spreads = SpreadOf(points);
+    result.spread_ratio = spreads(0) > 0.0 ? spreads(1) / spreads(0) : 0.0;
+  }
+  double sum_squares = 0.0;
+  for (int i = 0; i < n; ++i) sum_squares += (target[i] - s * source[i]).squaredNorm();
+  result.rms_residual_m = std::sqrt(sum_squares / n);
+  return result;
+}
+
 }  // namespace pavemap

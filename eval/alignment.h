@@ -49,4 +49,16 @@ PointAlignment AlignPoints(const std::vector<Eigen::Vector3d>& source,
                            const std::vector<Eigen::Vector3d>& target, AlignmentType type,
                            const std::string& context);
 
+// SE(3) fit with a known vertical: the rotation maps `up_in_source` (e.g. the VO's global
+// ground normal n_w, pointing up) onto +z of the target (ENU up) exactly, and only the yaw
+// about z and the translation are fitted (closed-form least squares on the horizontal
+// components, mean offset vertically). Well-posed for a straight flight, where AlignPoints'
+// roll about the track is fixed by noise only. Needs 2 or more points that differ
+// horizontally after levelling; InputError naming `context` otherwise. spread_ratio is
+// that of AlignPoints, for reference.
+PointAlignment AlignPointsWithKnownUp(const std::vector<Eigen::Vector3d>& source,
+                                      const std::vector<Eigen::Vector3d>& target,
+                                      const Eigen::Vector3d& up_in_source,
+                                      const std::string& context);
+
 }  // namespace pavemap

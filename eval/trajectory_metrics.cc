@@ -1,5 +1,7 @@
 #include "eval/trajectory_metrics.h"
 
+#include <glog/logging.h>
+
 #include <cmath>
 
 #include "core/error.h"
@@ -62,7 +64,14 @@ PointAlignment Fit(const Prepared& p, const std::string& source, const EvalOptio
     from.push_back(p.antenna_positions[k]);
     to.push_back(p.reference_positions[k]);
   }
-  return AlignPoints(from, to, options.alignment, source);
+  PointAlignment fit = AlignPoints(from, to, options.alignment, source);
+  if (options.alignment != AlignmentType::kNone && fit.spread_ratio < 1e-2) {
+    LOG(WARNING) << source << ": the " << fit.num_points << " alignment samples are nearly "
+                 << "collinear (spread ratio " << fit.spread_ratio << "): the rotation about "
+                 << "the track (roll) is poorly determined; AlignPointsWithKnownUp fixes it "
+                 << "when the up direction is known";
+  }
+  return fit;
 }
 
 }  // namespace

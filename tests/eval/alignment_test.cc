@@ -170,3 +170,51 @@ TEST(AlignmentTest, Sim3InverseAndPoseTransform) {
 
 }  // namespace
 }  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+// A straight, level flight with GPS noise: plain SE(3) Umeyama leaves the roll about the
+// track to the noise, the known-up fit recovers the transform.
+TEST(AlignmentTest, KnownUpFixesTheRollOfAStraightFlight) {
+  std::mt19937 rng(17);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  const Eigen::Quaterniond enu_from_world_rotation =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitZ()) *
+      Eigen::AngleAxisd(0.2, Eigen::Vector3d(1, 1, 0).normalized()) *
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()));
+  const Eigen::Vector3d enu_from_world_translation(5.0, -7.0, 20.0);
+  std::vector<Eigen::Vector3d> in_world;
+  std::vector<Eigen::Vector3d> gps;
+  for (int k = 0; k < 600; ++k) {
+    const Eigen::Vector3d truth_enu(0.6 * k, 0.3 * k, 0.0);  // a straight line
+    in_world.push_back(enu_from_world_rotation.conjugate() *
+                       (truth_enu - enu_from_world_translation));
+    gps.push_back(truth_enu + Eigen::Vector3d(noise(rng), noise(rng), 1.5 * noise(rng)));
+  }
+  const Eigen::Vector3d up_in_world = enu_from_world_rotation.conjugate() * Eigen::Vector3d::UnitZ();
+  const PointAlignment fit = AlignPointsWithKnownUp(in_world, gps, up_in_world, "test");
+  const Sim3d& s = fit.target_from_source;
+  // Up maps to up exactly; the heading error is ~σ/(√N·spread) ≈ 1e-3 rad at most.
+  EXPECT_LT((s.rotation * up_in_world - Eigen::Vector3d::UnitZ()).norm(), 1e-12);
+  EXPECT_LT(RotationAngleBetween(s.rotation, enu_from_world_rotation), 2e-3);
+  EXPECT_LT((s * in_world[300] - (enu_from_world_rotation * in_world[300] +
+                                  enu_from_world_translation)).norm(), 0.3);
+  // Without noise it is exact.
+  std::vector<Eigen::Vector3d> exact;
+  for (const Eigen::Vector3d& p : in_world) {
+    exact.push_back(enu_from_world_rotation * p + enu_from_world_translation);
+  }
+  const PointAlignment exact_fit = AlignPointsWithKnownUp(in_world, exact, up_in_world, "test");
+  EXPECT_LT(RotationAngleBetween(exact_fit.target_from_source.rotation, enu_from_world_rotation),
+            1e-9);
+  EXPECT_LT(exact_fit.rms_residual_m, 1e-9);
+  // A hovering drone has no heading to fit.
+  const std::vector<Eigen::Vector3d> hover(10, Eigen::Vector3d(1, 2, 3));
+  EXPECT_THROW(AlignPointsWithKnownUp(hover, hover, up_in_world, "test"), InputError);
+  EXPECT_THROW(AlignPointsWithKnownUp(in_world, exact, Eigen::Vector3d::Zero(), "test"),
+               InputError);
+}
+
+}  // namespace
+}  // namespace pavemap
