@@ -6,7 +6,7 @@ pavemap_add_library(NAME pavemap_pipelines
     fuse_stage.cc
     reconstruct.cc
     stage_cache.cc
-  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_eval pavemap_synth pavemap_stereo pavemap_mapping)
+  PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_eval pavemap_synth pavemap_stereo pavemap_mapping pavemap_vo)
 
 # The thin CLI layer: one file per subcommand.
 add_executable(pavemap
@@ -17,6 +17,7 @@ add_executable(pavemap
   command_batch.cc
   command_evaluate.cc
   command_ba.cc
+  command_vo.cc
   command_disparity.cc
   command_reconstruct.cc
   command_synth.cc

@@ -30,6 +30,8 @@ std::string VersionString();
 void AddReconstructCommand(CLI::App* app);
 // `pavemap disparity FLIGHT -o OUT`: the stereo stage alone (src/stereo/disparity_run.h).
 void AddDisparityCommand(CLI::App* app);
+// `pavemap vo FLIGHT -o OUT`: the stereo VO alone (src/vo/run_vo.h).
+void AddVoCommand(CLI::App* app);
 // `pavemap ba OUT`: the full normal-constrained BA of a VO output directory.
 void AddBaCommand(CLI::App* app);
 // `pavemap batch` (local or Slurm) and its internal halves `batch-task`, `batch-merge`.

@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   app.footer("Run 'pavemap CMD --help' for the options of one subcommand.");
   pavemap::AddReconstructCommand(&app);
   pavemap::AddDisparityCommand(&app);
+  pavemap::AddVoCommand(&app);
   pavemap::AddBaCommand(&app);
   pavemap::AddBatchCommand(&app);
   pavemap::AddConfigCommand(&app);

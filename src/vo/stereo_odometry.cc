@@ -11,6 +11,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <stdexcept>
+#include <time.h>
 
 #include "ba/cost_functions.h"
 #include "ba/pose_parameterization.h"
@@ -104,6 +105,29 @@ Rigid3d ScaleMotion(const Rigid3d& motion, double factor) {
   return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_axis.angle() * factor, angle_axis.axis())),
                  motion.translation * factor);
 }
+
+// Process CPU time in ms (all threads: OpenCV may parallelise inside a step).
+double ProcessCpuMs() {
+  timespec now;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &now);
+  return now.tv_sec * 1e3 + now.tv_nsec * 1e-6;
+}
+
+// Wall and CPU stopwatch of one step.
+class StepTimer {
+ public:
+  StepTimer() { Restart(); }
+  void Restart() {
+    wall_.Restart();
+    cpu_start_ms_ = ProcessCpuMs();
+  }
+  double WallMs() const { return wall_.ElapsedMs(); }
+  double CpuMs() const { return ProcessCpuMs() - cpu_start_ms_; }
+
+ private:
+  Timer wall_;
+  double cpu_start_ms_ = 0.0;
+};
 
 double Percentile(std::vector<double> values, double fraction) {
   if (values.empty()) return 0.0;
@@ -253,12 +277,13 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   stats.frame_index = input.frame_index;
   stats.timestamp_s = input.timestamp_s;
 
-  Timer timer;
+  StepTimer timer;
   Frame frame;
   ExtractFrame(input, &frame);
   stats.features = frame.left.size();
   stats.stereo_points = frame.stereo_points;
-  stats.features_ms = timer.ElapsedMs();
+  stats.features_ms = timer.WallMs();
+  stats.features_cpu_ms = timer.CpuMs();
   timer.Restart();
 
   if (!has_map) {
@@ -269,7 +294,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
       stats.keyframe = true;
       stats.inliers = frame.stereo_points;
       if (lost) CloseGap(true);
-      stats.mapping_ms = timer.ElapsedMs();
+      stats.mapping_ms = timer.WallMs();
+      stats.mapping_cpu_ms = timer.CpuMs();
       report->frames.push_back(stats);
       return true;
     }
@@ -287,7 +313,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   const bool prediction_trusted = velocity_valid && !lost;
 
   if (frame.left.size() < options.min_tracking_inliers) {
-    stats.tracking_ms = timer.ElapsedMs();
+    stats.tracking_ms = timer.WallMs();
+    stats.tracking_cpu_ms = timer.CpuMs();
     HandleLoss(frame, input, TrackingLossReason::kTooFewFeatures, &stats);
     report->frames.push_back(stats);
     return stats.tracked;
@@ -312,7 +339,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   }
   stats.matches = static_cast<int>(matches.size());
   if (static_cast<int>(matches.size()) < options.min_tracking_inliers) {
-    stats.tracking_ms = timer.ElapsedMs();
+    stats.tracking_ms = timer.WallMs();
+    stats.tracking_cpu_ms = timer.CpuMs();
     HandleLoss(frame, input, TrackingLossReason::kTooFewMatches, &stats);
     report->frames.push_back(stats);
     return stats.tracked;
@@ -335,7 +363,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   stats.inliers = result.num_inliers;
   stats.used_normal = result.used_normal;
   if (result.num_inliers < options.min_tracking_inliers || !cam_from_world.translation.allFinite()) {
-    stats.tracking_ms = timer.ElapsedMs();
+    stats.tracking_ms = timer.WallMs();
+    stats.tracking_cpu_ms = timer.CpuMs();
     HandleLoss(frame, input, TrackingLossReason::kTooFewInliers, &stats);
     report->frames.push_back(stats);
     return stats.tracked;
@@ -360,7 +389,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   UpdateMotion(cam_from_world, input.timestamp_s);
   ++frames_since_keyframe;
   stats.tracked = true;
-  stats.tracking_ms = timer.ElapsedMs();
+  stats.tracking_ms = timer.WallMs();
+  stats.tracking_cpu_ms = timer.CpuMs();
   timer.Restart();
 
   if (reference_tracked == 0) reference_tracked = result.num_inliers;
@@ -373,7 +403,8 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
     last_cam_from_world = map.frames[map_frame].cam_from_world;
     stats.keyframe = true;
   }
-  stats.mapping_ms = timer.ElapsedMs();
+  stats.mapping_ms = timer.WallMs();
+  stats.mapping_cpu_ms = timer.CpuMs();
   report->frames.push_back(stats);
   return true;
 }
@@ -873,13 +904,14 @@ void StereoOdometry::Impl::HandleLoss(const Frame& frame, const VoFrameInput& in
   last_timestamp_s = input.timestamp_s;
   if (lost_frames >= options.reinit_after_lost_frames &&
       frame.stereo_points >= options.min_init_stereo_points) {
-    Timer timer;
+    StepTimer timer;
     InitializeMap(frame, input, bridged);
     ++report->num_reinitializations;
     CloseGap(true);
     stats->tracked = true;
     stats->keyframe = true;
-    stats->mapping_ms = timer.ElapsedMs();
+    stats->mapping_ms = timer.WallMs();
+    stats->mapping_cpu_ms = timer.CpuMs();
     LOG(WARNING) << "VO: re-initialised from stereo at frame " << input.frame_index;
   }
 }
@@ -949,7 +981,15 @@ nlohmann::ordered_json VoReportToJson(const VoReport& report) {
   std::vector<double> tracking_ms;
   std::vector<double> frontend_ms;
   std::vector<double> mapping_ms;
+  std::vector<double> frontend_cpu_ms;
+  std::vector<double> features_cpu_ms;
+  std::vector<double> tracking_cpu_ms;
+  std::vector<double> mapping_cpu_ms;
   for (const VoFrameStats& frame : report.frames) {
+    features_cpu_ms.push_back(frame.features_cpu_ms);
+    tracking_cpu_ms.push_back(frame.tracking_cpu_ms);
+    frontend_cpu_ms.push_back(frame.features_cpu_ms + frame.tracking_cpu_ms);
+    if (frame.keyframe) mapping_cpu_ms.push_back(frame.mapping_cpu_ms);
     tracked += frame.tracked;
     keyframes += frame.keyframe;
     pnp += frame.used_pnp;
@@ -984,6 +1024,10 @@ nlohmann::ordered_json VoReportToJson(const VoReport& report) {
   timing["tracking_ms"] = stat(tracking_ms);
   timing["features_plus_tracking_ms"] = stat(frontend_ms);
   timing["keyframe_mapping_ms"] = stat(mapping_ms);
+  timing["features_cpu_ms"] = stat(features_cpu_ms);
+  timing["tracking_cpu_ms"] = stat(tracking_cpu_ms);
+  timing["features_plus_tracking_cpu_ms"] = stat(frontend_cpu_ms);
+  timing["keyframe_mapping_cpu_ms"] = stat(mapping_cpu_ms);
   j["timing"] = timing;
   nlohmann::ordered_json gaps = nlohmann::ordered_json::array();
   for (const TrackingGap& gap : report.gaps) {
@@ -1013,6 +1057,9 @@ nlohmann::ordered_json VoReportToJson(const VoReport& report) {
     f["features_ms"] = frame.features_ms;
     f["tracking_ms"] = frame.tracking_ms;
     f["mapping_ms"] = frame.mapping_ms;
+    f["features_cpu_ms"] = frame.features_cpu_ms;
+    f["tracking_cpu_ms"] = frame.tracking_cpu_ms;
+    f["mapping_cpu_ms"] = frame.mapping_cpu_ms;
     frames.push_back(f);
   }
   j["frames"] = frames;

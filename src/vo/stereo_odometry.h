@@ -71,10 +71,15 @@ struct VoFrameStats {
   int stereo_points = 0;
   int matches = 0;
   int inliers = 0;
-  // Feature extraction + stereo matching, tracking (matching + pose), local mapping; ms.
+  // Feature extraction + stereo matching, tracking (matching + pose), local mapping; wall
+  // clock ms. The *_cpu_ms are the process CPU time of the same steps, which a loaded
+  // machine inflates much less than the wall clock (both are reported).
   double features_ms = 0.0;
   double tracking_ms = 0.0;
   double mapping_ms = 0.0;
+  double features_cpu_ms = 0.0;
+  double tracking_cpu_ms = 0.0;
+  double mapping_cpu_ms = 0.0;
 };
 
 struct VoReport {

@@ -17,7 +17,7 @@ namespace testing {
 class TexturedPlaneWorld {
  public:
   // A square of `size_m` centred on the scene origin, `texel_m` per texture pixel.
-  TexturedPlaneWorld(const StereoRig& rig, unsigned seed, double size_m = 16.0,
+  TexturedPlaneWorld(const StereoRig& rig, unsigned seed, double size_m = 10.0,
                      double texel_m = 0.005);
 
   // Renders the left and right CV_8UC1 images for the left camera's pose cam_from_scene,

@@ -4,3 +4,6 @@ pavemap_add_test(NAME pose_optimizer_test
 pavemap_add_test(NAME stereo_odometry_test
   SRCS stereo_odometry_test.cc ../features/textured_plane_world.cc
   LINK_LIBS GTest::gtest_main pavemap_vo opencv_imgproc nlohmann_json::nlohmann_json)
+pavemap_add_test(NAME run_vo_test
+  SRCS run_vo_test.cc ../features/textured_plane_world.cc
+  LINK_LIBS GTest::gtest_main pavemap_vo opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)

@@ -1,0 +1,73 @@
+// `pavemap vo FLIGHT -o OUT`: the stereo VO as a stage of its own. Streams the flight through
+// StereoOdometry (src/vo/run_vo.h) with, per frame, the ground normal n_k from the stereo
+// stage (SGBM on the downsampled pair + plane fit, src/stereo) and, with --dense-prior, the
+// full-resolution disparity as the stereo-matching prior. Writes OUT/map.bin,
+// trajectory.tum, keyframes.tum, vo_report.json and config_used.json.
+
+#include <CLI/CLI.hpp>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "io/atomic_write.h"
+#include "io/json_file.h"
+#include "pipelines/cli_common.h"
+#include "pipelines/pipeline_config.h"
+#include "stereo/stereo_matcher.h"
+#include "vo/run_vo.h"
+
+namespace pavemap {
+
+void AddVoCommand(CLI::App* app) {
+  CLI::App* command = app->add_subcommand(
+      "vo", "Stereo visual odometry with the ground-normal factor (map.bin, trajectory.tum)");
+  auto options = std::make_shared<VoRunOptions>();
+  auto config_args = std::make_shared<ConfigArgs>();
+  auto dense_prior = std::make_shared<bool>(false);
+  auto no_normals = std::make_shared<bool>(false);
+  command->add_option("flight", options->flight_dir, "Flight directory")->required();
+  command->add_option("-o,--output", options->output_dir, "Output directory")->required();
+  command->add_option("--max-frames", options->max_frames, "Only the first N frames (0 = all)");
+  command->add_flag("--dense-prior", *dense_prior,
+                    "Compute the full-resolution disparity per frame as the stereo prior "
+                    "(slower; the plane fit alone is the default)");
+  command->add_flag("--no-normals", *no_normals,
+                    "Do not measure ground normals (no normal factor, whatever vo.normal_weight)");
+  AddConfigOptions(command, config_args.get());
+  command->callback([options, config_args, dense_prior, no_normals] {
+    const PipelineConfig config =
+        LoadPipelineConfig(config_args->config_path, config_args->overrides);
+    options->input = config.input;
+    options->vo = config.vo;
+    CreateDirectories(options->output_dir);
+    WriteJsonFile(options->output_dir + "/config_used.json", PipelineConfigToJson(config));
+    std::unique_ptr<StereoMatcher> matcher;
+    VoFramePreprocessor preprocess;
+    if (!*no_normals || *dense_prior) {
+      const FlightReader probe(options->flight_dir, options->input);
+      matcher = std::make_unique<StereoMatcher>(probe.rig(), config.stereo);
+      const StereoMatcher* stereo = matcher.get();
+      const bool dense = *dense_prior;
+      const bool normals = !*no_normals;
+      preprocess = [stereo, dense, normals](const StereoFrame& frame, VoFrameInput* input) {
+        GroundPlane plane;
+        if (dense) {
+          StereoOutputs outputs;
+          outputs.plane = normals;
+          const FrameStereo result = stereo->Compute(frame.left_gray, frame.right_gray, outputs);
+          if (result.ok) input->disparity = result.disparity;
+          plane = result.plane;
+        } else {
+          plane = stereo->ComputeGroundPlane(frame.left_gray, frame.right_gray);
+        }
+        if (normals && plane.valid) {
+          input->ground.normal_in_cam = plane.normal_in_cam;
+          input->ground.distance_m = plane.distance_m;
+          input->ground.valid = true;
+        }
+      };
+    }
+    RunVo(*options, preprocess);
+  });
+}
+
+}  // namespace pavemap

@@ -1,0 +1,87 @@
+#include "vo/run_vo.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "ba/sparse_map_io.h"
+#include "features/textured_plane_world.h"
+#include "io/json_file.h"
+#include "io/trajectory_io.h"
+#include "support/test_support.h"
+
+namespace pavemap {
+namespace {
+
+// Writes a pavemap flight directory of the textured-plane world: frames 5 and 6 dropped
+// from the frame list (a timestamp jump) and frame 10's left image corrupt.
+void WriteFlight(const std::string& dir, const std::vector<Rigid3d>& poses, const StereoRig& rig) {
+  testing::TexturedPlaneWorld world(rig, 23);
+  std::filesystem::create_directories(dir + "/left");
+  std::filesystem::create_directories(dir + "/right");
+  nlohmann::json calibration = {{"camera_model", "pinhole"}, {"image_width", rig.width},
+                                {"image_height", rig.height}, {"fx", rig.fx},
+                                {"fy", rig.fy}, {"cx", rig.cx},
+                                {"cy", rig.cy}, {"baseline_m", rig.baseline_m}};
+  std::ofstream(dir + "/calibration.json") << calibration.dump(2);
+  std::ofstream frames(dir + "/frames.csv");
+  frames << "timestamp_s,left,right\n";
+  char name[64];
+  for (size_t k = 0; k < poses.size(); ++k) {
+    if (k == 5 || k == 6) continue;
+    cv::Mat left;
+    cv::Mat right;
+    world.Render(poses[k], &left, &right, 1.0, static_cast<unsigned>(k));
+    std::snprintf(name, sizeof(name), "%06zu.png", k);
+    cv::imwrite(dir + "/left/" + name, left);
+    cv::imwrite(dir + "/right/" + name, right);
+    if (k == 10) std::ofstream(dir + "/left/" + name, std::ios::trunc) << "not a png";
+    frames << k / 30.0 << ",left/" << name << ",right/" << name << "\n";
+  }
+}
+
+TEST(RunVoTest, DroppedAndCorruptFramesCompleteWithGapsAndFiles) {
+  testing::TempDir temp;
+  StereoRig rig;
+  const std::vector<Rigid3d> poses = testing::MakeStraightFlight(16, 3.0, 2.0, 30.0, 23);
+  const std::string flight = temp.File("flight");
+  WriteFlight(flight, poses, rig);
+
+  VoRunOptions options;
+  options.flight_dir = flight;
+  options.output_dir = temp.File("out");
+  options.verbose = false;
+  // The ground normal from the truth, as the stereo stage would measure it.
+  const VoRunSummary summary = RunVo(options, [&](const StereoFrame& frame, VoFrameInput* input) {
+    input->ground.valid = true;
+    input->ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(poses[frame.index < 5 ? frame.index : frame.index + 2]);
+  });
+  EXPECT_EQ(summary.num_frames, 14);
+  EXPECT_EQ(summary.num_loaded, 13);
+  EXPECT_EQ(summary.num_tracked, 13);
+  EXPECT_EQ(summary.num_gaps, 1);
+
+  const SparseMap map = ReadSparseMap(options.output_dir + "/" + kSparseMapFileName);
+  EXPECT_EQ(map.frames.size(), 13u);
+  EXPECT_GT(map.observations.size(), 1000u);
+  const std::vector<StampedPose> trajectory = ReadTumTrajectory(options.output_dir + "/trajectory.tum");
+  ASSERT_EQ(trajectory.size(), 13u);
+  EXPECT_FALSE(ReadTumTrajectory(options.output_dir + "/keyframes.tum").empty());
+  // The pose after the dropped frames (k = 7, 0.1 s after k = 4) is still right.
+  const Rigid3d truth_7 = testing::CamFromFirstCam(poses[7], poses[0]);
+  EXPECT_NEAR(trajectory[5].timestamp_s, 7 / 30.0, 1e-6);
+  EXPECT_LT((trajectory[5].pose.translation - truth_7.Inverse().translation).norm(), 0.02);
+
+  const nlohmann::json report = ReadJsonFile(options.output_dir + "/" + kVoReportFileName);
+  ASSERT_EQ(report["report"]["gaps"].size(), 1u);
+  EXPECT_EQ(report["report"]["gaps"][0]["first_frame"], 8);  // list index of image 10
+  EXPECT_EQ(report["report"]["gaps"][0]["reason"], "too_few_features");
+  EXPECT_EQ(report["summary"]["input_warnings"].size(), 1u);
+  EXPECT_EQ(report["report"]["frames"].size(), 14u);
+}
+
+}  // namespace
+}  // namespace pavemap
