@@ -25,6 +25,7 @@ void FlattenInto(const nlohmann::ordered_json& j, const std::string& prefix, std
 void PipelineConfig::Check() const {
   input.Check();
   stereo.Check();
+  vo.Check();
   ba.Check();
   evaluation.Check();
   mapping.Check();
@@ -34,6 +35,7 @@ nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   nlohmann::ordered_json j;
   j["input"] = FlightReaderOptionsToJson(config.input);
   j["stereo"] = StereoOptionsToJson(config.stereo);
+  j["vo"] = VoOptionsToJson(config.vo);
   j["ba"] = BaOptionsToJson(config.ba);
   j["evaluation"] = EvalOptionsToJson(config.evaluation);
   j["mapping"] = MappingOptionsToJson(config.mapping);
@@ -48,6 +50,9 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   }
   if (const nlohmann::json* section = reader.Take("stereo")) {
     StereoOptionsFromJson(*section, context + ": section 'stereo'", &config.stereo);
+  }
+  if (const nlohmann::json* section = reader.Take("vo")) {
+    VoOptionsFromJson(*section, context + ": section 'vo'", &config.vo);
   }
   if (const nlohmann::json* section = reader.Take("ba")) {
     BaOptionsFromJson(*section, context + ": section 'ba'", &config.ba);

@@ -13,12 +13,14 @@
 #include "io/flight_reader.h"
 #include "mapping/mapping_options.h"
 #include "stereo/stereo_options.h"
+#include "vo/vo_options.h"
 
 namespace pavemap {
 
 struct PipelineConfig {
   FlightReaderOptions input;
   StereoOptions stereo;
+  VoOptions vo;
   BaOptions ba;
   EvalOptions evaluation;
   MappingOptions mapping;
