@@ -8,6 +8,8 @@
 # per frame (all threads) is reported as well, since on a loaded machine the wall-clock rate
 # says little about what an idle one does.
 set -euo pipefail
+# Debian's python3 (with python3-matplotlib), not whatever python3 comes first in PATH.
+python=${PYTHON:-/usr/bin/python3}
 cd "$(dirname "$0")/.."
 build=${1:-build}
 bench="$build/benchmarks/synth/synth_bench"
@@ -34,7 +36,7 @@ start=$(date +%s.%N)
 end=$(date +%s.%N)
 load_cli=$(cut -d' ' -f1-3 /proc/loadavg)
 frames=$(($(wc -l < "$flight/frames.csv") - 1))
-cli_rate=$(python3 -c "print(f'{$frames / ($end - $start):.2f}')")
+cli_rate=$("$python" -c "print(f'{$frames / ($end - $start):.2f}')")
 render_rate=$(grep -o '([0-9.]* stereo frames/s)' "$tmp/synth.log" | tr -d '(' | cut -d' ' -f1)
 
 photo_flight="$tmp/photo"
@@ -46,7 +48,7 @@ fi
 # Montage: procedural frames 0, 75, 150 (left), a right image, a true disparity map and,
 # when the shared textures exist, a photo-textured frame.
 mkdir -p docs/images
-python3 - "$flight" "$photo_flight" docs/images/synth_montage.png <<'EOF'
+"$python" - "$flight" "$photo_flight" docs/images/synth_montage.png <<'EOF'
 import os, sys
 import matplotlib
 matplotlib.use("Agg")
@@ -104,7 +106,7 @@ cpu_model=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')
   sed -n '/^Benchmark/,$p' "$tmp/bench.txt" | grep -v '^-*$'
   echo '```'
   echo
-  python3 - "$tmp/bench.json" <<'EOF'
+  "$python" - "$tmp/bench.json" <<'EOF'
 import json, sys
 data = json.load(open(sys.argv[1]))
 print("| benchmark | wall ms/frame | measured frames/s | CPU ms/frame (all threads) | idle 2-core bound frames/s |")

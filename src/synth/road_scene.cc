@@ -264,7 +264,7 @@ void RoadSceneOptionsFromJson(const nlohmann::json& json, const std::string& con
 // Textures from photographs.
 
 struct RoadScene::Scratch {
-  cv::Mat height, relief, albedo, klass, shaded, mask;
+  cv::Mat height, relief, albedo, klass, shaded, mask, shadow;
 };
 
 struct RoadScene::Textures {
@@ -958,6 +958,46 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) {
     }
   }
 
+  // Cast shadows inside potholes: march from each texel of a pothole towards the sun over the
+  // geometry raster; a texel that the rim hides gets ambient light only.
+  cv::Mat& shadow = scratch_->shadow;
+  shadow.create(rows, cols, CV_8U);
+  shadow.setTo(0);
+  {
+    const double tan_elevation = sun_direction_enu_.z() / sun_direction_enu_.head<2>().norm();
+    for (const Pothole& p : potholes_) {
+      const double reach = p.semi_axis_a_m * 1.15;
+      if (p.s_m + reach < s_lo || p.s_m - reach > s_hi) continue;
+      const Eigen::Vector2d centre = EnuFromRoadCoordinates(p.s_m, 0.0);
+      const double heading = HeadingAt(Coordinates(centre.x(), centre.y()).foot_x);
+      const Eigen::Vector2d e_s(std::cos(heading), std::sin(heading));
+      const Eigen::Vector2d e_d(-std::sin(heading), std::cos(heading));
+      const Eigen::Vector2d sun = sun_direction_enu_.head<2>().normalized();
+      const double step_r = sun.dot(e_s), step_c = sun.dot(e_d);  // texels per step
+      const double rise = texel * tan_elevation;                  // metres per step
+      const int max_steps = static_cast<int>(std::ceil(p.depth_m * 1.3 / rise)) + 1;
+      const int r_lo = std::max(0, static_cast<int>(std::floor((p.s_m - reach) / texel - row0)));
+      const int r_hi = std::min(rows - 1, static_cast<int>(std::ceil((p.s_m + reach) / texel - row0)));
+      const int c_lo = std::max(0, static_cast<int>(std::floor((p.d_m - reach) / texel - col0)));
+      const int c_hi = std::min(cols - 1, static_cast<int>(std::ceil((p.d_m + reach) / texel - col0)));
+      for (int r = r_lo; r <= r_hi; ++r) {
+        for (int c = c_lo; c <= c_hi; ++c) {
+          const float h0 = height.at<float>(r, c);
+          if (h0 > -0.002f) continue;  // only the depression itself can be shadowed
+          for (int k = 1; k <= max_steps; ++k) {
+            const int rr = static_cast<int>(std::lround(r + k * step_r));
+            const int cc = static_cast<int>(std::lround(c + k * step_c));
+            if (rr < 0 || rr >= rows || cc < 0 || cc >= cols) break;
+            if (height.at<float>(rr, cc) > h0 + k * rise) {
+              shadow.at<uint8_t>(r, c) = 1;
+              break;
+            }
+          }
+        }
+      }
+    }
+  }
+
   // Cracks: anti-aliased polylines drawn into a coverage mask with a wide margin (line
   // clipping then happens far from the part we keep).
   {
@@ -1036,6 +1076,7 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) {
       const float* q_row = relief.ptr<float>(r);
       const float* a_row = albedo.ptr<float>(r);
       float* out = shaded.ptr<float>(r);
+      const uint8_t* shadow_row = shadow.ptr<uint8_t>(r);
       for (int c = 1; c < cols - 1; ++c) {
         const double d = (col0 + c) * texel;
         // Keep one side of the kerb for both samples so the step does not enter the slope.
@@ -1051,7 +1092,8 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) {
         n_sd.normalize();
         const Eigen::Vector3d n_enu(n_sd.x() * ch - n_sd.y() * sh, n_sd.x() * sh + n_sd.y() * ch,
                                     n_sd.z());
-        out[c] = static_cast<float>(a_row[c] * Shading(n_enu));
+        out[c] = static_cast<float>(
+            a_row[c] * (shadow_row[c] != 0 ? options_.ambient : Shading(n_enu)));
       }
     }
   });

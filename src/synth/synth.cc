@@ -225,10 +225,10 @@ std::vector<SynthFlightOptions> PresetFlights(SynthPreset preset) {
   const Spec specs[] = {
       {"bench_h2.5_v1.5_s11", 11, 60.0, 2.5, 1.5, 0.0},
       {"bench_h3_v2_s12", 12, 90.0, 3.0, 2.0, 5.0},
-      {"bench_h4_v3_s13", 13, 120.0, 4.0, 3.0, 0.0},
-      {"bench_h5.5_v3.5_s14", 14, 90.0, 5.5, 3.5, 10.0},
+      {"bench_h4_v3_outliers_s13", 13, 180.0, 4.0, 3.0, 0.0},
+      {"bench_h5.5_v3.5_s14", 14, 60.0, 5.5, 3.5, 10.0},
       {"bench_h7_v2.5_s15", 15, 60.0, 7.0, 2.5, 0.0},
-      {"bench_h3_v3_blur_outage_s16", 16, 180.0, 3.0, 3.0, 0.0},
+      {"bench_h3_v3_blur_outage_s16", 16, 60.0, 3.0, 3.0, 0.0},
   };
   for (const Spec& spec : specs) {
     SynthFlightOptions f;
@@ -241,15 +241,18 @@ std::vector<SynthFlightOptions> PresetFlights(SynthPreset preset) {
     f.trajectory.camera_tilt_deg = spec.tilt_deg;
     flights.push_back(f);
   }
-  SynthFlightOptions& blur = flights.back();
+  // Motion blur (8 ms exposure: ~3.5 px at 3 m and 3 m/s), a 30 % light drop from 40 s and
+  // a 15 s GPS outage.
+  SynthFlightOptions& blur = flights[5];
   blur.camera.motion_blur_exposure_s = 0.008;
   blur.camera.illumination_drop = 0.3;
-  blur.camera.illumination_change_start_s = 120.0;
-  blur.gps.outage_start_s = 60.0;
-  blur.gps.outage_duration_s = 30.0;
+  blur.camera.illumination_change_start_s = 40.0;
+  blur.gps.outage_start_s = 20.0;
+  blur.gps.outage_duration_s = 15.0;
+  // The 3-minute flight: GPS outliers and an antenna 8 cm behind and 5 cm above the camera.
   SynthFlightOptions& outliers = flights[2];
   outliers.gps.outlier_probability = 0.01;
-  outliers.gps.lever_arm_m = {0.0, -0.08, -0.05};
+  outliers.gps.lever_arm_m = {0.0, 0.08, -0.05};
   return flights;
 }
 
