@@ -13,6 +13,9 @@
 #     --max-frames N     render only the first N frames of each flight
 #     --stages           run `pavemap vo` + `pavemap ba` instead of `pavemap reconstruct`
 #                        (same VO and BA; skips the dense map, which does not change poses)
+#     --vo-max-frames N  with --stages: track only the first N frames of each flight (the
+#                        distance flown is then measured over the tracked span)
+#     --only A,B         only the flights with these directory names
 #     --threads N        threads per run (default 0 = all cores; results do not depend on it)
 #     --output NAME      results/NAME.md and results/NAME.json (default: accuracy)
 # The textures come from ../shared/data/textures when it exists (procedural otherwise).
@@ -26,6 +29,8 @@ flights=""
 duration=""
 max_frames=""
 stages=0
+vo_max_frames=""
+only=""
 threads=0
 output=accuracy
 while [[ $# -gt 0 ]]; do
@@ -36,9 +41,11 @@ while [[ $# -gt 0 ]]; do
     --duration-s) duration="$2"; shift 2 ;;
     --max-frames) max_frames="$2"; shift 2 ;;
     --stages) stages=1; shift ;;
+    --vo-max-frames) vo_max_frames="$2"; shift 2 ;;
+    --only) only="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
     --output) output="$2"; shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
     *) echo "benchmark_accuracy.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -59,7 +66,17 @@ if [[ -z "$flights" ]]; then
   run nice "$pavemap" "${synth_args[@]}"
 fi
 mapfile -t flight_dirs < <(find "$flights" -mindepth 1 -maxdepth 1 -type d -exec test -f '{}/frames.csv' \; -print | sort)
+if [[ -n "$only" ]]; then
+  selected=()
+  for flight in "${flight_dirs[@]}"; do
+    [[ ",$only," == *",$(basename "$flight"),"* ]] && selected+=("$flight")
+  done
+  flight_dirs=("${selected[@]}")
+fi
 [[ ${#flight_dirs[@]} -gt 0 ]] || { echo "no flights under $flights" >&2; exit 1; }
+if [[ -n "$vo_max_frames" && $stages -eq 0 ]]; then
+  echo "--vo-max-frames needs --stages" >&2; exit 2
+fi
 
 # 2. Runs: the two methods differ only in λ (VO and full BA alike).
 declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0" [ours]="")
@@ -70,8 +87,13 @@ for flight in "${flight_dirs[@]}"; do
     # shellcheck disable=SC2206
     sets=(${method_sets[$method]})
     if [[ $stages -eq 1 ]]; then
-      run nice "$pavemap" vo "$flight" -o "$out/vo" "${sets[@]}"
-      run nice "$pavemap" ba "$out/vo" --threads "$threads" "${sets[@]}"
+      # Resumable: a run whose BA report exists is not redone (delete WORK/runs to redo).
+      if [[ ! -f "$out/vo/ba_report.json" ]]; then
+        vo_args=()
+        [[ -n "$vo_max_frames" ]] && vo_args+=(--max-frames "$vo_max_frames")
+        run nice "$pavemap" vo "$flight" -o "$out/vo" "${vo_args[@]}" "${sets[@]}"
+        run nice "$pavemap" ba "$out/vo" --threads "$threads" "${sets[@]}"
+      fi
       vo_trajectory="$out/vo/trajectory_vo.tum"
       ba_trajectory="$out/vo/trajectory.tum"
     else
@@ -106,19 +128,26 @@ flights = sys.argv[5:]
 methods = [("lambda0_vo", "λ=0 VO only"), ("lambda0", "λ=0 + full BA (baseline)"),
            ("ours_vo", "ours VO only"), ("ours", "ours + full BA")]
 
-def path_length(poses_tum):
-    points = []
-    for line in open(poses_tum):
+def read_tum(path):
+    rows = []
+    for line in open(path):
         if line.startswith("#") or not line.strip():
             continue
-        values = [float(v) for v in line.split()]
-        points.append(values[1:4])
+        rows.append([float(v) for v in line.split()])
+    return rows
+
+def path_length(poses_tum, estimate_tum):
+    # Distance flown over the span the estimate covers (all of it unless --vo-max-frames).
+    estimate = read_tum(estimate_tum)
+    t0, t1 = estimate[0][0], estimate[-1][0]
+    points = [r[1:4] for r in read_tum(poses_tum) if t0 - 1e-6 <= r[0] <= t1 + 1e-6]
     return sum(math.dist(a, b) for a, b in zip(points, points[1:]))
 
 data = {"flights": [], "methods": [m for m, _ in methods]}
 for flight in flights:
     name = os.path.basename(flight)
-    entry = {"name": name, "distance_m": path_length(os.path.join(flight, "groundtruth", "poses.tum"))}
+    entry = {"name": name, "distance_m": path_length(os.path.join(flight, "groundtruth", "poses.tum"),
+                                                     os.path.join(work, "runs", name, "ours", "full_ba.tum"))}
     for reference in ("groundtruth", "gps"):
         metrics_path = os.path.join(work, "eval_" + reference, name, "metrics.json")
         if not os.path.exists(metrics_path):
