@@ -45,6 +45,7 @@ void SetModeLabel(benchmark::State& state) {
 // SGBM alone (no sub-pixel refinement), per mode.
 void BM_Sgbm(benchmark::State& state) {
   const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 0));
+  Pair();  // rendered once, outside the timing
   const ProcessCpu cpu;
   for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeDisparity(Pair().left, Pair().right));
   cpu.Report(state);
@@ -54,6 +55,7 @@ void BM_Sgbm(benchmark::State& state) {
 // The default disparity: SGBM + sub-pixel refinement.
 void BM_Disparity(benchmark::State& state) {
   const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
+  Pair();  // rendered once, outside the timing
   const ProcessCpu cpu;
   for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeDisparity(Pair().left, Pair().right));
   cpu.Report(state);
@@ -65,6 +67,7 @@ void BM_FullFrame(benchmark::State& state) {
   const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
   StereoOutputs outputs;
   outputs.normals = true;
+  Pair();  // rendered once, outside the timing
   const ProcessCpu cpu;
   for (auto _ : state) benchmark::DoNotOptimize(matcher.Compute(Pair().left, Pair().right, outputs));
   cpu.Report(state);
@@ -74,6 +77,7 @@ void BM_FullFrame(benchmark::State& state) {
 // Every-frame work: the ground-plane fast path (half resolution + photometric refinement).
 void BM_GroundPlaneFast(benchmark::State& state) {
   const StereoMatcher matcher(StereoRig(), OptionsFor(static_cast<int>(state.range(0)), 2));
+  Pair();  // rendered once, outside the timing
   const ProcessCpu cpu;
   for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeGroundPlane(Pair().left, Pair().right));
   cpu.Report(state);
@@ -83,6 +87,7 @@ void BM_GroundPlaneFast(benchmark::State& state) {
 void BM_NormalMap(benchmark::State& state) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   const cv::Mat disparity = matcher.ComputeDisparity(Pair().left, Pair().right);
+  Pair();  // rendered once, outside the timing
   const ProcessCpu cpu;
   for (auto _ : state) {
     benchmark::DoNotOptimize(NormalMapFromDisparity(disparity, StereoRig(), 15, 0.5));

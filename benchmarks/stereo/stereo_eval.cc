@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -19,6 +20,8 @@
 #include <vector>
 
 #include "core/timer.h"
+#include "io/flight_reader.h"
+#include "stereo/stereo_io.h"
 #include "stereo/ground_plane.h"
 #include "stereo/plane_pair_renderer.h"
 #include "stereo/stereo_matcher.h"
@@ -288,13 +291,14 @@ int RunMiddlebury(int argc, char** argv) {
 int RunPavement(int argc, char** argv) {
   if (argc < 3) return 2;
   const std::string data = argv[2];
-  std::printf("| model | pairs | valid-pixel ratio (mean) | plane valid | inlier ratio (mean) | plane RMS (mm, mean) | plane distance (m, mean) |\n");
+  std::printf("| model | pairs | valid-pixel ratio (mean) | plane valid: full-res / fast path | inlier ratio (mean, full-res) | plane RMS (mm, mean) | plane distance (m, mean) |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   for (const char* model : {"model1", "model2", "model3"}) {
     std::vector<double> valid_ratio, inliers, rms, distance;
-    int pairs = 0, valid = 0;
+    int pairs = 0, valid = 0, valid_fast = 0;
     for (int i = 1; i <= 30; ++i) {
       const std::string dir = data + "/real_pavement/" + model;
+      if (!std::filesystem::exists(dir + "/L" + std::to_string(i) + ".png")) continue;
       const cv::Mat left = cv::imread(dir + "/L" + std::to_string(i) + ".png", cv::IMREAD_GRAYSCALE);
       const cv::Mat right = cv::imread(dir + "/R" + std::to_string(i) + ".png", cv::IMREAD_GRAYSCALE);
       if (left.empty() || right.empty()) continue;
@@ -314,14 +318,86 @@ int RunPavement(int argc, char** argv) {
       ++pairs;
       valid_ratio.push_back(stereo.valid_ratio);
       if (stereo.plane.valid) ++valid;
+      if (matcher.ComputeGroundPlane(left, right).valid) ++valid_fast;
       inliers.push_back(stereo.plane.inlier_ratio);
       rms.push_back(1e3 * stereo.plane.rms_m);
       distance.push_back(stereo.plane.distance_m);
     }
-    std::printf("| %s | %d | %.3f | %d/%d | %.3f | %.2f | %.3f |\n", model, pairs, Mean(valid_ratio),
-                valid, pairs, Mean(inliers), Mean(rms), Mean(distance));
+    std::printf("| %s | %d | %.3f | %d/%d / %d/%d | %.3f | %.2f | %.3f |\n", model, pairs,
+                Mean(valid_ratio), valid, pairs, valid_fast, pairs, Mean(inliers), Mean(rms),
+                Mean(distance));
     std::fflush(stdout);
   }
+  return 0;
+}
+
+// A `pavemap synth` flight: every frame with a true disparity map (groundtruth/disparity/).
+int RunFlight(int argc, char** argv) {
+  if (argc < 3) return 2;
+  const std::string flight = argv[2];
+  FlightReaderOptions reader_options;
+  reader_options.keep_color = false;
+  FlightReader reader(flight, reader_options);
+  const StereoRig& rig = reader.rig();
+  const StereoOptions options;
+  const StereoMatcher matcher(rig, options);
+  StereoOptions truth_options = options;
+  truth_options.plane_photometric_refinement = false;
+  truth_options.plane_sample_stride = 1;
+  truth_options.plane_downsample = 1;
+  std::vector<double> mae, median_error, bad, valid, normal_map, nk_fast, nk_full, altitude;
+  int frames = 0, fast_valid = 0;
+  for (int i = 0; i < reader.num_frames(); ++i) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "/groundtruth/disparity/%06d.png", i);
+    if (!std::filesystem::exists(flight + name)) continue;
+    StereoFrame frame;
+    if (!reader.LoadFrame(i, &frame)) continue;
+    const cv::Mat truth = ReadDisparityPng(flight + name);
+    StereoOutputs outputs;
+    outputs.normals = true;
+    const FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray, outputs);
+    const cv::Mat true_normals = NormalMapFromDisparity(truth, rig, options.normal_radius, 0.5);
+    // The true n_k: the least-squares plane of the true disparity (road camber and grade
+    // included), fitted the same way without the photometric step.
+    const GroundPlane true_plane =
+        FitGroundPlane(SampleDisparity(truth, 2), rig, truth_options, ValidRatio(truth));
+    std::vector<double> errors, angles;
+    int bad_count = 0;
+    for (int v = 0; v < rig.height; ++v) {
+      for (int u = 0; u < rig.width; ++u) {
+        const float t = truth.at<float>(v, u), d = stereo.disparity.at<float>(v, u);
+        if (t > 0.0f && d > 0.0f) {
+          errors.push_back(std::abs(d - t));
+          if (errors.back() > 0.5) ++bad_count;
+        }
+        const cv::Vec3f n = stereo.normals.at<cv::Vec3f>(v, u), m = true_normals.at<cv::Vec3f>(v, u);
+        if (n != cv::Vec3f(0, 0, 0) && m != cv::Vec3f(0, 0, 0)) {
+          angles.push_back(testing::AngleDeg(Eigen::Vector3d(n[0], n[1], n[2]),
+                                             Eigen::Vector3d(m[0], m[1], m[2])));
+        }
+      }
+    }
+    ++frames;
+    mae.push_back(Mean(errors));
+    median_error.push_back(Median(errors));
+    bad.push_back(100.0 * bad_count / std::max<size_t>(1, errors.size()));
+    valid.push_back(100.0 * stereo.valid_ratio);
+    normal_map.push_back(Median(angles));
+    altitude.push_back(true_plane.distance_m);
+    const GroundPlane fast = matcher.ComputeGroundPlane(frame.left_gray, frame.right_gray);
+    if (fast.valid) ++fast_valid;
+    nk_fast.push_back(fast.valid ? testing::AngleDeg(fast.normal_in_cam, true_plane.normal_in_cam) : 90.0);
+    nk_full.push_back(stereo.plane.valid
+                          ? testing::AngleDeg(stereo.plane.normal_in_cam, true_plane.normal_in_cam)
+                          : 90.0);
+  }
+  std::printf("| flight | frames with truth | plane distance (m, mean) | valid %% | disparity MAE (px) | median |err| (px) | bad-0.5 %% | normal map median err vs true-disparity normals (deg) | n_k fast median / max (deg) | fast valid | n_k full-res median (deg) |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| %s | %d | %.2f | %.1f | %.3f | %.3f | %.2f | %.2f | %.3f / %.3f | %d/%d | %.3f |\n",
+              std::filesystem::path(flight).filename().c_str(), frames, Mean(altitude), Mean(valid),
+              Mean(mae), Mean(median_error), Mean(bad), Median(normal_map), Median(nk_fast),
+              Percentile(nk_fast, 1.0), fast_valid, frames, Median(nk_full));
   return 0;
 }
 
@@ -337,6 +413,7 @@ int main(int argc, char** argv) {
   if (mode == "synth") return pavemap::RunSynth(argc, argv);
   if (mode == "middlebury") return pavemap::RunMiddlebury(argc, argv);
   if (mode == "pavement") return pavemap::RunPavement(argc, argv);
+  if (mode == "flight") return pavemap::RunFlight(argc, argv);
   std::fprintf(stderr, "unknown mode %s\n", mode.c_str());
   return 2;
 }
