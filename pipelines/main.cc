@@ -44,6 +44,10 @@ int main(int argc, char** argv) {
   // parent's option defaults when they are created, so this must come before them.
   app.option_defaults()->always_capture_default();
   app.footer("Run 'pavemap CMD --help' for the options of one subcommand.");
+  // Command-line errors on one line too, in the same form as input errors.
+  app.failure_message([](const CLI::App*, const CLI::Error& error) {
+    return "pavemap: error: " + OneLine(error.what()) + " (see --help)\n";
+  });
   pavemap::AddReconstructCommand(&app);
   pavemap::AddDisparityCommand(&app);
   pavemap::AddVoCommand(&app);

@@ -134,6 +134,8 @@ TEST_F(CliTest, UnknownOptionIsAnErrorNamingIt) {
   EXPECT_NE(result.exit_code, 0);
   EXPECT_NE(result.exit_code, kInputErrorExit);  // a command-line error, not bad input
   EXPECT_THAT(result.output, HasSubstr("--frobnicate"));
+  EXPECT_EQ(CountLines(result.output), 1) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("pavemap: error: "));
   const Result bad_layout = RunPavemap("check /tmp --layout colmap");
   EXPECT_NE(bad_layout.exit_code, 0);
   EXPECT_THAT(bad_layout.output, HasSubstr("colmap"));
