@@ -23,6 +23,7 @@
 
 #include "core/error.h"
 #include "core/timer.h"
+#include "eval/evaluate.h"
 #include "io/atomic_write.h"
 #include "io/flight_reader.h"
 #include "io/json_file.h"
@@ -175,6 +176,7 @@ std::vector<std::string> ReconstructArgv(const std::string& binary, const BatchU
                                    "-o",             unit.output_dir,
                                    "--config",       unit.config_path,
                                    "--method",       unit.method,
+                                   "--name",         unit.flight,
                                    "--threads",      std::to_string(threads)};
   if (force) argv.push_back("--force");
   return argv;
@@ -442,6 +444,43 @@ void RunLocal(const BatchOptions& options, const Plan& plan) {
   }
 }
 
+// OUT/summary/ is eval's merge over the finished units' eval/ directories (one row per
+// flight, one column group per method, Total = mean of the flights); the paper's two tables
+// are published at the top: summary.md (every metric), summary.csv and summary.tex (ATE
+// horizontal, Table I), summary_rde.csv and summary_rde.tex (Table II).
+std::vector<std::string> WriteBatchSummary(const std::string& output_dir,
+                                           const std::vector<std::string>& eval_dirs) {
+  std::vector<std::string> written;
+  std::error_code error;
+  if (eval_dirs.empty()) {
+    for (const char* name : {"summary.md", "summary.csv", "summary.tex", "summary_rde.csv",
+                             "summary_rde.tex"}) {
+      fs::remove(output_dir + "/" + name, error);  // no finished flight: no table
+    }
+    return written;
+  }
+  MergeOptions merge;
+  merge.input_dirs = eval_dirs;
+  merge.output_dir = output_dir + "/summary";
+  RunMergeEvaluations(merge);
+  const std::vector<std::pair<std::string, std::string>> published = {
+      {"tables.md", "summary.md"},
+      {"table_ate_horizontal.csv", "summary.csv"},
+      {"table_ate_horizontal.tex", "summary.tex"},
+      {"table_rde.csv", "summary_rde.csv"},
+      {"table_rde.tex", "summary_rde.tex"}};
+  for (const auto& [from, to] : published) {
+    const std::string source = merge.output_dir + "/" + from;
+    if (!fs::exists(source, error)) continue;
+    std::ifstream in(source, std::ios::binary);
+    std::stringstream buffer;
+    buffer << in.rdbuf();
+    WriteFileAtomically(output_dir + "/" + to, buffer.str());
+    written.push_back(output_dir + "/" + to);
+  }
+  return written;
+}
+
 // ---- Slurm ----------------------------------------------------------------------------------
 
 std::string SlurmCommand(const SlurmOptions& slurm, const std::string& name) {
@@ -693,10 +732,7 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
   result.num_units = static_cast<int>(plan.units.size());
 
   nlohmann::ordered_json units = nlohmann::ordered_json::array();
-  struct FinishedUnit {
-    std::string flight, method, output_dir;
-  };
-  std::vector<FinishedUnit> entries;
+  std::vector<std::string> eval_dirs;
   long total_frames = 0;
   double total_wall_s = 0.0;
   for (const BatchUnit& unit : plan.units) {
@@ -718,7 +754,10 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
       j["status"] = "ok";
       j["reused"] = unit.finished_before;
       if (unit.finished_before) ++result.num_reused;
-      entries.push_back({unit.flight, unit.method, unit.output_dir});
+      std::error_code error;
+      if (fs::exists(unit.output_dir + "/eval/metrics.json", error)) {
+        eval_dirs.push_back(unit.output_dir + "/eval");
+      }
     } else {
       ++result.num_failed;
       j["status"] = "failed";
@@ -762,7 +801,7 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
     units.push_back(j);
   }
 
-  const std::vector<std::string> summary_files;
+  const std::vector<std::string> summary_files = WriteBatchSummary(output_dir, eval_dirs);
 
   result.exit_code = result.num_failed > 0 ? 1 : 0;
   nlohmann::ordered_json report;

@@ -17,12 +17,14 @@ void AddReconstructCommand(CLI::App* app) {
   command->add_option("-o,--output", options->output_dir, "Output directory")->required();
   command->add_option("--method", options->method,
                       "Label of this run in the evaluation tables (the batch's ablation: lambda0)");
+  command->add_option("--name", options->flight_name,
+                      "Row label in the evaluation tables (default: the flight directory's name)");
   command->add_option("--threads", options->num_threads,
                       "Threads inside the flight; 0 = all cores (results do not depend on it)");
   command->add_flag("--force", options->cache.force,
                     "Redo every stage, even the ones whose cached outputs are up to date");
   command->add_option("--from", *from,
-                      "Redo this stage and the ones after it: stereo, vo, ba, map, eval, plots");
+                      "Redo this stage and the ones after it: vo, ba, eval, map, plots");
   AddConfigOptions(command, config_args.get());
   command->callback([options, config_args, from] {
     options->config = LoadPipelineConfig(config_args->config_path, config_args->overrides);

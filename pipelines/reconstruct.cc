@@ -8,12 +8,29 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+#include "ba/run_ba.h"
+#include "ba/sparse_map_io.h"
 #include "core/error.h"
 #include "core/timer.h"
+#include "eval/alignment.h"
+#include "eval/evaluate.h"
+#include "eval/reference.h"
+#include "eval/trajectory_metrics.h"
 #include "io/atomic_write.h"
 #include "io/flight_reader.h"
 #include "io/json_file.h"
+#include "io/trajectory_io.h"
+#include "mapping/mapping_options.h"
 #include "pavemap/version.h"
+#include "pipelines/fuse_stage.h"
+#include "stereo/stereo_matcher.h"
+#include "stereo/stereo_options.h"
+#include "vo/run_vo.h"
+#include "vo/vo_options.h"
 
 namespace pavemap {
 namespace fs = std::filesystem;
@@ -41,6 +58,44 @@ nlohmann::ordered_json WarningsToJson(const std::vector<InputWarning>& warnings)
     j.push_back(w);
   }
   return j;
+}
+
+// mean / median / p95 / max of per-frame times (ms), as the speed table reports them.
+nlohmann::ordered_json TimingStats(std::vector<double> ms) {
+  nlohmann::ordered_json j;
+  j["count"] = ms.size();
+  if (ms.empty()) return j;
+  double sum = 0.0;
+  for (double v : ms) sum += v;
+  std::sort(ms.begin(), ms.end());
+  const auto quantile = [&ms](double q) {
+    const double position = q * (ms.size() - 1);
+    const size_t below = static_cast<size_t>(position);
+    const size_t above = std::min(below + 1, ms.size() - 1);
+    return ms[below] + (position - below) * (ms[above] - ms[below]);
+  };
+  j["mean_ms"] = sum / ms.size();
+  j["median_ms"] = quantile(0.5);
+  j["p95_ms"] = quantile(0.95);
+  j["max_ms"] = ms.back();
+  return j;
+}
+
+std::string ReadWholeFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowInputError(path, "cannot open for reading");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+// Publishes a stage file under its DESIGN.md name in OUT (atomically).
+void CopyFileAtomically(const std::string& from, const std::string& to) {
+  WriteFileAtomically(to, ReadWholeFile(from));
+}
+
+nlohmann::ordered_json ReadOrderedJson(const std::string& path) {
+  return nlohmann::ordered_json::parse(ReadWholeFile(path));
 }
 
 // Runs the stages in order, skipping the fresh ones, and collects their report entries.
@@ -155,6 +210,207 @@ void RunReconstruct(const ReconstructOptions& options) {
 
   StageRunner runner(options, fingerprint, reader.num_frames());
 
+  const std::string out = options.output_dir;
+  const PipelineConfig& config = options.config;
+  const std::string flight_name =
+      !options.flight_name.empty()
+          ? options.flight_name
+          : fs::absolute(options.flight_dir).lexically_normal().filename().string();
+
+  // --- vo: one streaming pass over the frames. The per-frame stereo work is the light ground
+  // normal path (SGBM on the half-resolution pair + plane fit + photometric refinement);
+  // full-resolution dense depth is computed only at keyframes, by the map stage.
+  nlohmann::ordered_json vo_options;
+  vo_options["input"] = PipelineConfigToJson(config)["input"];
+  vo_options["stereo"] = StereoOptionsToJson(config.stereo);
+  vo_options["vo"] = VoOptionsToJson(config.vo);
+  const std::string vo_dir = out + "/vo";
+  const std::string vo_key = runner.Run(
+      Stage::kVo, vo_options, {},
+      {"vo/" + std::string(kSparseMapFileName), "vo/trajectory.tum", "vo/keyframes.tum",
+       "vo/" + std::string(kVoReportFileName)},
+      [&] {
+        const StereoMatcher matcher(reader.rig(), config.stereo);
+        std::vector<double> ground_ms;
+        int num_valid_normals = 0;
+        VoRunOptions run;
+        run.flight_dir = options.flight_dir;
+        run.output_dir = vo_dir;
+        run.input = config.input;
+        run.vo = config.vo;
+        const VoRunSummary summary =
+            RunVo(run, [&](const StereoFrame& frame, VoFrameInput* input) {
+              const Timer timer;
+              const GroundPlane plane = matcher.ComputeGroundPlane(frame.left_gray, frame.right_gray);
+              ground_ms.push_back(timer.ElapsedMs());
+              input->ground.normal_in_cam = plane.normal_in_cam;
+              input->ground.distance_m = plane.distance_m;
+              input->ground.valid = plane.valid;
+              if (plane.valid) ++num_valid_normals;
+            });
+        const nlohmann::ordered_json vo_report =
+            ReadOrderedJson(vo_dir + "/" + kVoReportFileName);
+        std::vector<double> features_ms, tracking_ms, mapping_ms;
+        const nlohmann::ordered_json& report = vo_report.contains("report") ? vo_report["report"] : vo_report;
+        if (report.contains("frames")) {
+          for (const auto& frame : report["frames"]) {
+            features_ms.push_back(frame.value("features_ms", 0.0));
+            tracking_ms.push_back(frame.value("tracking_ms", 0.0));
+            mapping_ms.push_back(frame.value("mapping_ms", 0.0));
+          }
+        }
+        nlohmann::ordered_json j;
+        j["num_frames"] = summary.num_frames;
+        j["num_loaded"] = summary.num_loaded;
+        j["num_tracked"] = summary.num_tracked;
+        j["num_keyframes"] = summary.num_keyframes;
+        j["num_gaps"] = summary.num_gaps;
+        j["num_valid_ground_normals"] = num_valid_normals;
+        j["ground_normal"] = TimingStats(ground_ms);
+        j["features"] = TimingStats(features_ms);
+        j["tracking"] = TimingStats(tracking_ms);
+        j["local_mapping"] = TimingStats(mapping_ms);
+        j["tracking_gaps"] = report.contains("gaps") ? report["gaps"] : nlohmann::ordered_json::array();
+        return j;
+      });
+
+  // --- ba: full normal-constrained BA over every keyframe, then the non-keyframes.
+  nlohmann::ordered_json ba_options;
+  ba_options["ba"] = BaOptionsToJson(config.ba);
+  const std::string ba_dir = out + "/ba";
+  const std::string ba_key = runner.Run(
+      Stage::kBa, ba_options, {vo_key},
+      {"ba/" + std::string(kOptimisedSparseMapFileName), "trajectory.tum", "keyframes.tum",
+       "ba/ba_report.json"},
+      [&] {
+        CreateDirectories(ba_dir);
+        BaRunOptions run;
+        run.directory = ba_dir;
+        run.input_map = vo_dir + "/" + kSparseMapFileName;
+        run.ba = config.ba;
+        if (options.num_threads > 0) run.ba.num_threads = options.num_threads;
+        const BaSummary summary = RunBa(run);
+        CopyFileAtomically(ba_dir + "/trajectory.tum", out + "/trajectory.tum");
+        CopyFileAtomically(ba_dir + "/keyframes.tum", out + "/keyframes.tum");
+        return BaSummaryToJson(summary);
+      });
+
+  // --- eval: against gps.csv when the flight has one, else against ground-truth poses.
+  const std::string gps_path = reader.gps_path();
+  const std::string groundtruth_path = reader.groundtruth_poses_path();
+  const std::string reference_path = !gps_path.empty() ? gps_path : groundtruth_path;
+  nlohmann::ordered_json eval_options;
+  eval_options["evaluation"] = EvalOptionsToJson(config.evaluation);
+  eval_options["method"] = options.method;
+  eval_options["flight_name"] = flight_name;
+  eval_options["reference"] = reference_path;
+  std::vector<std::string> eval_outputs = {"eval/metrics.json"};
+  if (!gps_path.empty()) {
+    eval_outputs.push_back("trajectory_enu.tum");
+    eval_outputs.push_back("enu_from_world.json");
+  }
+  if (!gps_path.empty() && !groundtruth_path.empty()) {
+    eval_outputs.push_back("eval_groundtruth/metrics.json");
+  }
+  std::string eval_key;
+  if (!reference_path.empty()) {
+    eval_key = runner.Run(Stage::kEval, eval_options, {ba_key}, eval_outputs, [&] {
+      nlohmann::ordered_json j;
+      const auto evaluate = [&](const std::string& reference, const std::string& dir) {
+        EvaluateOptions run;
+        run.estimates = {{options.method, out + "/trajectory.tum", ""}};
+        run.reference_path = reference;
+        run.output_dir = dir;
+        run.flight_name = flight_name;
+        run.eval = config.evaluation;
+        run.gps_policy = config.input.bad_gps_row_policy;
+        run.plots = false;  // the plots stage
+        const FlightEvaluation evaluation = RunEvaluate(run);
+        const EstimateEvaluation& estimate = evaluation.estimates.front();
+        nlohmann::ordered_json e;
+        e["reference"] = reference;
+        e["num_used"] = estimate.num_used;
+        e["ate_horizontal_mean_m"] = estimate.ate_horizontal.mean;
+        e["ate_horizontal_rmse_m"] = estimate.ate_horizontal.rmse;
+        e["rde_mean_m"] = estimate.rde_stats.mean;
+        e["warnings"] = WarningsToJson(evaluation.warnings);
+        return e;
+      };
+      j["eval"] = evaluate(reference_path, out + "/eval");
+      if (!gps_path.empty() && !groundtruth_path.empty()) {
+        j["eval_groundtruth"] = evaluate(groundtruth_path, out + "/eval_groundtruth");
+      }
+      if (!gps_path.empty()) {
+        // enu_from_world for the map, fitted exactly as the evaluation fits it.
+        std::vector<InputWarning> warnings;
+        const ReferenceTrajectory reference =
+            LoadGpsReference(gps_path, {}, config.input.bad_gps_row_policy, &warnings);
+        const std::vector<StampedPose> trajectory = ReadTumTrajectory(out + "/trajectory.tum");
+        const PointAlignment fit =
+            AlignTrajectoryToReference(trajectory, reference, config.evaluation);
+        std::vector<StampedPose> enu = trajectory;
+        for (StampedPose& pose : enu) {
+          pose.pose = fit.target_from_source.TransformPose(pose.pose);
+        }
+        WriteTumTrajectory(out + "/trajectory_enu.tum", enu);
+        nlohmann::ordered_json alignment;
+        const Sim3d& s = fit.target_from_source;
+        alignment["scale"] = s.scale;
+        alignment["rotation_xyzw"] = {s.rotation.x(), s.rotation.y(), s.rotation.z(),
+                                      s.rotation.w()};
+        alignment["translation"] = {s.translation.x(), s.translation.y(), s.translation.z()};
+        alignment["num_points"] = fit.num_points;
+        alignment["rms_residual_m"] = fit.rms_residual_m;
+        alignment["origin_lat_lon_alt"] = {reference.origin.latitude_deg,
+                                           reference.origin.longitude_deg,
+                                           reference.origin.altitude_m};
+        WriteJsonFile(out + "/enu_from_world.json", alignment);
+        j["enu_from_world"] = alignment;
+      }
+      return j;
+    });
+  } else {
+    LOG(INFO) << "stage eval: the flight has neither gps.csv nor ground truth; skipped";
+  }
+
+
+  // --- map: full-resolution dense stereo at the keyframes only, fused with the optimised
+  // poses (in local ENU when the flight has GPS) into map.ply, plus the damage candidates.
+  {
+    nlohmann::ordered_json map_options;
+    map_options["input"] = PipelineConfigToJson(config)["input"];
+    map_options["stereo"] = StereoOptionsToJson(config.stereo);
+    map_options["mapping"] = MappingOptionsToJson(config.mapping);
+    const bool georeferenced = !gps_path.empty();
+    std::vector<std::string> map_outputs = {"map.ply", "damage.csv", "fuse_report.json"};
+    if (georeferenced) map_outputs.push_back("damage.geojson");
+    std::vector<std::string> upstream = {ba_key};
+    if (georeferenced) upstream.push_back(eval_key);
+    runner.Run(Stage::kMap, map_options, upstream, map_outputs, [&] {
+      FuseOptions run;
+      run.output_dir = out;
+      run.flight_dir = options.flight_dir;
+      run.sparse_map_path = ba_dir + "/" + kOptimisedSparseMapFileName;
+      if (georeferenced) run.enu_from_world_path = out + "/enu_from_world.json";
+      run.config = config;
+      return FuseSummaryToJson(RunFuse(run));
+    });
+  }
+
+  // --- plots: scripts/plot_evaluation.py over eval/ (optional: needs python3 + matplotlib).
+  if (!eval_key.empty()) {
+    runner.Run(Stage::kPlots, nlohmann::ordered_json::object(), {eval_key}, {}, [&] {
+      nlohmann::ordered_json j;
+      std::string message;
+      j["ok"] = RunEvaluationPlots(out + "/eval", &message);
+      if (!j["ok"].get<bool>()) {
+        LOG(WARNING) << "plots: " << message;
+        j["message"] = message;
+      }
+      return j;
+    });
+  }
+
   nlohmann::ordered_json report;
   report["status"] = "ok";
   report["method"] = options.method;
@@ -174,6 +430,10 @@ void RunReconstruct(const ReconstructOptions& options) {
                                          : 0.0;
   report["peak_rss_mib"] = PeakRssMiB();
   report["stages"] = runner.stages();
+  const nlohmann::ordered_json& vo_summary = runner.stages()["vo"]["summary"];
+  report["tracking_gaps"] = vo_summary.contains("tracking_gaps")
+                                ? vo_summary["tracking_gaps"]
+                                : nlohmann::ordered_json::array();
   report["warnings"] = WarningsToJson(reader.warnings());
   WriteJsonFile(options.output_dir + "/" + kReportFile, report);
 }

@@ -18,6 +18,8 @@ struct ReconstructOptions {
   // Label of the method in the evaluation tables ("ours"; the batch's λ = 0 ablation runs
   // are "lambda0").
   std::string method = "ours";
+  // Row label of the evaluation tables; empty: the flight directory's name.
+  std::string flight_name;
   // Threads inside the flight (OpenCV and the stages); 0: all cores. Results do not depend on it.
   int num_threads = 0;
   // Which cached stages to redo (--force, --from STAGE).

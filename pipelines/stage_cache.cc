@@ -19,15 +19,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr std::array<Stage, 6> kStages = {Stage::kStereo, Stage::kVo,   Stage::kBa,
-                                          Stage::kMap,    Stage::kEval, Stage::kPlots};
+constexpr std::array<Stage, 5> kStages = {Stage::kVo, Stage::kBa, Stage::kEval, Stage::kMap,
+                                          Stage::kPlots};
 
 }  // namespace
 
 const char* ToString(Stage stage) {
   switch (stage) {
-    case Stage::kStereo:
-      return "stereo";
     case Stage::kVo:
       return "vo";
     case Stage::kBa:

@@ -19,12 +19,11 @@ namespace pavemap {
 
 // The stages of a reconstruction, in execution order.
 enum class Stage {
-  kStereo,  // per-frame ground normal (fast path) for every frame
-  kVo,      // stereo visual odometry: trajectory.tum + sparse map
-  kBa,      // full bundle adjustment: keyframes.tum + refined trajectory
-  kMap,     // dense fusion at keyframes: map.ply
-  kEval,    // ATE/RDE against GPS or ground truth: eval/
-  kPlots,   // eval/*.png
+  kVo,     // one streaming pass: per-frame ground normal (fast stereo path) + stereo VO
+  kBa,     // full bundle adjustment: keyframes.tum, trajectory.tum
+  kEval,   // ATE/RDE against GPS or ground truth: eval/, trajectory_enu.tum, enu_from_world
+  kMap,    // dense stereo at keyframes fused into map.ply (georeferenced when GPS exists)
+  kPlots,  // eval/plots/
 };
 const char* ToString(Stage stage);
 // Throws InputError naming `context` and the valid names for an unknown name.
@@ -61,7 +60,7 @@ struct StageCachePolicy {
   bool force = false;
   // Redo this stage and everything after it (the ones before are reused when fresh).
   bool has_from = false;
-  Stage from = Stage::kStereo;
+  Stage from = Stage::kVo;
 };
 
 class StageCache {

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "io/json_file.h"
+#include "pipelines/pipeline_test_util.h"
 #include "pipelines/reconstruct.h"
 #include "support/test_support.h"
 
@@ -38,6 +39,12 @@ void MakeTinyFlight(const std::string& dir, int frames) {
     list += std::to_string(i / 30.0) + ",left/" + name + ",right/" + name + "\n";
   }
   WriteTextFile(dir + "/frames.csv", list);
+}
+
+// A real (short, half-resolution) synthetic flight the whole reconstruction succeeds on.
+void MakeFlight(const std::string& dir) {
+  fs::remove_all(dir);
+  testing::CopyTree(testing::SyntheticTestFlight(41, 0.7), dir);
 }
 
 BatchOptions TestBatchOptions(const std::string& root, const std::string& out) {
@@ -77,11 +84,10 @@ TEST(DiscoverFlightsTest, FindsNestedFlightsSortedAndSkipsHiddenAndOutput) {
 
 TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
   TempDir dir;
-  MakeTinyFlight(dir.File("root/f1"), 3);
-  MakeTinyFlight(dir.File("root/f2"), 3);
-  MakeTinyFlight(dir.File("root/f3"), 3);
-  // Corrupt f2: a frame list row that names a missing image is fine under `skip`, but a
-  // malformed calibration is fatal.
+  MakeFlight(dir.File("root/f1"));
+  MakeFlight(dir.File("root/f2"));
+  MakeFlight(dir.File("root/f3"));
+  // Corrupt f2: a malformed calibration is fatal under any policy.
   WriteTextFile(dir.File("root/f2/calibration.json"), "{\"camera_model\": \"pinhole\", ");
   BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
   options.jobs = 2;
@@ -115,7 +121,7 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
   EXPECT_EQ(second.num_failed, 1);
 
   // Repaired, the failed flight runs and nothing else does.
-  MakeTinyFlight(dir.File("root/f2"), 3);
+  MakeFlight(dir.File("root/f2"));
   const auto f1_report_time = fs::last_write_time(dir.File("out/f1/report.json"));
   const BatchResult third = RunBatch(options);
   EXPECT_EQ(third.num_ok, 3);
@@ -132,7 +138,7 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
 
 TEST(BatchTest, AblationRunsTheBaselineIntoItsOwnDirectory) {
   TempDir dir;
-  MakeTinyFlight(dir.File("root/f1"), 2);
+  MakeFlight(dir.File("root/f1"));
   BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
   options.ablation = true;
   const BatchResult result = RunBatch(options);
@@ -145,7 +151,7 @@ TEST(BatchTest, AblationRunsTheBaselineIntoItsOwnDirectory) {
 
 TEST(BatchTest, MergeReportsAUnitKilledBeforeItRecordedAStatus) {
   TempDir dir;
-  MakeTinyFlight(dir.File("root/f1"), 2);
+  MakeFlight(dir.File("root/f1"));
   BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
   ASSERT_EQ(RunBatch(options).exit_code, 0);
   // As if a Slurm task had been killed mid-way: its report is gone, no status was written.

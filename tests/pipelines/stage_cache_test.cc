@@ -57,7 +57,7 @@ TEST(StageTest, NamesRoundTrip) {
     FAIL() << "expected InputError";
   } catch (const InputError& error) {
     EXPECT_NE(std::string(error.what()).find("--from"), std::string::npos);
-    EXPECT_NE(std::string(error.what()).find("stereo, vo, ba, map, eval, plots"),
+    EXPECT_NE(std::string(error.what()).find("vo, ba, eval, map, plots"),
               std::string::npos);
   }
 }
@@ -114,9 +114,9 @@ TEST(StageCacheTest, ForceAndFromOverrideFreshness) {
   from.has_from = true;
   from.from = Stage::kBa;
   const StageCache from_ba(dir.path(), from);
-  EXPECT_TRUE(from_ba.IsFresh(Stage::kStereo, "k"));
   EXPECT_TRUE(from_ba.IsFresh(Stage::kVo, "k"));
   EXPECT_FALSE(from_ba.IsFresh(Stage::kBa, "k"));
+  EXPECT_FALSE(from_ba.IsFresh(Stage::kEval, "k"));
   EXPECT_FALSE(from_ba.IsFresh(Stage::kMap, "k"));
   EXPECT_FALSE(from_ba.IsFresh(Stage::kPlots, "k"));
 }

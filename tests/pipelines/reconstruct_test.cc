@@ -1,0 +1,174 @@
+// End to end: `reconstruct` on a short synthetic flight, its stage cache, --from, and a run
+// killed mid-way then restarted.
+
+#include "pipelines/reconstruct.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "io/json_file.h"
+#include "mapping/ply_map.h"
+#include "pipelines/pipeline_test_util.h"
+#include "support/test_support.h"
+
+namespace pavemap {
+namespace {
+namespace fs = std::filesystem;
+using testing::ReadTextFile;
+using testing::TempDir;
+
+// The outputs that must not depend on how the run got there (no paths, no timings inside).
+const char* const kDeterministicOutputs[] = {"trajectory.tum",     "keyframes.tum",
+                                             "trajectory_enu.tum", "map.ply",
+                                             "eval/ate.csv",       "eval/rde.csv",
+                                             "damage.csv",         "vo/map.bin"};
+
+ReconstructOptions Options(const std::string& flight, const std::string& out) {
+  ReconstructOptions options;
+  options.flight_dir = flight;
+  options.output_dir = out;
+  options.num_threads = 1;
+  return options;
+}
+
+double AteHorizontalMean(const std::string& metrics_path) {
+  const nlohmann::json metrics = ReadJsonFile(metrics_path);
+  return metrics.at("estimates").at(0).at("metrics").at("ate_horizontal").at("mean").get<double>();
+}
+
+class ReconstructTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    flight_ = new std::string(testing::SyntheticTestFlight(11, 1.5));
+    reference_ = new TempDir;
+    RunReconstruct(Options(*flight_, reference_->path()));
+  }
+  static void TearDownTestSuite() {
+    delete reference_;
+    delete flight_;
+  }
+  static std::string* flight_;
+  static TempDir* reference_;
+};
+std::string* ReconstructTest::flight_ = nullptr;
+TempDir* ReconstructTest::reference_ = nullptr;
+
+TEST_F(ReconstructTest, WritesEveryOutputWithAccurateTrajectoryAndLoadableMap) {
+  const std::string out = reference_->path();
+  for (const char* file :
+       {"config_used.json", "trajectory.tum", "keyframes.tum", "trajectory_enu.tum", "map.ply",
+        "report.json", "enu_from_world.json", "damage.csv", "eval/metrics.json", "eval/ate.csv",
+        "eval/tables.md", "eval_groundtruth/metrics.json"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + file)) << file;
+  }
+  const nlohmann::json report = ReadJsonFile(out + "/report.json");
+  EXPECT_EQ(report["status"], "ok");
+  EXPECT_EQ(report["num_frames"], 45);
+  for (const char* stage : {"vo", "ba", "eval", "map", "plots"}) {
+    ASSERT_TRUE(report["stages"].contains(stage)) << stage;
+    EXPECT_EQ(report["stages"][stage]["ran"], true) << stage;
+    EXPECT_GE(report["stages"][stage]["summary"]["wall_s"].get<double>(), 0.0);
+  }
+  EXPECT_EQ(report["stages"]["vo"]["summary"]["num_tracked"], 45);
+  EXPECT_GT(report["peak_rss_mib"].get<double>(), 0.0);
+  EXPECT_TRUE(report["tracking_gaps"].is_array());
+
+  // The synthetic flight is easy: centimetres against the true poses, and the GPS ATE is
+  // about the simulated GPS error (bias 0.7 m horizontal).
+  EXPECT_LT(AteHorizontalMean(out + "/eval_groundtruth/metrics.json"), 0.05);
+  EXPECT_LT(AteHorizontalMean(out + "/eval/metrics.json"), 1.5);
+
+  std::vector<std::string> comments;
+  const std::vector<MapPoint> points = ReadPlyMap(out + "/map.ply", &comments);
+  EXPECT_GT(points.size(), 1000u);
+  bool enu = false;
+  for (const std::string& comment : comments) enu |= comment.find("ENU") != std::string::npos;
+  EXPECT_TRUE(enu);
+}
+
+TEST_F(ReconstructTest, RerunSkipsFreshStagesAndFromRedoesTheRestIdentically) {
+  TempDir copy;
+  fs::remove_all(copy.path());
+  fs::copy(reference_->path(), copy.path(), fs::copy_options::recursive);
+  ReconstructOptions options = Options(*flight_, copy.path());
+  RunReconstruct(options);
+  nlohmann::json report = ReadJsonFile(copy.File("report.json"));
+  for (const char* stage : {"vo", "ba", "eval", "map", "plots"}) {
+    EXPECT_EQ(report["stages"][stage]["ran"], false) << stage;
+  }
+
+  options.cache.has_from = true;
+  options.cache.from = Stage::kBa;
+  RunReconstruct(options);
+  report = ReadJsonFile(copy.File("report.json"));
+  EXPECT_EQ(report["stages"]["vo"]["ran"], false);
+  EXPECT_EQ(report["stages"]["ba"]["ran"], true);
+  EXPECT_EQ(report["stages"]["map"]["ran"], true);
+  for (const char* file : kDeterministicOutputs) {
+    EXPECT_EQ(ReadTextFile(copy.File(file)), ReadTextFile(reference_->File(file))) << file;
+  }
+
+  // A changed option of one stage reruns that stage and the ones after it only.
+  options.cache = StageCachePolicy{};
+  options.config.evaluation.max_gap_s = 0.3;
+  RunReconstruct(options);
+  report = ReadJsonFile(copy.File("report.json"));
+  EXPECT_EQ(report["stages"]["ba"]["ran"], false);
+  EXPECT_EQ(report["stages"]["eval"]["ran"], true);
+  EXPECT_EQ(report["stages"]["map"]["ran"], true);
+}
+
+TEST_F(ReconstructTest, KilledMidwayAndRestartedProducesTheSameOutputs) {
+  TempDir out;
+  const std::string command_line = testing::PavemapBinary();
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int null_fd = ::open("/dev/null", O_WRONLY);
+    ::dup2(null_fd, 1);
+    ::dup2(null_fd, 2);
+    ::execl(command_line.c_str(), command_line.c_str(), "reconstruct", flight_->c_str(), "-o",
+            out.path().c_str(), "--threads", "1", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // Kill it (SIGKILL: no cleanup) as soon as the VO stage is recorded, i.e. inside ba/eval/map.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  bool killed = false;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (fs::exists(out.File(".pavemap/stages/vo.json"))) {
+      killed = ::kill(pid, SIGKILL) == 0;
+      break;
+    }
+    int status = 0;
+    if (::waitpid(pid, &status, WNOHANG) == pid) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  if (killed && WIFSIGNALED(status)) {
+    EXPECT_FALSE(fs::exists(out.File("report.json")));
+    // No half-written result under a final name: temporaries are hidden dot-files.
+    EXPECT_FALSE(fs::exists(out.File("map.ply")) && !fs::exists(out.File(".pavemap/stages/map.json")));
+  }
+  RunReconstruct(Options(*flight_, out.path()));
+  const nlohmann::json report = ReadJsonFile(out.File("report.json"));
+  EXPECT_EQ(report["status"], "ok");
+  if (killed) {
+    EXPECT_EQ(report["stages"]["vo"]["ran"], false);
+  }
+  for (const char* file : kDeterministicOutputs) {
+    EXPECT_EQ(ReadTextFile(out.File(file)), ReadTextFile(reference_->File(file))) << file;
+  }
+}
+
+}  // namespace
+}  // namespace pavemap
