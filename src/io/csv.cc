@@ -3,8 +3,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <ostream>
+#include <stdexcept>
 
 #include "core/error.h"
+#include "io/atomic_write.h"
 
 namespace pavemap {
 namespace {
@@ -63,6 +66,33 @@ CsvTable ReadCsv(const std::string& path) {
   }
   if (table.header_.empty()) ThrowInputError(path, "empty file: expected a header row");
   return table;
+}
+
+void WriteCsv(const std::string& path, const std::vector<std::string>& header,
+              const std::vector<std::vector<std::string>>& rows) {
+  const auto check_cell = [&path](const std::string& cell) {
+    if (cell.find_first_of(",\r\n") != std::string::npos || (!cell.empty() && cell[0] == '#')) {
+      throw std::invalid_argument(path + ": CSV cell '" + cell +
+                                  "' holds a comma, a line break or a leading '#'");
+    }
+  };
+  const auto write_row = [&](std::ostream& out, const std::vector<std::string>& cells) {
+    for (size_t i = 0; i < cells.size(); ++i) {
+      check_cell(cells[i]);
+      out << (i == 0 ? "" : ",") << cells[i];
+    }
+    out << "\n";
+  };
+  for (const std::vector<std::string>& row : rows) {
+    if (row.size() != header.size()) {
+      throw std::invalid_argument(path + ": CSV row of " + std::to_string(row.size()) +
+                                  " cells for a header of " + std::to_string(header.size()));
+    }
+  }
+  WriteFileAtomically(path, [&](std::ostream& out) {
+    write_row(out, header);
+    for (const std::vector<std::string>& row : rows) write_row(out, row);
+  });
 }
 
 int CsvTable::ColumnIndex(const std::string& name) const {

@@ -39,6 +39,12 @@ class CsvTable {
 // different number of cells than the header is an InputError naming its line.
 CsvTable ReadCsv(const std::string& path);
 
+// Writes a CSV file atomically (io/atomic_write.h) that ReadCsv reads back: the header, then
+// one line per row. Throws std::invalid_argument when a row's size differs from the header's
+// or a cell holds a comma, a line break or a leading '#' (this CSV dialect has no quoting).
+void WriteCsv(const std::string& path, const std::vector<std::string>& header,
+              const std::vector<std::vector<std::string>>& rows);
+
 // Parses a finite double; false on anything else.
 bool ParseFiniteDouble(const std::string& text, double* value);
 

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "io/csv.h"
@@ -41,6 +43,19 @@ TEST(CsvTest, ReadsCellsLinesAndSkipsCommentsAndBlankLines) {
               HasSubstr("t.csv:4: column 'c': expected a finite number, got 'x'"));
   EXPECT_THAT(ErrorOf([&] { table.RequireColumns({"a", "d", "e"}); }),
               HasSubstr("t.csv:1: missing column 'd', 'e' (header is 'a,b,c')"));
+}
+
+TEST(CsvTest, WriteThenReadRoundTrips) {
+  TempDir dir;
+  WriteCsv(dir.File("w.csv"), {"name", "value"}, {{"a", "1.5"}, {"b", ""}});
+  EXPECT_EQ(testing::ReadTextFile(dir.File("w.csv")), "name,value\na,1.5\nb,\n");
+  const CsvTable table = ReadCsv(dir.File("w.csv"));
+  ASSERT_EQ(table.num_rows(), 2);
+  EXPECT_DOUBLE_EQ(table.GetDouble(0, "value"), 1.5);
+  EXPECT_EQ(table.GetString(1, "name"), "b");
+  EXPECT_THROW(WriteCsv(dir.File("x.csv"), {"a"}, {{"1,2"}}), std::invalid_argument);
+  EXPECT_THROW(WriteCsv(dir.File("x.csv"), {"a", "b"}, {{"1"}}), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir.File("x.csv")));
 }
 
 TEST(CsvTest, ParseFiniteDouble) {
