@@ -72,11 +72,18 @@ void WriteGpsCsv(const std::string& path, const std::vector<GpsFix>& fixes) {
   WriteFileAtomically(path, [&](std::ostream& out) {
     out << "timestamp_s,latitude_deg,longitude_deg,altitude_m,horizontal_sigma_m,vertical_sigma_m\n";
     char line[256];
+    // A sigma that was not given (< 0) is written as an empty cell, which ReadGpsCsv reads
+    // back as "not given".
+    const auto sigma_text = [](double sigma) {
+      char cell[32] = "";
+      if (sigma >= 0.0) std::snprintf(cell, sizeof(cell), "%.3f", sigma);
+      return std::string(cell);
+    };
     for (const GpsFix& fix : fixes) {
-      std::snprintf(line, sizeof(line), "%.6f,%.10f,%.10f,%.4f,%.3f,%.3f\n", fix.timestamp_s,
-                    fix.latitude_deg, fix.longitude_deg, fix.altitude_m, fix.horizontal_sigma_m,
-                    fix.vertical_sigma_m);
-      out << line;
+      std::snprintf(line, sizeof(line), "%.6f,%.10f,%.10f,%.4f,", fix.timestamp_s,
+                    fix.latitude_deg, fix.longitude_deg, fix.altitude_m);
+      out << line << sigma_text(fix.horizontal_sigma_m) << ',' << sigma_text(fix.vertical_sigma_m)
+          << '\n';
     }
   });
 }

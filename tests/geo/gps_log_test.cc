@@ -124,6 +124,27 @@ TEST(GpsLogTest, SkipDropsBadRowsAndRecordsTheirLines) {
   EXPECT_THAT(warnings[2].message, HasSubstr("not after the previous fix's 0.300000"));
 }
 
+TEST(GpsLogTest, WriteReadRoundTripKeepsMissingSigmasMissing) {
+  TempDir dir;
+  std::vector<GpsFix> written(2);
+  written[0].timestamp_s = 0.0;
+  written[0].latitude_deg = 22.3364;
+  written[0].longitude_deg = 114.2655;
+  written[0].altitude_m = 50.0;
+  written[1] = written[0];
+  written[1].timestamp_s = 0.1;
+  written[1].horizontal_sigma_m = 0.7;
+  written[1].vertical_sigma_m = 1.2;
+  WriteGpsCsv(dir.File("gps.csv"), written);
+  const std::vector<GpsFix> read = ReadGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, nullptr);
+  ASSERT_EQ(read.size(), 2u);
+  EXPECT_LT(read[0].horizontal_sigma_m, 0.0);
+  EXPECT_LT(read[0].vertical_sigma_m, 0.0);
+  EXPECT_DOUBLE_EQ(read[1].horizontal_sigma_m, 0.7);
+  EXPECT_DOUBLE_EQ(read[1].vertical_sigma_m, 1.2);
+  EXPECT_NEAR(read[1].latitude_deg, 22.3364, 1e-10);
+}
+
 TEST(GpsLogTest, MissingFile) {
   try {
     ReadGpsCsv("/no/such/gps.csv", BadInputPolicy::kSkip, nullptr);
