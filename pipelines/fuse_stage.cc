@@ -19,6 +19,7 @@
 #include "io/trajectory_io.h"
 #include "mapping/damage.h"
 #include "mapping/depth_fusion.h"
+#include "mapping/disparity_refinement.h"
 #include "mapping/ply_map.h"
 #include "stereo/stereo_matcher.h"
 
@@ -258,8 +259,10 @@ FuseSummary RunFuse(const FuseOptions& options) {
         Rigid3d(enu_from_world.rotation * world_from_cam.rotation,
                 enu_from_world.scale * (enu_from_world.rotation * world_from_cam.translation) +
                     enu_from_world.translation);
-    fusion_frame.depth_m = stereo.depth;
-    if (enu_from_world.scale != 1.0) fusion_frame.depth_m = stereo.depth * enu_from_world.scale;
+    const cv::Mat disparity =
+        RefineDisparity(frame.left_gray, frame.right_gray, stereo.disparity, mapping.refinement);
+    const cv::Mat depth = DepthFromDisparity(disparity, rig);
+    fusion_frame.depth_m = enu_from_world.scale != 1.0 ? cv::Mat(depth * enu_from_world.scale) : depth;
     fusion_frame.normal_in_cam = stereo.normals;
     fusion_frame.color = frame.left_color.empty() ? frame.left_gray : frame.left_color;
     fusion_frame.confidence = stereo.confidence;

@@ -7,6 +7,7 @@ pavemap_add_library(NAME pavemap_mapping
   SRCS
     damage.cc
     depth_fusion.cc
+    disparity_refinement.cc
     mapping_options.cc
     ply_map.cc
     surface_fit.cc

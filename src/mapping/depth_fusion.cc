@@ -54,6 +54,7 @@ struct FusedVoxel {
   bool has_normal = false;
   std::uint8_t rgb[3] = {0, 0, 0};
   float confidence = 0.f;
+  float sigma_m = 0.f;  // standard deviation of the fused height
   int views = 0;
 };
 
@@ -336,6 +337,7 @@ void DepthFusion::ExtractVoxels(Tile* tile) {
       }
     }
     voxel.confidence = static_cast<float>(support * s2 / (s2 + sigma_fused_sq));
+    voxel.sigma_m = static_cast<float>(std::sqrt(sigma_fused_sq));
     voxel.views = hyp.views;
     tile->voxels.push_back(voxel);
   }
@@ -402,7 +404,9 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
     std::fill(keep.begin(), keep.end(), 0);
     for (const auto index : kept) keep[index] = 1;
   }
-  std::vector<int> order;  // indices into voxels/points_xyh, own kept first
+  // Indices into voxels/points_xyh: own kept points first, then the context points within
+  // the smoothing radius of the tile (they need heights too), then the rest of the context.
+  std::vector<int> order;
   for (int i = 0; i < num_own; ++i) {
     if (keep[i]) {
       order.push_back(i);
@@ -410,29 +414,53 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
       ++stats_.dropped_outlier_filter;
     }
   }
-  const int num_query = static_cast<int>(order.size());
+  const int num_own_kept = static_cast<int>(order.size());
+  const double near = options_.surface.smoothing_radius_m;
+  const Eigen::Vector2d local_max = tile_max - tile_min;
+  std::vector<int> far;
   for (int i = num_own; i < static_cast<int>(points_xyh.size()); ++i) {
-    if (keep[i]) order.push_back(i);
+    if (!keep[i]) continue;
+    const Eigen::Vector3d& p = points_xyh[i];
+    const bool is_near = p.x() >= -near && p.y() >= -near && p.x() <= local_max.x() + near &&
+                         p.y() <= local_max.y() + near;
+    if (is_near) {
+      order.push_back(i);
+    } else {
+      far.push_back(i);
+    }
   }
+  const int num_query = static_cast<int>(order.size());
+  order.insert(order.end(), far.begin(), far.end());
   std::vector<Eigen::Vector3d> fit_points;
   fit_points.reserve(order.size());
   for (int index : order) fit_points.push_back(points_xyh[index]);
 
-  std::vector<float> heights;
+  std::vector<float> raw_heights;
   std::vector<Eigen::Vector3f> surface_normals;
-  HeightsAboveRoad(fit_points, num_query, options_.surface, &heights, &surface_normals);
+  HeightsAboveRoad(fit_points, num_query, options_.surface, &raw_heights, &surface_normals);
+  std::vector<float> weights(num_query);
+  for (int q = 0; q < num_query; ++q) {
+    const float sigma = std::max(voxels[order[q]]->sigma_m, 1e-4f);
+    weights[q] = 1.f / (sigma * sigma);
+  }
+  std::vector<float> heights;
+  SmoothHeights(fit_points, raw_heights, weights, num_own_kept,
+                options_.surface.smoothing_radius_m, options_.surface.step_threshold_m, &heights);
 
   const Eigen::Matrix3f map_from_ground = ground_from_map_.transpose().cast<float>();
   std::vector<MapPoint> points;
-  points.reserve(num_query);
-  for (int q = 0; q < num_query; ++q) {
+  points.reserve(num_own_kept);
+  for (int q = 0; q < num_own_kept; ++q) {
     if (!std::isfinite(heights[q])) {
       ++stats_.dropped_no_surface;
       continue;
     }
     const FusedVoxel& voxel = *voxels[order[q]];
     MapPoint point;
-    point.position_in_map = voxel.position_in_map;
+    // The point moves with its smoothed height, along the road's normal.
+    point.position_in_map = voxel.position_in_map +
+                            (map_from_ground * surface_normals[q]).cast<double>() *
+                                static_cast<double>(heights[q] - raw_heights[q]);
     point.normal_in_map = voxel.has_normal ? voxel.normal_in_map : map_from_ground * surface_normals[q];
     point.red = voxel.rgb[0];
     point.green = voxel.rgb[1];

@@ -59,6 +59,8 @@ void SurfaceFitOptions::Check() const {
   Require(initial_tukey_c_m > 0.0, "surface", "initial_tukey_c_m", "> 0", initial_tukey_c_m);
   Require(iterations >= 1, "surface", "iterations", ">= 1", iterations);
   Require(step_threshold_m > 0.0, "surface", "step_threshold_m", "> 0", step_threshold_m);
+  Require(smoothing_radius_m >= 0.0 && smoothing_radius_m < window_size_m, "surface",
+          "smoothing_radius_m", "[0, window_size_m)", smoothing_radius_m);
   Require(max_fit_points >= min_points, "surface", "max_fit_points", ">= min_points",
           max_fit_points);
 }
@@ -72,7 +74,16 @@ void DamageOptions::Check() const {
   Require(max_depth_radius_m >= 0.0, "damage", "max_depth_radius_m", ">= 0", max_depth_radius_m);
 }
 
+void DisparityRefinementOptions::Check() const {
+  Require(radius >= 0, "refinement", "radius", ">= 0", radius);
+  Require(iterations >= 0, "refinement", "iterations", ">= 0", iterations);
+  Require(max_change_px > 0.0, "refinement", "max_change_px", "> 0", max_change_px);
+  Require(min_gradient_energy >= 0.0, "refinement", "min_gradient_energy", ">= 0",
+          min_gradient_energy);
+}
+
 void MappingOptions::Check() const {
+  refinement.Check();
   fusion.Check();
   outliers.Check();
   surface.Check();
@@ -118,6 +129,7 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
   surface["iterations"] = s.iterations;
   surface["step_threshold_m"] = s.step_threshold_m;
   surface["max_fit_points"] = s.max_fit_points;
+  surface["smoothing_radius_m"] = s.smoothing_radius_m;
 
   nlohmann::ordered_json damage;
   const DamageOptions& d = options.damage;
@@ -127,7 +139,14 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
   damage["min_observations"] = d.min_observations;
   damage["max_depth_radius_m"] = d.max_depth_radius_m;
 
+  nlohmann::ordered_json refinement;
+  refinement["radius"] = options.refinement.radius;
+  refinement["iterations"] = options.refinement.iterations;
+  refinement["max_change_px"] = options.refinement.max_change_px;
+  refinement["min_gradient_energy"] = options.refinement.min_gradient_energy;
+
   nlohmann::ordered_json j;
+  j["refinement"] = refinement;
   j["fusion"] = fusion;
   j["outliers"] = outliers;
   j["surface"] = surface;
@@ -138,6 +157,14 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
 void MappingOptionsFromJson(const nlohmann::json& json, const std::string& context,
                             MappingOptions* options) {
   JsonObjectReader reader(json, context);
+  if (const nlohmann::json* section = reader.Take("refinement")) {
+    JsonObjectReader r(*section, context + ".refinement");
+    r.Read("radius", &options->refinement.radius);
+    r.Read("iterations", &options->refinement.iterations);
+    r.Read("max_change_px", &options->refinement.max_change_px);
+    r.Read("min_gradient_energy", &options->refinement.min_gradient_energy);
+    r.Finish();
+  }
   if (const nlohmann::json* section = reader.Take("fusion")) {
     JsonObjectReader r(*section, context + ".fusion");
     FusionOptions& f = options->fusion;
@@ -176,6 +203,7 @@ void MappingOptionsFromJson(const nlohmann::json& json, const std::string& conte
     r.Read("iterations", &s.iterations);
     r.Read("step_threshold_m", &s.step_threshold_m);
     r.Read("max_fit_points", &s.max_fit_points);
+    r.Read("smoothing_radius_m", &s.smoothing_radius_m);
     r.Finish();
   }
   if (const nlohmann::json* section = reader.Take("damage")) {

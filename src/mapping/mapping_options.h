@@ -80,6 +80,11 @@ struct SurfaceFitOptions {
   double step_threshold_m = 0.05;
   // At most this many points per window enter the fit (deterministic subsampling).
   int max_fit_points = 1200;
+  // Heights (and the points with them) are averaged over this radius (metres, 0 = off),
+  // weighted by each point's fused precision: stereo errors are correlated over a matching
+  // block, so neighbouring cells of one view are not independent and per-cell fusion alone
+  // leaves cm-level noise. Trades horizontal resolution (~ the radius) for vertical.
+  double smoothing_radius_m = 0.05;
 
   void Check() const;
 };
@@ -101,7 +106,23 @@ struct DamageOptions {
   void Check() const;
 };
 
+// Photometric sub-pixel refinement of the SGBM disparity (mapping/disparity_refinement.h).
+struct DisparityRefinementOptions {
+  // Half-size of the window (pixels; 0 = off, the default: on the synthetic flights it
+  // raised the disparity RMS from 0.16 to 0.22 px, see results/mapping.md).
+  int radius = 0;
+  int iterations = 4;
+  // A pixel whose total update exceeds this (pixels) keeps the SGBM value (a bad start).
+  double max_change_px = 1.0;
+  // Mean squared x-gradient of the window (8-bit grey levels per pixel, squared) below
+  // this: texture too weak to refine; the SGBM value is kept.
+  double min_gradient_energy = 4.0;
+
+  void Check() const;
+};
+
 struct MappingOptions {
+  DisparityRefinementOptions refinement;
   FusionOptions fusion;
   OutlierFilterOptions outliers;
   SurfaceFitOptions surface;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <unordered_map>
 
 namespace pavemap {
 namespace {
@@ -219,6 +220,53 @@ void HeightsAboveRoad(const std::vector<Eigen::Vector3d>& points_xyh, int num_qu
         Eigen::Vector3d(-surface_gradient.x(), -surface_gradient.y(), 1.0).normalized();
     (*heights_m)[i] = static_cast<float>((points_xyh[i].z() - surface_h) * normal.z());
     (*normals_xyh)[i] = normal.cast<float>();
+  }
+}
+
+void SmoothHeights(const std::vector<Eigen::Vector3d>& points_xyh,
+                   const std::vector<float>& heights_m, const std::vector<float>& weights,
+                   int num_out, double radius_m, double step_m, std::vector<float>* smoothed_m) {
+  smoothed_m->assign(heights_m.begin(), heights_m.begin() + num_out);
+  if (radius_m <= 0.0 || num_out == 0) return;
+  const int n = static_cast<int>(heights_m.size());
+  // Buckets of edge radius_m: the neighbours of a point are in its 3x3 block.
+  std::unordered_map<long long, std::vector<int>> buckets;
+  auto key = [](long long bx, long long by) { return (by << 32) ^ (bx & 0xffffffffLL); };
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(heights_m[i])) continue;
+    const long long bx = static_cast<long long>(std::floor(points_xyh[i].x() / radius_m));
+    const long long by = static_cast<long long>(std::floor(points_xyh[i].y() / radius_m));
+    buckets[key(bx, by)].push_back(i);
+  }
+  const double r2 = radius_m * radius_m;
+  std::vector<int> neighbours;
+  for (int i = 0; i < num_out; ++i) {
+    if (!std::isfinite(heights_m[i])) continue;
+    const long long bx = static_cast<long long>(std::floor(points_xyh[i].x() / radius_m));
+    const long long by = static_cast<long long>(std::floor(points_xyh[i].y() / radius_m));
+    neighbours.clear();
+    for (long long dy = -1; dy <= 1; ++dy) {
+      for (long long dx = -1; dx <= 1; ++dx) {
+        auto it = buckets.find(key(bx + dx, by + dy));
+        if (it == buckets.end()) continue;
+        for (int j : it->second) {
+          if ((points_xyh[j].head<2>() - points_xyh[i].head<2>()).squaredNorm() <= r2) {
+            neighbours.push_back(j);
+          }
+        }
+      }
+    }
+    double mean = heights_m[i];
+    for (int pass = 0; pass < 2; ++pass) {
+      double sum = 0.0, sum_w = 0.0;
+      for (int j : neighbours) {
+        if (pass == 1 && std::abs(heights_m[j] - mean) > step_m) continue;
+        sum += weights[j] * heights_m[j];
+        sum_w += weights[j];
+      }
+      if (sum_w > 0.0) mean = sum / sum_w;
+    }
+    (*smoothed_m)[i] = static_cast<float>(mean);
   }
 }
 

@@ -37,4 +37,12 @@ void HeightsAboveRoad(const std::vector<Eigen::Vector3d>& points_xyh, int num_qu
                       const SurfaceFitOptions& options, std::vector<float>* heights_m,
                       std::vector<Eigen::Vector3f>* normals_xyh);
 
+// Denoises heights: for each of the first num_out points, the inverse-variance weighted mean
+// of the heights of the points within `radius_m` (horizontally; all points with a finite
+// height take part), in two passes so that neighbours more than step_m from the first mean
+// (the other side of a kerb) are left out. weights: 1 / sigma^2 per point.
+void SmoothHeights(const std::vector<Eigen::Vector3d>& points_xyh,
+                   const std::vector<float>& heights_m, const std::vector<float>& weights,
+                   int num_out, double radius_m, double step_m, std::vector<float>* smoothed_m);
+
 }  // namespace pavemap
