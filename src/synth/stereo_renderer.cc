@@ -355,7 +355,9 @@ IdealImage StereoRenderer::RenderIdeal(const Rigid3d& world_from_camera) {
   AddFootprint(*scene_, rig_, world_from_camera, &range);
   const int64_t k_min = RoadScene::ChunkIndexOf(range.s_min - 1.0);
   const int64_t k_max = RoadScene::ChunkIndexOf(range.s_max + 1.0);
-  scene_->EvictOutside(k_min - 4, k_max + 4);
+  // Keep one chunk behind and two ahead: the flight moves on, and the next camera (right,
+  // sub-frame, next frame) needs nearly the same range.
+  scene_->EvictOutside(k_min - 1, k_max + 2);
   const RoadScene::View view(scene_, k_min, k_max);
   const bool kerb = scene_->HasKerbBetween(range.s_min - 1.0, range.s_max + 1.0);
   const RayCaster caster(view, rig_, world_from_camera, range.z_min - 0.15,
