@@ -11,18 +11,23 @@ root=$2
 work=$3
 shift 3
 mkdir -p "$work"
+# One flight at a time, its two variants side by side.
 for flight in "$root"/*/; do
   flight=${flight%/}
   name=$(basename "$flight")
   [[ -f "$flight/groundtruth/poses.tum" ]] || continue
+  mkdir -p "$work/$name"
   for variant in lambda0 default; do
     out="$work/$name/$variant"
     args=(--set vo.normal_weight=0)
     [[ $variant == default ]] && args=()
-    mkdir -p "$work/$name"
     if [[ ! -f "$out/vo_report.json" ]]; then
-      "$pavemap" vo "$flight" -o "$out" "${args[@]}" "$@" > "$out.log" 2>&1
+      "$pavemap" vo "$flight" -o "$out" "${args[@]}" "$@" > "$out.log" 2>&1 &
     fi
+  done
+  wait
+  for variant in lambda0 default; do
+    out="$work/$name/$variant"
     "$pavemap" evaluate --estimate "vo=$out/trajectory.tum" \
       --reference "$flight/groundtruth/poses.tum" -o "$out/eval" --no-plots > "$out/eval.log" 2>&1
   done

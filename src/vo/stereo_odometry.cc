@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
+#include <opencv2/core/utility.hpp>
 #include <stdexcept>
 #include <time.h>
 
@@ -248,8 +249,16 @@ std::vector<StampedPose> StereoOdometry::KeyframeTrajectory() const {
 }
 
 void StereoOdometry::Impl::ExtractFrame(const VoFrameInput& input, Frame* frame) const {
-  extractor.Extract(input.left_gray, &frame->left);
-  extractor.Extract(input.right_gray, &frame->right);
+  // The two images are independent: extract them side by side (same result as in turn).
+  cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& range) {
+    for (int view = range.start; view < range.end; ++view) {
+      if (view == 0) {
+        extractor.Extract(input.left_gray, &frame->left);
+      } else {
+        extractor.Extract(input.right_gray, &frame->right);
+      }
+    }
+  });
   const StereoMatchStats stats =
       MatchStereo(frame->left, frame->right, input.disparity, rig, options.stereo, &frame->u_right);
   frame->stereo_points = stats.accepted;
