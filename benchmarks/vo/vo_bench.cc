@@ -3,6 +3,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+
 #include "features/textured_plane_world.h"
 #include "vo/stereo_odometry.h"
 
@@ -40,17 +42,23 @@ void BM_TrackFlight(benchmark::State& state) {
   VoOptions options;
   options.normal_weight = static_cast<double>(state.range(0));
   std::vector<double> frontend;
+  std::vector<double> frontend_cpu;
   for (auto _ : state) {
     StereoOdometry vo(flight.rig, options);
     for (const VoFrameInput& input : flight.frames) vo.Track(input);
     frontend.clear();
+    frontend_cpu.clear();
     for (const VoFrameStats& stats : vo.report().frames) {
       frontend.push_back(stats.features_ms + stats.tracking_ms);
+      frontend_cpu.push_back(stats.features_cpu_ms + stats.tracking_cpu_ms);
     }
   }
   std::sort(frontend.begin(), frontend.end());
+  std::sort(frontend_cpu.begin(), frontend_cpu.end());
   state.counters["frames"] = kFrames;
+  // Features + stereo + tracking per frame (no local mapping): wall and process CPU.
   state.counters["median_frontend_ms"] = frontend[frontend.size() / 2];
+  state.counters["median_frontend_cpu_ms"] = frontend_cpu[frontend_cpu.size() / 2];
   state.counters["ms_per_frame"] =
       benchmark::Counter(kFrames, benchmark::Counter::kIsIterationInvariantRate |
                                       benchmark::Counter::kInvert);
