@@ -144,13 +144,16 @@ inline SyntheticBaWorld MakeSyntheticBaWorld(const SyntheticBaWorldOptions& opti
 
   world.map = truth;
   world.map.normal_in_world = up;
+  // Perturb each camera about its own centre (rotating cam_from_world about the world origin
+  // would move a camera 200 m down the road by metres).
   for (int f = 1; f < num_frames; ++f) {
-    Rigid3d& pose = world.map.frames[f].cam_from_world;
-    pose.rotation =
-        SmallRotation(&rng, options.rotation_noise_deg * M_PI / 180.0 / std::sqrt(3.0)) *
-        pose.rotation;
-    pose.translation +=
+    Rigid3d world_from_cam = world.map.frames[f].cam_from_world.Inverse();
+    world_from_cam.rotation =
+        world_from_cam.rotation *
+        SmallRotation(&rng, options.rotation_noise_deg * M_PI / 180.0 / std::sqrt(3.0));
+    world_from_cam.translation +=
         options.translation_noise_m / std::sqrt(3.0) * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    world.map.frames[f].cam_from_world = world_from_cam.Inverse();
   }
   for (MapLandmark& landmark : world.map.landmarks) {
     landmark.point_in_world +=
