@@ -912,10 +912,12 @@ std::unique_ptr<RoadScene::Chunk> RoadScene::BuildChunk(int64_t k) {
           a *= 0.55f;  // the bitumen seal along the patch edge
           continue;
         }
+        // A finer, more uniform mix than the old surface, in the patch's own tone.
         const double fine = stone_fine(r, c);
-        const double stone = SmoothStep(0.62, 0.7, 0.5 * fine + 0.5 * tone_fine(r, c));
-        const double base = 0.13 * p.tone * (0.8 + 0.4 * binder(r, c));
-        a = static_cast<float>(base + (0.28 * p.tone - base) * stone) *
+        const double stone = SmoothStep(0.55, 0.63, 0.6 * fine + 0.4 * tone_coarse(r, c));
+        const double base = 0.11 * p.tone * (0.8 + 0.4 * binder(r, c));
+        const double chip = (0.26 + 0.22 * tone_fine(r, c)) * p.tone;
+        a = static_cast<float>(base + (chip - base) * stone) *
             static_cast<float>(1.0 + 0.24 * (large(r, c) - 0.5));
         height.at<float>(r, c) = static_cast<float>(0.003 + 0.001 * stone);
         klass.at<uint8_t>(r, c) = static_cast<uint8_t>(SurfaceClass::kPatch);
