@@ -84,7 +84,7 @@ struct SurfaceFitOptions {
   // weighted by each point's fused precision: stereo errors are correlated over a matching
   // block, so neighbouring cells of one view are not independent and per-cell fusion alone
   // leaves cm-level noise. Trades horizontal resolution (~ the radius) for vertical.
-  double smoothing_radius_m = 0.05;
+  double smoothing_radius_m = 0.08;
 
   void Check() const;
 };
@@ -95,7 +95,7 @@ struct DamageOptions {
   // ... gathered on a grid of this pitch (metres) and joined 8-connectedly ...
   double cell_size_m = 0.02;
   // ... into regions; regions smaller than this (m^2) are dropped.
-  double min_area_m2 = 0.01;
+  double min_area_m2 = 0.02;
   // Points seen by fewer keyframes are no evidence of damage (the ragged edges of the
   // mapped strip, where few noisy views meet a one-sided surface fit).
   int min_observations = 3;

@@ -57,7 +57,7 @@ TEST(DamageTest, ShallowAndSmallRegionsAreNotCandidates) {
   shallow.Consume(PatchWithDepression(0.01, 0.5, 0.9, 0.6, 0.8));  // above the -1.5 cm threshold
   EXPECT_TRUE(shallow.Candidates().empty());
   DamageDetector small(options, Eigen::Matrix3d::Identity());
-  small.Consume(PatchWithDepression(0.05, 0.5, 0.56, 0.5, 0.56));  // 36 cm^2 < 100 cm^2
+  small.Consume(PatchWithDepression(0.05, 0.5, 0.56, 0.5, 0.56));  // 36 cm^2 < 200 cm^2
   EXPECT_TRUE(small.Candidates().empty());
   EXPECT_GT(small.num_cells(), 0u);
 }
