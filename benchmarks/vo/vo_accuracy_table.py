@@ -42,6 +42,10 @@ def main():
             continue
         distance, frames = distance_flown(gt)
         row = {'name': name, 'distance': distance, 'frames': frames}
+        if not all(os.path.isfile(os.path.join(work, name, v, 'eval', 'metrics.json'))
+                   for v in ('lambda0', 'default')):
+            print(f'{name}: runs incomplete, left out', file=sys.stderr)
+            continue
         for variant in ('lambda0', 'default'):
             out = os.path.join(work, name, variant)
             metrics = json.load(open(os.path.join(out, 'eval', 'metrics.json')))
