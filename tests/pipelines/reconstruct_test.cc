@@ -72,13 +72,13 @@ TEST_F(ReconstructTest, WritesEveryOutputWithAccurateTrajectoryAndLoadableMap) {
   }
   const nlohmann::json report = ReadJsonFile(out + "/report.json");
   EXPECT_EQ(report["status"], "ok");
-  EXPECT_EQ(report["num_frames"], 45);
+  EXPECT_EQ(report["num_frames"], 46);  // frames at i / 30 s for t in [0, 1.5]
   for (const char* stage : {"vo", "ba", "eval", "map", "plots"}) {
     ASSERT_TRUE(report["stages"].contains(stage)) << stage;
     EXPECT_EQ(report["stages"][stage]["ran"], true) << stage;
     EXPECT_GE(report["stages"][stage]["summary"]["wall_s"].get<double>(), 0.0);
   }
-  EXPECT_EQ(report["stages"]["vo"]["summary"]["num_tracked"], 45);
+  EXPECT_EQ(report["stages"]["vo"]["summary"]["num_tracked"], 46);
   EXPECT_GT(report["peak_rss_mib"].get<double>(), 0.0);
   EXPECT_TRUE(report["tracking_gaps"].is_array());
 
