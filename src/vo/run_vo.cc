@@ -2,7 +2,10 @@
 
 #include <glog/logging.h>
 
+#include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
+#include <vector>
 #include <stdexcept>
 
 #include "ba/sparse_map_io.h"
@@ -86,6 +89,27 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
     warnings.push_back({{"file", warning.file}, {"line", warning.line}, {"message", warning.message}});
   }
   totals["input_warnings"] = warnings;
+  // Frames missing from the frame list itself (dropped by the recorder): a time step longer
+  // than 1.5 median steps. The VO bridges them with the time-scaled motion model.
+  nlohmann::ordered_json dropped = nlohmann::ordered_json::array();
+  std::vector<double> steps;
+  for (int i = 1; i < summary.num_frames; ++i) {
+    steps.push_back(reader.frames()[i].timestamp_s - reader.frames()[i - 1].timestamp_s);
+  }
+  if (!steps.empty()) {
+    std::vector<double> sorted = steps;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double median_step = sorted[sorted.size() / 2];
+    for (size_t i = 0; i < steps.size(); ++i) {
+      if (median_step > 0.0 && steps[i] > 1.5 * median_step) {
+        dropped.push_back({{"after_frame", reader.frames()[i].index},
+                           {"before_frame", reader.frames()[i + 1].index},
+                           {"missing_frames", std::lround(steps[i] / median_step) - 1},
+                           {"gap_s", steps[i]}});
+      }
+    }
+  }
+  totals["dropped_frames"] = dropped;
   json["summary"] = totals;
   json["report"] = VoReportToJson(report);
   WriteJsonFile(options.output_dir + "/" + kVoReportFileName, json);

@@ -6,8 +6,9 @@
 //                    format in ba/sparse_map_io.h; read by `pavemap ba` and fusion
 //   trajectory.tum   every tracked frame, world_from_cam in the odometry world frame
 //   keyframes.tum    the keyframes (VO poses, before the full BA)
-//   vo_report.json   {"flight", "options", "report"}: per-frame timings and counts, the
-//                    tracking gaps (frames, reason, how tracking resumed), totals
+//   vo_report.json   {"flight", "options", "summary", "report"}: totals, input warnings and
+//                    frames dropped from the frame list (timestamp jumps); per-frame timings
+//                    and counts, the tracking gaps (frames, reason, how tracking resumed)
 // The VO never includes the stereo module: the caller's FramePreprocessor fills each frame's
 // dense disparity and ground normal (pipelines/ use src/stereo), or leaves them empty.
 

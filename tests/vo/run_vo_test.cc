@@ -80,6 +80,10 @@ TEST(RunVoTest, DroppedAndCorruptFramesCompleteWithGapsAndFiles) {
   EXPECT_EQ(report["report"]["gaps"][0]["first_frame"], 8);  // list index of image 10
   EXPECT_EQ(report["report"]["gaps"][0]["reason"], "too_few_features");
   EXPECT_EQ(report["summary"]["input_warnings"].size(), 1u);
+  // Images 5 and 6 are missing from the frame list: one input gap of two frames.
+  ASSERT_EQ(report["summary"]["dropped_frames"].size(), 1u);
+  EXPECT_EQ(report["summary"]["dropped_frames"][0]["after_frame"], 4);
+  EXPECT_EQ(report["summary"]["dropped_frames"][0]["missing_frames"], 2);
   EXPECT_EQ(report["report"]["frames"].size(), 14u);
 }
 
