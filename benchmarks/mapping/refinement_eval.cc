@@ -1,5 +1,6 @@
 // Disparity error of SGBM (stereo's StereoMatcher) and of the mapping refinement against the
-// true disparity of a synthetic flight (groundtruth/disparity/NNNNNN.png, x256).
+// true disparity of a synthetic flight (groundtruth/disparity/NNNNNN.png, x256); the
+// refinement with radius 3 (it is off by default).
 //   mapping_refinement_eval FLIGHT [FRAME ...]
 #include <cmath>
 #include <cstdio>
@@ -52,9 +53,11 @@ int main(int argc, char** argv) {
     const pavemap::FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray);
     std::printf("frame %d\n", index);
     Report("sgbm", stereo.disparity, truth);
+    // The refinement is off by default (radius 0); measure it switched on.
+    pavemap::DisparityRefinementOptions refinement;
+    refinement.radius = 3;
     const cv::Mat refined = pavemap::RefineDisparity(frame.left_gray, frame.right_gray,
-                                                     stereo.disparity,
-                                                     pavemap::DisparityRefinementOptions{});
+                                                     stereo.disparity, refinement);
     Report("refined", refined, truth);
   }
   return 0;
