@@ -14,7 +14,7 @@ void AddReconstructCommand(CLI::App* app) {
   auto config_args = std::make_shared<ConfigArgs>();
   auto from = std::make_shared<std::string>();
   command->add_option("flight", options->flight_dir, "Flight directory")->required();
-  command->add_option("-o,--output", options->output_dir, "Output directory")->required();
+  command->add_option("-o,--output", options->output_dir, "Output directory (required)");
   command->add_option("--method", options->method,
                       "Label of this run in the evaluation tables (the batch's ablation: lambda0)");
   command->add_option("--name", options->flight_name,

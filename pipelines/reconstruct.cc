@@ -150,6 +150,11 @@ class StageRunner {
 
 void ReconstructOptions::Check() const {
   if (flight_dir.empty()) throw InputError("reconstruct: the flight directory is required");
+  // A wrong flight path is the most common mistake: name it before anything else.
+  if (!std::filesystem::is_directory(flight_dir)) {
+    ThrowInputError(flight_dir, std::filesystem::exists(flight_dir) ? "is not a directory"
+                                                                    : "no such flight directory");
+  }
   if (output_dir.empty()) throw InputError("reconstruct: the output directory (-o) is required");
   if (method.empty()) throw InputError("reconstruct: --method must not be empty");
   if (num_threads < 0) throw InputError("reconstruct: --threads must be >= 0");

@@ -11,9 +11,8 @@ build_dir="${PAVEMAP_BUILD_DIR:-$root/build}"
 duration="${DEMO_DURATION_S:-10}"
 
 if [ "${DEMO_SKIP_INSTALL:-0}" != 1 ]; then "$root/scripts/install_deps.sh"; fi
-if [ ! -x "$build_dir/pipelines/pavemap" ]; then
-  PAVEMAP_BUILD_DIR="$build_dir" "$root/scripts/build.sh"
-fi
+# Always (re)build: incremental when up to date, and never a stale binary.
+PAVEMAP_BUILD_DIR="$build_dir" "$root/scripts/build.sh"
 pavemap="$build_dir/pipelines/pavemap"
 
 start=$(date +%s)

@@ -115,6 +115,12 @@ TEST_F(CliTest, ReconstructOfAMissingDirectoryIsOneLineNamingThePath) {
   EXPECT_EQ(result.output, "pavemap: error: /no/such/dir: no such flight directory\n");
 }
 
+TEST_F(CliTest, ReconstructOfAMissingDirectoryWithoutOutputNamesThePath) {
+  const Result result = RunPavemap("reconstruct /no/such/dir");
+  EXPECT_EQ(result.exit_code, kInputErrorExit);
+  EXPECT_EQ(result.output, "pavemap: error: /no/such/dir: no such flight directory\n");
+}
+
 TEST_F(CliTest, ReconstructOfABadCalibrationNamesTheFileAndField) {
   TempDir dir;
   testing::WritePavemapFlight(dir.File("f"), {});
