@@ -194,6 +194,9 @@ void RoadSceneOptions::Check() const {
   }
   non_negative("cross_slope", cross_slope);
   if (std::abs(grade) > 0.1) throw std::invalid_argument("field 'grade': expected |grade| <= 0.1");
+  if (!(vertical_profile_scale >= 0.0 && vertical_profile_scale <= 5.0)) {
+    throw std::invalid_argument("field 'vertical_profile_scale': expected a value in [0, 5]");
+  }
   if (!(min_curve_radius_m >= 20.0)) {
     throw std::invalid_argument("field 'min_curve_radius_m': expected >= 20 m");
   }
@@ -224,6 +227,7 @@ nlohmann::ordered_json RoadSceneOptionsToJson(const RoadSceneOptions& options) {
   j["road_half_width_m"] = options.road_half_width_m;
   j["cross_slope"] = options.cross_slope;
   j["grade"] = options.grade;
+  j["vertical_profile_scale"] = options.vertical_profile_scale;
   j["min_curve_radius_m"] = options.min_curve_radius_m;
   j["kerb_height_m"] = options.kerb_height_m;
   j["kerb_fraction"] = options.kerb_fraction;
@@ -245,6 +249,7 @@ void RoadSceneOptionsFromJson(const nlohmann::json& json, const std::string& con
   reader.Read("road_half_width_m", &options->road_half_width_m);
   reader.Read("cross_slope", &options->cross_slope);
   reader.Read("grade", &options->grade);
+  reader.Read("vertical_profile_scale", &options->vertical_profile_scale);
   reader.Read("min_curve_radius_m", &options->min_curve_radius_m);
   reader.Read("kerb_height_m", &options->kerb_height_m);
   reader.Read("kerb_fraction", &options->kerb_fraction);
@@ -298,7 +303,7 @@ RoadScene::RoadScene(const RoadSceneOptions& options, uint64_t seed, double s_mi
   }
   lateral_offset_ = 0.0;
   lateral_offset_ = CentrelineY(0.0);
-  vertical_amplitude_ = rng.Uniform(0.3, 0.8);
+  vertical_amplitude_ = rng.Uniform(0.3, 0.8) * options_.vertical_profile_scale;
   vertical_wavenumber_ = kTwoPi / rng.Uniform(150.0, 300.0);
   vertical_phase_ = rng.Uniform(0.0, kTwoPi);
   vertical_offset_ = 0.0;

@@ -38,6 +38,10 @@ struct RoadSceneOptions {
   double cross_slope = 0.02;
   // Mean longitudinal grade, fraction.
   double grade = 0.015;
+  // Scale of the vertical curve on top of the grade (a sine of random amplitude 0.3–0.8 m and
+  // wavelength 150–300 m): 1 = as drawn, 0 = none (with cross_slope 0 the road is a plane).
+  // The random draws do not depend on it, so the rest of the world stays the same.
+  double vertical_profile_scale = 1.0;
   // Minimum curvature radius of the centreline (m); amplitudes are scaled to respect it.
   double min_curve_radius_m = 60.0;
   // Kerb step height (m) and fraction of the road length (right-hand side) that has a kerb.

@@ -172,6 +172,33 @@ TEST(SynthScene, CurvatureCamberAndKerb) {
   (void)edge;
 }
 
+TEST(SynthScene, VerticalProfileScaleZeroWithoutCamberGivesAPlane) {
+  RoadSceneOptions options;
+  options.cross_slope = 0.0;
+  const RoadScene curved(options, 5, 0.0, 400.0);
+  options.vertical_profile_scale = 0.0;
+  const RoadScene planar(options, 5, 0.0, 400.0);
+  double max_curved_second = 0.0;
+  for (double x = 0.0; x < 400.0; x += 1.0) {
+    // Same random world otherwise: the centreline does not change.
+    EXPECT_DOUBLE_EQ(planar.CentrelineY(x), curved.CentrelineY(x));
+    EXPECT_NEAR(planar.ProfileSlope(x), options.grade, 1e-12);
+    EXPECT_EQ(planar.ProfileSecond(x), 0.0);
+    max_curved_second = std::max(max_curved_second, std::abs(curved.ProfileSecond(x)));
+    // On the carriageway the base height is grade * (centreline parameter of the foot point).
+    const RoadCoordinates rc = planar.Coordinates(planar.EnuFromRoadCoordinates(x, 1.0).x(),
+                                                  planar.EnuFromRoadCoordinates(x, 1.0).y());
+    const RoadCoordinates rc0 = planar.Coordinates(planar.EnuFromRoadCoordinates(0.0, 1.0).x(),
+                                                   planar.EnuFromRoadCoordinates(0.0, 1.0).y());
+    EXPECT_NEAR(planar.BaseHeight(rc) - planar.BaseHeight(rc0), options.grade * (rc.foot_x - rc0.foot_x),
+                1e-6);
+  }
+  // The default world does curve vertically (amplitude 0.3-0.8 m over 150-300 m).
+  EXPECT_GT(max_curved_second, 1e-4);
+  options.vertical_profile_scale = -1.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+}
+
 TEST(SynthScene, RoadCoordinatesRoundTrip) {
   RoadScene scene(RoadSceneOptions{}, 11, 0.0, 300.0);
   for (double s = 0.0; s < 300.0; s += 17.3) {
