@@ -9,6 +9,7 @@
 //   argument), with CLI11's message.
 
 #include <glog/logging.h>
+#include <malloc.h>
 
 #include <CLI/CLI.hpp>
 #include <iostream>
@@ -31,6 +32,13 @@ std::string OneLine(std::string text) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Per-frame work allocates and frees the same few-MiB image buffers every frame. With glibc's
+  // defaults those come from fresh mmap'd or trimmed-and-regrown pages each time, and the page
+  // faults cost a third of the vo stage's CPU (results/vo_speed.md). Keep freed memory for
+  // reuse instead: buffers up to 32 MiB come from the heap, and free memory is handed back to
+  // the OS only beyond 256 MiB (peak RSS is unchanged: it is the same memory, kept).
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   google::InitGoogleLogging(argv[0]);
   FLAGS_logtostderr = true;
   FLAGS_colorlogtostderr = false;

@@ -236,8 +236,10 @@ void RunReconstruct(const ReconstructOptions& options) {
        "vo/" + std::string(kVoReportFileName)},
       [&] {
         const StereoMatcher matcher(reader.rig(), config.stereo);
-        std::vector<double> ground_ms;
-        int num_valid_normals = 0;
+        // RunVo computes the ground normals of the next frames on its prefetch threads while
+        // it tracks the current one; each call writes only its own frame's slots.
+        std::vector<double> ground_ms(reader.num_frames(), -1.0);
+        std::vector<char> normal_valid(reader.num_frames(), 0);
         VoRunOptions run;
         run.flight_dir = options.flight_dir;
         run.output_dir = vo_dir;
@@ -247,12 +249,18 @@ void RunReconstruct(const ReconstructOptions& options) {
             RunVo(run, [&](const StereoFrame& frame, VoFrameInput* input) {
               const Timer timer;
               const GroundPlane plane = matcher.ComputeGroundPlane(frame.left_gray, frame.right_gray);
-              ground_ms.push_back(timer.ElapsedMs());
               input->ground.normal_in_cam = plane.normal_in_cam;
               input->ground.distance_m = plane.distance_m;
               input->ground.valid = plane.valid;
-              if (plane.valid) ++num_valid_normals;
+              const size_t slot = static_cast<size_t>(input->frame_index);
+              if (slot < ground_ms.size()) {
+                ground_ms[slot] = timer.ElapsedMs();
+                normal_valid[slot] = plane.valid ? 1 : 0;
+              }
             });
+        const int num_valid_normals =
+            static_cast<int>(std::count(normal_valid.begin(), normal_valid.end(), 1));
+        ground_ms.erase(std::remove(ground_ms.begin(), ground_ms.end(), -1.0), ground_ms.end());
         const nlohmann::ordered_json vo_report =
             ReadOrderedJson(vo_dir + "/" + kVoReportFileName);
         std::vector<double> features_ms, tracking_ms, mapping_ms;

@@ -4,9 +4,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
-#include <vector>
+#include <opencv2/core/utility.hpp>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 #include "ba/sparse_map_io.h"
 #include "core/progress.h"
@@ -16,11 +23,137 @@
 #include "io/trajectory_io.h"
 
 namespace pavemap {
+namespace {
+
+// One frame as the VO receives it.
+struct PreparedFrame {
+  VoFrameInput input;
+  bool loaded = false;       // false: unreadable (skip policy), fed to the VO as a black frame
+  std::exception_ptr error;  // LoadFrame (strict policy) or the preprocessor threw
+};
+
+// Frame i as the VO receives it, from the result of FlightReader::LoadFrame: the preprocessor
+// has run on it. The same function serves the sequential and the prefetching paths, so both
+// feed the VO the same inputs.
+PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
+                          const StereoFrame& frame, const VoFramePreprocessor& preprocess,
+                          const cv::Mat& black) {
+  PreparedFrame prepared;
+  prepared.loaded = loaded;
+  VoFrameInput& input = prepared.input;
+  input.frame_index = reader.frames()[i].index;
+  input.timestamp_s = reader.frames()[i].timestamp_s;
+  if (loaded) {
+    input.left_gray = frame.left_gray;
+    input.right_gray = frame.right_gray;
+    if (preprocess) preprocess(frame, &input);
+  } else {
+    // A frame that could not be read is an untracked frame: the VO records it in a gap and
+    // bridges it like a blacked-out frame.
+    input.left_gray = black;
+    input.right_gray = black;
+  }
+  return prepared;
+}
+
+// Loads and preprocesses frames 0 .. num_frames-1 on worker threads, at most `window` frames
+// ahead of the consumer, which takes them strictly in order. LoadFrame is called in frame
+// order (one at a time: FlightReader records warnings), so its warnings come out in the same
+// order as in a sequential run; the preprocessing of several frames overlaps. An exception is
+// handed to the consumer with the frame that raised it, so the frames before it are tracked
+// exactly as in a sequential run.
+class FramePrefetcher {
+ public:
+  FramePrefetcher(FlightReader* reader, int num_frames, const VoFramePreprocessor& preprocess,
+                  const cv::Mat& black, int num_threads)
+      : reader_(reader),
+        num_frames_(num_frames),
+        preprocess_(preprocess),
+        black_(black),
+        window_(2 * num_threads + 2) {
+    for (int t = 0; t < num_threads; ++t) threads_.emplace_back([this] { Work(); });
+  }
+
+  ~FramePrefetcher() {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    space_.notify_all();
+    for (std::thread& thread : threads_) thread.join();
+  }
+
+  FramePrefetcher(const FramePrefetcher&) = delete;
+  FramePrefetcher& operator=(const FramePrefetcher&) = delete;
+
+  // Blocks until frame i (the next one in order) is ready.
+  PreparedFrame Take(int i) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    ready_.wait(lock, [&] { return done_.count(i) > 0; });
+    PreparedFrame frame = std::move(done_[i]);
+    done_.erase(i);
+    consumed_ = i + 1;
+    lock.unlock();
+    space_.notify_all();
+    return frame;
+  }
+
+ private:
+  void Work() {
+    for (;;) {
+      // Claiming and loading happen under load_mutex_, so frames are loaded in order.
+      std::unique_lock<std::mutex> load(load_mutex_);
+      int i = 0;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        space_.wait(lock, [&] {
+          return stop_ || next_ >= num_frames_ || next_ < consumed_ + window_;
+        });
+        if (stop_ || next_ >= num_frames_) return;
+        i = next_++;
+      }
+      PreparedFrame frame;
+      try {
+        StereoFrame loaded_frame;
+        const bool loaded = reader_->LoadFrame(i, &loaded_frame);
+        load.unlock();
+        frame = FinishFrame(*reader_, i, loaded, loaded_frame, preprocess_, black_);
+      } catch (...) {
+        frame.error = std::current_exception();
+      }
+      {
+        const std::lock_guard<std::mutex> lock(mutex_);
+        done_[i] = std::move(frame);
+      }
+      ready_.notify_all();
+    }
+  }
+
+  FlightReader* reader_;
+  const int num_frames_;
+  const VoFramePreprocessor& preprocess_;
+  const cv::Mat black_;
+  const int window_;
+  std::mutex load_mutex_;
+  std::mutex mutex_;  // guards the members below
+  std::condition_variable ready_;  // a frame was added to done_
+  std::condition_variable space_;  // the consumer took a frame, or stop_
+  std::map<int, PreparedFrame> done_;
+  int next_ = 0;      // next frame to claim
+  int consumed_ = 0;  // frames taken by the consumer
+  bool stop_ = false;
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace
 
 void VoRunOptions::Check() const {
   if (flight_dir.empty()) throw std::invalid_argument("field 'flight_dir': expected a directory");
   if (output_dir.empty()) throw std::invalid_argument("field 'output_dir': expected a directory");
   if (max_frames < 0) throw std::invalid_argument("field 'max_frames': expected >= 0");
+  if (prefetch_threads < -1) {
+    throw std::invalid_argument("field 'prefetch_threads': expected -1 (none), 0 (auto) or > 0");
+  }
   input.Check();
   vo.Check();
 }
@@ -41,25 +174,29 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   StereoOdometry odometry(reader.rig(), options.vo);
   ProgressReporter progress("vo", summary.num_frames);
   const cv::Mat black(reader.rig().height, reader.rig().width, CV_8UC1, cv::Scalar(0));
-  for (int i = 0; i < summary.num_frames; ++i) {
-    StereoFrame frame;
-    VoFrameInput input;
-    input.frame_index = reader.frames()[i].index;
-    input.timestamp_s = reader.frames()[i].timestamp_s;
-    if (reader.LoadFrame(i, &frame)) {
-      ++summary.num_loaded;
-      input.left_gray = frame.left_gray;
-      input.right_gray = frame.right_gray;
-      if (preprocess) preprocess(frame, &input);
-    } else {
-      // A frame that could not be read is an untracked frame: the VO records it in a gap and
-      // bridges it like a blacked-out frame.
-      input.left_gray = black;
-      input.right_gray = black;
+  int num_prefetch = options.prefetch_threads;
+  if (num_prefetch == 0) num_prefetch = cv::getNumThreads() > 1 ? cv::getNumThreads() : -1;
+  {
+    std::unique_ptr<FramePrefetcher> prefetcher;
+    if (num_prefetch > 0 && summary.num_frames > 1) {
+      prefetcher = std::make_unique<FramePrefetcher>(&reader, summary.num_frames, preprocess,
+                                                     black, num_prefetch);
     }
-    odometry.Track(input);
-    if (options.verbose) progress.Update(i + 1);
-  }
+    for (int i = 0; i < summary.num_frames; ++i) {
+      PreparedFrame frame;
+      if (prefetcher) {
+        frame = prefetcher->Take(i);
+      } else {
+        StereoFrame loaded_frame;
+        const bool loaded = reader.LoadFrame(i, &loaded_frame);
+        frame = FinishFrame(reader, i, loaded, loaded_frame, preprocess, black);
+      }
+      if (frame.error) std::rethrow_exception(frame.error);  // ~FramePrefetcher joins first
+      if (frame.loaded) ++summary.num_loaded;
+      odometry.Track(frame.input);
+      if (options.verbose) progress.Update(i + 1);
+    }
+  }  // the prefetch threads are joined here, before the reader's warnings are read
   if (options.verbose) progress.Finish();
 
   const SparseMap& map = odometry.map();

@@ -35,13 +35,22 @@ struct VoRunOptions {
   int max_frames = 0;
   // Log progress through glog.
   bool verbose = true;
+  // Threads that load frames and run the preprocessor AHEAD of the tracking thread (the frames
+  // k+1, k+2, ... are decoded and get their ground normal while frame k is tracked). 0 = one
+  // per OpenCV thread (cv::getNumThreads()) when that is above 1, else none; 1+ = that many;
+  // -1 = none (load, preprocess and track one frame after the other). The VO consumes the
+  // frames strictly in order and the preprocessor is a function of the frame alone, so the
+  // outputs are byte-identical whatever this is.
+  int prefetch_threads = 0;
 
   // Throws std::invalid_argument naming the field.
   void Check() const;
 };
 
 // Fills input->disparity and input->ground from the loaded frame (input->left_gray and
-// right_gray are already set). May leave them empty/invalid.
+// right_gray are already set). May leave them empty/invalid. With prefetch threads it is
+// called from those threads, for several frames at once: it must be thread-safe and must not
+// depend on the order of the calls (input->frame_index says which frame it is).
 using VoFramePreprocessor = std::function<void(const StereoFrame& frame, VoFrameInput* input)>;
 
 struct VoRunSummary {

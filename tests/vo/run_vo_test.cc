@@ -2,12 +2,16 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+#include <thread>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "ba/sparse_map_io.h"
+#include "core/error.h"
 #include "features/textured_plane_world.h"
 #include "io/json_file.h"
 #include "io/trajectory_io.h"
@@ -85,6 +89,73 @@ TEST(RunVoTest, DroppedAndCorruptFramesCompleteWithGapsAndFiles) {
   EXPECT_EQ(report["summary"]["dropped_frames"][0]["after_frame"], 4);
   EXPECT_EQ(report["summary"]["dropped_frames"][0]["missing_frames"], 2);
   EXPECT_EQ(report["report"]["frames"].size(), 14u);
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+// Prefetch threads preprocess frames out of order (here the even frames are made slow, so
+// later frames finish first); the VO must still see them in order and write the same bytes.
+TEST(RunVoTest, PrefetchThreadsGiveByteIdenticalOutputs) {
+  testing::TempDir temp;
+  StereoRig rig;
+  const std::vector<Rigid3d> poses = testing::MakeStraightFlight(16, 3.0, 2.0, 30.0, 23);
+  const std::string flight = temp.File("flight");
+  WriteFlight(flight, poses, rig);
+  const auto preprocess = [&](const StereoFrame& frame, VoFrameInput* input) {
+    if (frame.index % 2 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    input->ground.valid = true;
+    input->ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(
+        poses[frame.index < 5 ? frame.index : frame.index + 2]);
+  };
+  std::vector<std::string> maps, trajectories, gaps, warnings;
+  for (const int threads : {-1, 1, 3}) {
+    VoRunOptions options;
+    options.flight_dir = flight;
+    options.output_dir = temp.File("out" + std::to_string(threads));
+    options.verbose = false;
+    options.prefetch_threads = threads;
+    const VoRunSummary summary = RunVo(options, preprocess);
+    EXPECT_EQ(summary.num_loaded, 13) << threads;
+    maps.push_back(ReadBytes(options.output_dir + "/" + kSparseMapFileName));
+    trajectories.push_back(ReadBytes(options.output_dir + "/trajectory.tum"));
+    const nlohmann::json report = ReadJsonFile(options.output_dir + "/" + kVoReportFileName);
+    gaps.push_back(report["report"]["gaps"].dump());
+    warnings.push_back(report["summary"]["input_warnings"].dump());
+  }
+  ASSERT_FALSE(maps[0].empty());
+  for (size_t k = 1; k < maps.size(); ++k) {
+    EXPECT_EQ(maps[k], maps[0]) << k;
+    EXPECT_EQ(trajectories[k], trajectories[0]) << k;
+    EXPECT_EQ(gaps[k], gaps[0]) << k;
+    EXPECT_EQ(warnings[k], warnings[0]) << k;
+  }
+}
+
+// Under the strict policy the corrupt frame stops the run with its InputError, also when
+// the frame was loaded by a prefetch thread (no hang, no lost exception).
+TEST(RunVoTest, PrefetchedFrameErrorReachesTheCaller) {
+  testing::TempDir temp;
+  StereoRig rig;
+  const std::vector<Rigid3d> poses = testing::MakeStraightFlight(16, 3.0, 2.0, 30.0, 23);
+  const std::string flight = temp.File("flight");
+  WriteFlight(flight, poses, rig);
+  VoRunOptions options;
+  options.flight_dir = flight;
+  options.output_dir = temp.File("out");
+  options.verbose = false;
+  options.input.bad_frame_policy = BadInputPolicy::kStrict;
+  options.prefetch_threads = 2;
+  try {
+    RunVo(options, nullptr);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("000010.png"), std::string::npos) << error.what();
+  }
 }
 
 }  // namespace
