@@ -72,6 +72,13 @@ void DamageOptions::Check() const {
   Require(min_area_m2 >= 0.0, "damage", "min_area_m2", ">= 0", min_area_m2);
   Require(min_observations >= 1, "damage", "min_observations", ">= 1", min_observations);
   Require(max_depth_radius_m >= 0.0, "damage", "max_depth_radius_m", ">= 0", max_depth_radius_m);
+  Require(border_margin_m >= 0.0, "damage", "border_margin_m", ">= 0", border_margin_m);
+  Require(enclosure_reach_m >= 0.0, "damage", "enclosure_reach_m", ">= 0", enclosure_reach_m);
+  Require(noise_block_m > 0.0, "damage", "noise_block_m", "> 0", noise_block_m);
+  Require(min_mean_depth_sigmas >= 0.0, "damage", "min_mean_depth_sigmas", ">= 0",
+          min_mean_depth_sigmas);
+  Require(min_max_depth_sigmas >= 0.0, "damage", "min_max_depth_sigmas", ">= 0",
+          min_max_depth_sigmas);
 }
 
 void DisparityRefinementOptions::Check() const {
@@ -138,6 +145,11 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
   damage["min_area_m2"] = d.min_area_m2;
   damage["min_observations"] = d.min_observations;
   damage["max_depth_radius_m"] = d.max_depth_radius_m;
+  damage["border_margin_m"] = d.border_margin_m;
+  damage["enclosure_reach_m"] = d.enclosure_reach_m;
+  damage["noise_block_m"] = d.noise_block_m;
+  damage["min_mean_depth_sigmas"] = d.min_mean_depth_sigmas;
+  damage["min_max_depth_sigmas"] = d.min_max_depth_sigmas;
 
   nlohmann::ordered_json refinement;
   refinement["radius"] = options.refinement.radius;
@@ -214,6 +226,11 @@ void MappingOptionsFromJson(const nlohmann::json& json, const std::string& conte
     r.Read("min_area_m2", &d.min_area_m2);
     r.Read("min_observations", &d.min_observations);
     r.Read("max_depth_radius_m", &d.max_depth_radius_m);
+    r.Read("border_margin_m", &d.border_margin_m);
+    r.Read("enclosure_reach_m", &d.enclosure_reach_m);
+    r.Read("noise_block_m", &d.noise_block_m);
+    r.Read("min_mean_depth_sigmas", &d.min_mean_depth_sigmas);
+    r.Read("min_max_depth_sigmas", &d.min_max_depth_sigmas);
     r.Finish();
   }
   reader.Finish();

@@ -102,6 +102,24 @@ struct DamageOptions {
   // A candidate's max depth is the deepest of its cells' depths averaged over a disc of this
   // radius (metres): the maximum of raw noisy cells would overstate it by ~2 sigma.
   double max_depth_radius_m = 0.05;
+  // Enclosure: a cell is evidence only when, in each of 8 directions, the map has a point
+  // between border_margin_m and border_margin_m + enclosure_reach_m from it (metres;
+  // border_margin_m = 0: off). The map's outer rim is biased low (one-sided depth errors, a
+  // one-sided surface fit) and the strip's edge is not a depression surrounded by road; the
+  // reach (more than the widest pothole) lets rays cross a pothole's own unmapped (shadowed)
+  // floor. A region needs min_area_m2 of such cells.
+  double border_margin_m = 0.15;
+  double enclosure_reach_m = 1.0;
+  // Significance: the local height noise sigma is estimated per square block of this edge
+  // (metres) from the heights ABOVE the road (1.4826 x their median over the 3 x 3 blocks
+  // around a region), which damage cannot inflate ...
+  double noise_block_m = 0.5;
+  // ... and a region is a candidate only when its mean depth is at least this many sigma ...
+  double min_mean_depth_sigmas = 3.5;
+  // ... and its max depth at least this many (stereo errors are correlated over ~10-20 cm,
+  // so a noise blob can be as large as a small pothole: depth relative to the noise, not
+  // area, separates them; see docs/mapping.md for the measured margins).
+  double min_max_depth_sigmas = 4.5;
 
   void Check() const;
 };

@@ -3,9 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "geo/enu.h"
+#include "mapping/surface_fit.h"
 #include "support/test_support.h"
+#include "synthetic_road.h"
 
 namespace pavemap {
 namespace {
@@ -84,6 +88,151 @@ TEST(DamageTest, TwoSeparateDepressionsAreTwoCandidatesInAStableOrder) {
   EXPECT_NEAR(candidates[1].max_depth_m, 0.03, 1e-6);
 }
 
+// A fused map as the detector sees it, made the hard way: a 6 m x 4 m strip on a 2 cm grid
+// (camber, a 12 cm kerb along y = -1.4 m with a raised verge behind it), stereo-like height
+// noise that is correlated over ~10 cm (white noise blurred, sigma_m after blurring), the
+// strip's outer rim biased low (the one-sided depth errors at the edge of the mapped area),
+// heights above the road from the robust surface fit and the smoothing of the map, and the
+// given potholes.
+std::vector<MapPoint> NoisyStripMap(const std::vector<testing::SyntheticPothole>& potholes,
+                                    double sigma_m, unsigned seed) {
+  constexpr double kCell = 0.02, kX0 = 0.0, kY0 = -2.0;
+  constexpr int kNx = 300, kNy = 200;
+  constexpr double kKerbY = -1.4, kKerbHeight = 0.12;
+  constexpr double kRimWidth = 0.08, kRimBias = -0.03;
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> white(0.f, 1.f);
+  cv::Mat noise(kNy, kNx, CV_32F);
+  for (int v = 0; v < kNy; ++v) {
+    for (int u = 0; u < kNx; ++u) noise.at<float>(v, u) = white(rng);
+  }
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REFLECT);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(noise, mean, stddev);
+  noise = (noise - mean[0]) * (sigma_m / stddev[0]);
+
+  testing::SyntheticRoad road;
+  road.potholes = potholes;
+  std::vector<Eigen::Vector3d> xyh;
+  for (int v = 0; v < kNy; ++v) {
+    for (int u = 0; u < kNx; ++u) {
+      const double x = kX0 + (u + 0.5) * kCell, y = kY0 + (v + 0.5) * kCell;
+      double h = road.Height(x, y) + noise.at<float>(v, u);
+      if (y < kKerbY) h += kKerbHeight;
+      const double to_rim = std::min({x - kX0, kX0 + kNx * kCell - x, y - kY0, kY0 + kNy * kCell - y});
+      if (to_rim < kRimWidth) h += kRimBias * (1.0 - to_rim / kRimWidth);
+      xyh.emplace_back(x, y, h);
+    }
+  }
+  const SurfaceFitOptions fit;  // the map's defaults: quadratic, 2 m windows, 8 cm smoothing
+  std::vector<float> raw;
+  std::vector<Eigen::Vector3f> normals;
+  HeightsAboveRoad(xyh, static_cast<int>(xyh.size()), fit, &raw, &normals);
+  std::vector<float> smoothed;
+  SmoothHeights(xyh, raw, std::vector<float>(raw.size(), 1.f), static_cast<int>(xyh.size()),
+                fit.smoothing_radius_m, fit.step_threshold_m, &smoothed);
+  std::vector<MapPoint> points;
+  for (size_t i = 0; i < xyh.size(); ++i) {
+    if (!std::isfinite(smoothed[i])) continue;
+    MapPoint p;
+    p.position_in_map = xyh[i];
+    p.height_m = smoothed[i];
+    p.observations = 8;
+    points.push_back(p);
+  }
+  return points;
+}
+
+DamageOptions WithoutEnclosureAndSignificance() {
+  DamageOptions options;
+  options.border_margin_m = 0.0;
+  options.min_mean_depth_sigmas = 0.0;
+  options.min_max_depth_sigmas = 0.0;
+  return options;
+}
+
+TEST(DamageTest, NoiseKerbAndMapBorderGiveNoCandidateButPotholesAreFound) {
+  // Without the enclosure and significance tests the noisy strip has false candidates (so
+  // this scene does exercise them) ...
+  const std::vector<MapPoint> intact = NoisyStripMap({}, 0.010, 7);
+  DamageDetector plain(WithoutEnclosureAndSignificance(), Eigen::Matrix3d::Identity());
+  plain.Consume(intact);
+  EXPECT_GE(plain.Candidates().size(), 10u);
+  // ... with them, none.
+  DamageDetector detector(DamageOptions{}, Eigen::Matrix3d::Identity());
+  detector.Consume(intact);
+  DamageStats stats;
+  EXPECT_TRUE(detector.Candidates(&stats).empty());
+  EXPECT_GT(stats.rejected_border, 0);
+  EXPECT_GT(stats.rejected_noise, 0);
+  // The noise estimate: the 10 mm of the blurred noise, reduced by the map's smoothing.
+  const double sigma = detector.NoiseSigma(Eigen::Vector2d(3.0, 0.0));
+  EXPECT_GT(sigma, 0.004);
+  EXPECT_LT(sigma, 0.009);
+
+  // A 3 cm and a 6 cm pothole in 6 mm noise (a 3-4 m flight): exactly these two, with
+  // their depths.
+  const std::vector<testing::SyntheticPothole> potholes = {
+      {Eigen::Vector2d(1.5, 0.5), 0.18, 0.14, 0.03}, {Eigen::Vector2d(4.2, -0.6), 0.3, 0.22, 0.06}};
+  DamageDetector damaged(DamageOptions{}, Eigen::Matrix3d::Identity());
+  damaged.Consume(NoisyStripMap(potholes, 0.006, 7));
+  const std::vector<DamageCandidate> candidates = damaged.Candidates();
+  ASSERT_EQ(candidates.size(), 2u);
+  for (const testing::SyntheticPothole& pothole : potholes) {
+    int matched = 0;
+    for (const DamageCandidate& c : candidates) {
+      if ((c.centre_in_map.head<2>() - pothole.centre).norm() > 0.1) continue;
+      ++matched;
+      EXPECT_NEAR(c.max_depth_m, pothole.depth_m, 0.01);
+      EXPECT_GE(c.significance, DamageOptions{}.min_mean_depth_sigmas);
+      EXPECT_GT(c.area_m2, 0.3 * pothole.Area());
+      EXPECT_LT(c.area_m2, 1.3 * pothole.Area());
+    }
+    EXPECT_EQ(matched, 1) << "pothole at " << pothole.centre.transpose();
+  }
+}
+
+TEST(DamageTest, ShallowDepressionInStrongNoiseIsNotSignificant) {
+  // The same 3 cm pothole is found in 6 mm noise but not in 15 mm noise (a 7 m flight): the
+  // threshold follows the local noise instead of producing a field of noise candidates.
+  const std::vector<testing::SyntheticPothole> pothole = {{Eigen::Vector2d(3.0, 0.5), 0.18, 0.14, 0.03}};
+  DamageDetector quiet(DamageOptions{}, Eigen::Matrix3d::Identity());
+  quiet.Consume(NoisyStripMap(pothole, 0.006, 11));
+  EXPECT_EQ(quiet.Candidates().size(), 1u);
+  DamageDetector noisy(DamageOptions{}, Eigen::Matrix3d::Identity());
+  noisy.Consume(NoisyStripMap(pothole, 0.015, 11));
+  DamageStats stats;
+  EXPECT_TRUE(noisy.Candidates(&stats).empty());
+  EXPECT_GT(stats.regions, 5);  // the noise does make depressed regions
+}
+
+TEST(DamageTest, RegionAtTheMapEdgeIsNotEnclosed) {
+  // A depression cut by the edge of the mapped area (only its inner half is mapped) is not a
+  // candidate; the same depression 0.5 m inside is.
+  auto patch = [](double centre_x) {
+    std::vector<MapPoint> points = PatchWithDepression(0.0, 0, 0, 0, 0);
+    std::vector<MapPoint> kept;
+    for (MapPoint& p : points) {
+      const double dx = p.position_in_map.x() - centre_x, dy = p.position_in_map.y() - 1.0;
+      if (dx * dx + dy * dy < 0.15 * 0.15) {
+        p.height_m = -0.04f;
+        p.position_in_map.z() = -0.04;
+      }
+      if (p.position_in_map.x() < 1.6) kept.push_back(p);  // the map ends at x = 1.6 m
+    }
+    return kept;
+  };
+  DamageDetector at_edge(DamageOptions{}, Eigen::Matrix3d::Identity());
+  at_edge.Consume(patch(1.6));
+  DamageStats stats;
+  EXPECT_TRUE(at_edge.Candidates(&stats).empty());
+  EXPECT_EQ(stats.rejected_border, 1);
+  DamageDetector inside(DamageOptions{}, Eigen::Matrix3d::Identity());
+  inside.Consume(patch(1.0));
+  EXPECT_EQ(inside.Candidates().size(), 1u);
+}
+
+
 TEST(DamageTest, CsvAndGeoJsonCarryTheCandidates) {
   DamageDetector detector(DamageOptions{}, Eigen::Matrix3d::Identity());
   detector.Consume(PatchWithDepression(0.04, 0.5, 0.9, 0.6, 0.8));
@@ -97,7 +246,7 @@ TEST(DamageTest, CsvAndGeoJsonCarryTheCandidates) {
   const std::string csv = testing::ReadTextFile(dir.File("damage.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "id,centre_latitude_deg,centre_longitude_deg,centre_x_m,centre_y_m,centre_z_m,area_m2,"
-            "max_depth_m,mean_depth_m,num_points,polygon_wkt");
+            "max_depth_m,mean_depth_m,num_points,noise_sigma_m,significance,polygon_wkt");
   EXPECT_NE(csv.find("\n1,22.3364"), std::string::npos) << csv;
   EXPECT_NE(csv.find("POLYGON((114.2655"), std::string::npos) << csv;
 

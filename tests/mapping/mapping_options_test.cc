@@ -49,6 +49,12 @@ TEST(MappingOptionsTest, CheckRejectsOutOfRangeValues) {
   options = MappingOptions{};
   options.fusion.voxel_size_m = 0.0;
   EXPECT_THROW(options.Check(), std::invalid_argument);
+  options = MappingOptions{};
+  options.damage.noise_block_m = 0.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options = MappingOptions{};
+  options.damage.min_mean_depth_sigmas = -1.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
 }
 
 }  // namespace

@@ -43,6 +43,11 @@ MappingOptions SinglePairOptions() {
   options.damage.min_area_m2 = 0.0005;
   options.damage.min_observations = 1;
   options.damage.max_depth_radius_m = 0.01;
+  // The pothole runs out of the image at its lower edge (rows 400-520 of 520), so it cannot
+  // be enclosed by mapped road: enclosure off. Noise blocks of 10 cm for the ~0.9 m x 0.45 m
+  // footprint (the defaults are for flights).
+  options.damage.border_margin_m = 0.0;
+  options.damage.noise_block_m = 0.1;
   return options;
 }
 
@@ -103,6 +108,9 @@ TEST(RealPavementMapTest, SinglePairCloudIsExportedAndItsPotholeFound) {
     if (pothole_in_image.contains(pixel)) {
       ++inside;
       deepest = std::max(deepest, c.max_depth_m);
+      // Close range: the local noise of the map is mm-level, the pothole far above it.
+      EXPECT_LT(c.noise_sigma_m, 0.004);
+      EXPECT_GT(c.significance, 5.0);
     }
   }
   EXPECT_GE(inside, 1) << candidates.size() << " candidates, none in the marked pothole";
