@@ -1,58 +1,162 @@
 #!/usr/bin/env bash
-# Measures the dense map (issue 7) and writes results/mapping.md:
-#  1. renders a synthetic flight (pavemap synth, demo preset, photo textures), fuses it with
-#     the ground-truth poses (fusion alone, no VO/BA error), scores it against
-#     groundtruth/surface.ply and damage.json (benchmarks/mapping/evaluate_map.py);
-#  2. SGBM disparity error vs the true disparity, with and without the photometric refinement;
-#  3. the real-pavement single-pair test (pothole found).
-# Usage: scripts/benchmark_mapping.sh [BUILD_DIR] [DURATION_S]
+# Measures the dense map and its damage candidates (issue 7) on benchmark flights and writes
+# results/mapping.md. For each flight (its first SECONDS seconds):
+#  1. fusion alone: `pavemap fuse` with the ground-truth poses (keyframes every 0.3 m);
+#  2. what users get: `pavemap vo` + `pavemap ba`, then `pavemap fuse` on the BA keyframes;
+#     the map is put in the truth's ENU frame by an SE(3) fit of the BA keyframes to the true
+#     poses (tests/mapping/align_to_truth.py) instead of the GPS fit `reconstruct` uses, whose
+#     ~1 m GPS error would hide the map's own shape errors (the map differs from the
+#     GPS-aligned one of `reconstruct` by that rigid motion only);
+#  3. scores: benchmarks/mapping/evaluate_map.py (cloud-to-surface, completeness, density)
+#     and tests/mapping/score_damage.py (potholes, false candidates with their causes).
+# Then the real-pavement single-pair test.
+#
+# Usage: scripts/benchmark_mapping.sh [BUILD_DIR] [SECONDS] [FLIGHT_DIR...]
+#   default flights: $MAPPING_BENCH_DIR (/work/flights/bench) h2.5, h3 and h4 flights and the
+#   240-frame h5.5 and h7 copies in $MAPPING_SHORT_DIR (/tmp/vo_flights/bench).
+# Long CPU job: run it under nice; one at a time.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build-mapping}"
-duration="${2:-8}"
-work="$(mktemp -d /tmp/pavemap_mapping_bench.XXXXXX)"
-trap 'rm -rf "$work"' EXIT
+seconds="${2:-30}"
+shift $(( $# > 2 ? 2 : $# ))
+bench="${MAPPING_BENCH_DIR:-/work/flights/bench}"
+short="${MAPPING_SHORT_DIR:-/tmp/vo_flights/bench}"
+if [ $# -gt 0 ]; then
+  flights=("$@")
+else
+  flights=("$bench/bench_h2.5_v1.5_s11" "$bench/bench_h3_v2_s12" "$bench/bench_h4_v3_outliers_s13"
+           "$short/bench_h5.5_v3.5_s14" "$short/bench_h7_v2.5_s15")
+fi
+work="${MAPPING_WORK_DIR:-$(mktemp -d /tmp/pavemap_mapping_bench.XXXXXX)}"
+mkdir -p "$work"
 pavemap="$build/pipelines/pavemap"
 python=/usr/bin/python3
 cd "$root"
+start_load="$(cut -d' ' -f1-3 /proc/loadavg)"
 
-"$pavemap" synth -o "$work/flight" --preset demo --duration-s "$duration" \
-  --texture-dir ../shared/data/textures > "$work/synth.log" 2>&1
-/usr/bin/time -v "$pavemap" fuse "$work/out" --flight "$work/flight" \
-  --poses "$work/flight/groundtruth/poses.tum" --poses-frame enu \
-  > "$work/fuse.json" 2> "$work/fuse.log"
-$python benchmarks/mapping/evaluate_map.py "$work/out" "$work/flight" --json "$work/eval.json" > /dev/null
-"$build/benchmarks/mapping/mapping_refinement_eval" "$work/flight" 0 100 200 2>/dev/null > "$work/refine.txt"
+# A flight limited to its first $seconds seconds: symlinks to the images and ground truth,
+# truncated frames.csv and gps.csv (the bench flights are read-only).
+make_view() {
+  local flight="$1" view="$2"
+  rm -rf "$view"
+  mkdir -p "$view/groundtruth"
+  ln -s "$(realpath "$flight/left")" "$view/left"
+  ln -s "$(realpath "$flight/right")" "$view/right"
+  cp "$flight/calibration.json" "$view/"
+  for f in "$flight"/groundtruth/*; do ln -s "$(realpath "$f")" "$view/groundtruth/"; done
+  awk -F, -v t="$seconds" 'NR == 1 || $1 + 0 < t' "$flight/frames.csv" > "$view/frames.csv"
+  if [ -f "$flight/gps.csv" ]; then
+    awk -F, -v t="$seconds" 'NR == 1 || $1 + 0 < t' "$flight/gps.csv" > "$view/gps.csv"
+  fi
+}
+
+score() {
+  local out="$1" view="$2"
+  $python benchmarks/mapping/evaluate_map.py "$out" "$view" --json "$out/eval.json" > /dev/null
+  $python tests/mapping/score_damage.py "$out" "$view" --table --json "$out/damage_score.json" \
+    > "$out/damage_table.txt"
+}
+
+for flight in "${flights[@]}"; do
+  name="$(basename "$flight")"
+  echo "== $name" >&2
+  view="$work/$name/flight"
+  make_view "$flight" "$view"
+  # 1. ground-truth poses
+  gt="$work/$name/gt"
+  /usr/bin/time -v "$pavemap" fuse "$gt" --flight "$view" --poses "$view/groundtruth/poses.tum" \
+    --poses-frame enu > "$work/$name/gt_fuse.json" 2> "$work/$name/gt_fuse.log"
+  score "$gt" "$view"
+  # 2. VO + full BA poses
+  rec="$work/$name/rec"
+  "$pavemap" vo "$view" -o "$rec" > /dev/null 2> "$work/$name/vo.log"
+  "$pavemap" ba "$rec" > /dev/null 2> "$work/$name/ba.log"
+  $python tests/mapping/align_to_truth.py "$rec/keyframes.tum" "$view/groundtruth/poses.tum" \
+    "$view/groundtruth/origin.json" "$rec/truth_from_world.json" > "$work/$name/align.json"
+  vb="$work/$name/vo_ba"
+  /usr/bin/time -v "$pavemap" fuse "$vb" --flight "$view" --map "$rec/map_ba.bin" \
+    --enu-from-world "$rec/truth_from_world.json" > "$work/$name/vb_fuse.json" 2> "$work/$name/vb_fuse.log"
+  score "$vb" "$view"
+done
 ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
+
+$python - "$work" "$seconds" "${flights[@]}" > "$work/tables.md" <<'EOF'
+import json, os, re, sys
+work, seconds, flights = sys.argv[1], sys.argv[2], sys.argv[3:]
+def load(p):
+    with open(p) as f:
+        return json.load(f)
+def rss(log):
+    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(log).read())
+    return int(m.group(1)) / 1024.0 if m else float("nan")
+print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | completeness | points/m² | potholes >3 cm detected | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+details = []
+for flight in flights:
+    name = os.path.basename(flight.rstrip("/"))
+    align = load(f"{work}/{name}/align.json")
+    for label, sub, fuse, log in (("ground truth", "gt", "gt_fuse.json", "gt_fuse.log"),
+                                  ("VO + BA", "vo_ba", "vb_fuse.json", "vb_fuse.log")):
+        out = f"{work}/{name}/{sub}"
+        e, d, f = load(f"{out}/eval.json"), load(f"{out}/damage_score.json"), load(f"{work}/{name}/{fuse}")
+        c = e["cloud_to_surface"]
+        deep = [p for p in d["potholes"] if p["in_map"] and p["true_depth_m"] > 0.03]
+        det = [p for p in deep if p["detected"]]
+        derr = max((abs(p["depth_error_m"]) for p in det), default=None)
+        aerr = ", ".join(f"{100 * p['area_error_rel']:+.0f} %" for p in det) or "—"
+        ate = f"{100 * align['ate_rms_m']:.1f}" if label != "ground truth" else "0"
+        print(f"| {name} | {label} | {f['num_keyframes']} | {align['path_length_m']:.0f} | {ate} | "
+              f"{100 * c['rms_m']:.2f} | {100 * c['mean_abs_m']:.2f} | {100 * c['p95_abs_m']:.2f} | "
+              f"{100 * c['bias_m']:+.2f} | {100 * e['completeness_2cm']:.1f} % | {e['density_points_per_m2']:.0f} | "
+              f"{len(det)}/{len(deep)} | {'—' if derr is None else f'{100 * derr:.2f}'} | {aerr} | "
+              f"{d['num_candidates']} | {d['false_candidates']} | {d['false_per_100m2']:.2f} | "
+              f"{f['fusion_ms_per_keyframe']:.0f} | {rss(f'{work}/{name}/{log}'):.0f} |")
+        rows = [f"{name}, {label}: mapped road {d['mapped_road_area_m2']:.1f} m², false by cause {d['false_by_cause']}"]
+        for p in d["potholes"]:
+            if not p["in_map"]:
+                continue
+            s = (f"  pothole {p['id']}: true depth {100 * p['true_depth_m']:.1f} cm, area {p['true_area_m2']:.3f} m²")
+            if p["detected"]:
+                s += (f" -> detected, depth {100 * p['depth_m']:.1f} cm ({100 * p['depth_error_m']:+.1f}), "
+                      f"area {p['area_m2']:.3f} m² ({100 * p['area_error_rel']:+.0f} %)")
+            else:
+                s += " -> not detected"
+            rows.append(s)
+        details.append("\n".join(rows))
+print()
+print("Per flight and pose source (potholes inside the map):")
+print()
+print("```")
+print("\n".join(details))
+print("```")
+EOF
 
 {
   echo "# mapping — measured"
   echo
-  echo "Produced by \`scripts/benchmark_mapping.sh $*\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
-  echo "commit $(git rev-parse --short=12 HEAD), $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)),"
-  echo "load average at the end: $(cut -d' ' -f1-3 /proc/loadavg) (timings are only indicative above 2)."
+  echo "Produced by \`scripts/benchmark_mapping.sh $build $seconds\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
+  echo "commit $(git rev-parse --short=12 HEAD) (working tree: $(git status --porcelain src/mapping pipelines | wc -l) modified files in src/mapping + pipelines),"
+  echo "$(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)),"
+  echo "load average at the start: $start_load, at the end: $(cut -d' ' -f1-3 /proc/loadavg)"
+  echo "(the machine is shared: timings are only indicative above 2)."
   echo
-  echo "## Synthetic flight, ground-truth poses (fusion alone)"
+  echo "Flights: the first $seconds s of each (frames with t < $seconds s), run under nice:"
+  for flight in "${flights[@]}"; do
+    echo "- \`$flight\` ($(($(wc -l < "$work/$(basename "$flight")/flight/frames.csv") - 1)) frames)"
+  done
   echo
-  echo "Flight: \`pavemap synth --preset demo --duration-s $duration --texture-dir ../shared/data/textures\`;"
-  echo "fused with \`pavemap fuse OUT --poses groundtruth/poses.tum --poses-frame enu\` (keyframes every 0.3 m), default options."
+  echo "Poses: *ground truth* = \`pavemap fuse OUT --flight F --poses F/groundtruth/poses.tum --poses-frame enu\`"
+  echo "(keyframes every 0.3 m: fusion alone); *VO + BA* = \`pavemap vo F -o R\`, \`pavemap ba R\`,"
+  echo "\`pavemap fuse OUT --flight F --map R/map_ba.bin --enu-from-world R/truth_from_world.json\` (the BA"
+  echo "keyframes, SE(3)-aligned to the truth by tests/mapping/align_to_truth.py; KF ATE = their residual)."
+  echo "Default options throughout. Scores: \`benchmarks/mapping/evaluate_map.py OUT F\` (cloud-to-surface"
+  echo "vertical distance, completeness within 2 cm, points per m² of mapped road) and"
+  echo "\`tests/mapping/score_damage.py OUT F\` (a candidate is on a pothole when its centre is in the"
+  echo "ellipse grown by 10 cm or its polygon overlaps it; on a crack when a crack passes within 2 cm of"
+  echo "its polygon; false otherwise; potholes counted when deeper than 3 cm and inside the map)."
   echo
-  echo '```'
-  cat "$work/eval.json"
-  echo '```'
-  echo
-  echo "Fusion summary (\`pavemap fuse\` stdout):"
-  echo
-  echo '```'
-  cat "$work/fuse.json"
-  grep -E "Maximum resident|Elapsed" "$work/fuse.log" || true
-  echo '```'
-  echo
-  echo "## SGBM disparity vs truth, and the photometric refinement (mapping.refinement)"
-  echo
-  echo '```'
-  cat "$work/refine.txt"
-  echo '```'
+  cat "$work/tables.md"
   echo
   echo "## Real pavement pair (model1/L1): mapping/real_pavement_map_test"
   echo
@@ -60,4 +164,4 @@ ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.tx
   grep -E "Test #|tests passed" "$work/real.txt" || true
   echo '```'
 } > results/mapping.md
-echo "wrote results/mapping.md"
+echo "wrote results/mapping.md (work dir $work)" >&2
