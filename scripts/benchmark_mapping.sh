@@ -14,7 +14,8 @@
 # Usage: scripts/benchmark_mapping.sh [BUILD_DIR] [SECONDS] [FLIGHT_DIR...]
 #   default flights: $MAPPING_BENCH_DIR (/work/flights/bench) h2.5, h3 and h4 flights and the
 #   240-frame h5.5 and h7 copies in $MAPPING_SHORT_DIR (/tmp/vo_flights/bench).
-# Long CPU job: run it under nice; one at a time.
+# Long CPU job: run it under nice; one at a time. MAPPING_RESCORE=1 with MAPPING_WORK_DIR of an
+# earlier run only re-scores its maps and rewrites results/mapping.md.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build-mapping}"
@@ -62,6 +63,11 @@ for flight in "${flights[@]}"; do
   name="$(basename "$flight")"
   echo "== $name" >&2
   view="$work/$name/flight"
+  if [ "${MAPPING_RESCORE:-0}" = 1 ]; then
+    score "$work/$name/gt" "$view"
+    score "$work/$name/vo_ba" "$view"
+    continue
+  fi
   make_view "$flight" "$view"
   # 1. ground-truth poses
   gt="$work/$name/gt"
@@ -79,7 +85,9 @@ for flight in "${flights[@]}"; do
     --enu-from-world "$rec/truth_from_world.json" > "$work/$name/vb_fuse.json" 2> "$work/$name/vb_fuse.log"
   score "$vb" "$view"
 done
-ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
+if [ "${MAPPING_RESCORE:-0}" != 1 ] || [ ! -f "$work/real.txt" ]; then
+  ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
+fi
 
 $python - "$work" "$seconds" "${flights[@]}" > "$work/tables.md" <<'EOF'
 import json, os, re, sys
@@ -90,9 +98,10 @@ def load(p):
 def rss(log):
     m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(log).read())
     return int(m.group(1)) / 1024.0 if m else float("nan")
-print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | completeness | points/m² | potholes >3 cm detected | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
+print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | completeness | points/m² | potholes >3 cm detected (enclosed / in map) | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
 print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 details = []
+totals = {}
 for flight in flights:
     name = os.path.basename(flight.rstrip("/"))
     align = load(f"{work}/{name}/align.json")
@@ -102,21 +111,28 @@ for flight in flights:
         e, d, f = load(f"{out}/eval.json"), load(f"{out}/damage_score.json"), load(f"{work}/{name}/{fuse}")
         c = e["cloud_to_surface"]
         deep = [p for p in d["potholes"] if p["in_map"] and p["true_depth_m"] > 0.03]
+        enclosed = [p for p in deep if p["enclosed"]]
         det = [p for p in deep if p["detected"]]
+        det_enclosed = [p for p in enclosed if p["detected"]]
+        totals.setdefault(label, [0, 0, 0, 0, 0, 0.0])
+        t = totals[label]
+        t[0] += len(det_enclosed); t[1] += len(enclosed); t[2] += len(det); t[3] += len(deep)
+        t[4] += d["false_candidates"]; t[5] += d["mapped_road_area_m2"]
         derr = max((abs(p["depth_error_m"]) for p in det), default=None)
         aerr = ", ".join(f"{100 * p['area_error_rel']:+.0f} %" for p in det) or "—"
         ate = f"{100 * align['ate_rms_m']:.1f}" if label != "ground truth" else "0"
         print(f"| {name} | {label} | {f['num_keyframes']} | {align['path_length_m']:.0f} | {ate} | "
               f"{100 * c['rms_m']:.2f} | {100 * c['mean_abs_m']:.2f} | {100 * c['p95_abs_m']:.2f} | "
               f"{100 * c['bias_m']:+.2f} | {100 * e['completeness_2cm']:.1f} % | {e['density_points_per_m2']:.0f} | "
-              f"{len(det)}/{len(deep)} | {'—' if derr is None else f'{100 * derr:.2f}'} | {aerr} | "
+              f"{len(det_enclosed)}/{len(enclosed)} / {len(det)}/{len(deep)} | {'—' if derr is None else f'{100 * derr:.2f}'} | {aerr} | "
               f"{d['num_candidates']} | {d['false_candidates']} | {d['false_per_100m2']:.2f} | "
               f"{f['fusion_ms_per_keyframe']:.0f} | {rss(f'{work}/{name}/{log}'):.0f} |")
         rows = [f"{name}, {label}: mapped road {d['mapped_road_area_m2']:.1f} m², false by cause {d['false_by_cause']}"]
         for p in d["potholes"]:
             if not p["in_map"]:
                 continue
-            s = (f"  pothole {p['id']}: true depth {100 * p['true_depth_m']:.1f} cm, area {p['true_area_m2']:.3f} m²")
+            s = (f"  pothole {p['id']}: true depth {100 * p['true_depth_m']:.1f} cm, area {p['true_area_m2']:.3f} m²"
+                 f"{'' if p['enclosed'] else ' (cut by the map edge)'}")
             if p["detected"]:
                 s += (f" -> detected, depth {100 * p['depth_m']:.1f} cm ({100 * p['depth_error_m']:+.1f}), "
                       f"area {p['area_m2']:.3f} m² ({100 * p['area_error_rel']:+.0f} %)")
@@ -124,6 +140,11 @@ for flight in flights:
                 s += " -> not detected"
             rows.append(s)
         details.append("\n".join(rows))
+print()
+for label, t in totals.items():
+    print(f"- **{label}, all flights**: potholes > 3 cm detected {t[0]}/{t[1]} enclosed in the map "
+          f"({t[2]}/{t[3]} with the centre in the map); {t[4]} false candidates on {t[5]:.0f} m² = "
+          f"{100 * t[4] / t[5] if t[5] else 0:.2f} per 100 m².")
 print()
 print("Per flight and pose source (potholes inside the map):")
 print()

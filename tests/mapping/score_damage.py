@@ -11,8 +11,12 @@ A candidate is a pothole candidate. It is
   * on a crack when a true crack polyline passes within 2 cm of its polygon (cracks are
     damage too: such a candidate is not false, but it is counted apart, see docs/mapping.md);
   * false otherwise.
-Per pothole (deeper than 3 cm and inside the map): detected, depth error (candidate max depth
-- true depth), area error (candidate area / true ellipse area - 1).
+Per pothole: in the map (a map point within 10 cm of its centre, as evaluate_map.py) and
+enclosed (at least 95 % of the true grid points of its ellipse grown by 15 cm have a map point
+within 10 cm: the whole pothole and a rim of road around it were mapped; a pothole cut by the
+map's edge is not, and the detector's enclosure test does not report it); detected, depth
+error (candidate max depth - true depth), area error (candidate area / true ellipse area - 1).
+Rates are given over the potholes deeper than 3 cm that are in the map and that are enclosed.
 
 Per candidate the height the map gave it is split into three terms, averaged over the map
 points inside its polygon whose scalar_height is below the threshold:
@@ -273,8 +277,13 @@ def main():
     for p in potholes:
         seen = bool(np.isfinite(tree_cloud.query([p["centre_enu_m"][:2]], k=1, distance_upper_bound=0.10)[0][0]))
         true_area = math.pi * p["semi_axes_m"][0] * p["semi_axes_m"][1]
+        around = np.array(tree_truth.query_ball_point(p["centre_enu_m"][:2], r=max(p["semi_axes_m"]) + 0.2), dtype=np.int64)
+        if len(around):
+            around = around[ellipse_value(truth_xy[around, 0], truth_xy[around, 1], p, 0.15) <= 1.0]
+        covered = np.isfinite(tree_cloud.query(truth_xy[around], k=1, distance_upper_bound=0.10)[0]) if len(around) else np.zeros(0, bool)
+        enclosed = bool(len(covered) and np.mean(covered) >= 0.95)
         entry = {"id": p["id"], "true_depth_m": p["depth_m"], "true_area_m2": true_area, "in_map": seen,
-                 "detected": bool(pothole_match[p["id"]])}
+                 "enclosed": enclosed, "detected": bool(pothole_match[p["id"]])}
         if pothole_match[p["id"]]:
             best = max(pothole_match[p["id"]], key=lambda i: rows[i]["area_m2"])
             # Several candidates on one pothole: the area is their sum, the depth the deepest.
@@ -287,6 +296,7 @@ def main():
         per_pothole.append(entry)
 
     deep = [p for p in per_pothole if p["in_map"] and p["true_depth_m"] > 0.03]
+    deep_enclosed = [p for p in deep if p["enclosed"]]
     false_rows = [r for r in rows if r["pothole"] is None and not r["crack"]]
     not_pothole = [r for r in rows if r["pothole"] is None]
     causes = {}
@@ -305,6 +315,8 @@ def main():
         "potholes_in_map": sum(p["in_map"] for p in per_pothole),
         "deep_potholes_in_map": len(deep),
         "deep_potholes_detected": sum(p["detected"] for p in deep),
+        "deep_potholes_enclosed": len(deep_enclosed),
+        "deep_enclosed_detected": sum(p["detected"] for p in deep_enclosed),
         "max_abs_depth_error_m": max((abs(e) for e in depth_errors), default=None),
         "potholes": per_pothole,
         "candidates": rows,
