@@ -98,8 +98,8 @@ def load(p):
 def rss(log):
     m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(log).read())
     return int(m.group(1)) / 1024.0 if m else float("nan")
-print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | completeness | points/m² | potholes >3 cm detected (enclosed / in map) | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | local RMS cm | completeness | points/m² | potholes >3 cm detected (enclosed / in map) | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 details = []
 totals = {}
 for flight in flights:
@@ -123,7 +123,7 @@ for flight in flights:
         ate = f"{100 * align['ate_rms_m']:.1f}" if label != "ground truth" else "0"
         print(f"| {name} | {label} | {f['num_keyframes']} | {align['path_length_m']:.0f} | {ate} | "
               f"{100 * c['rms_m']:.2f} | {100 * c['mean_abs_m']:.2f} | {100 * c['p95_abs_m']:.2f} | "
-              f"{100 * c['bias_m']:+.2f} | {100 * e['completeness_2cm']:.1f} % | {e['density_points_per_m2']:.0f} | "
+              f"{100 * c['bias_m']:+.2f} | {100 * d['cloud_to_surface_local_5m']['rms_m']:.2f} | {100 * e['completeness_2cm']:.1f} % | {e['density_points_per_m2']:.0f} | "
               f"{len(det_enclosed)}/{len(enclosed)} / {len(det)}/{len(deep)} | {'—' if derr is None else f'{100 * derr:.2f}'} | {aerr} | "
               f"{d['num_candidates']} | {d['false_candidates']} | {d['false_per_100m2']:.2f} | "
               f"{f['fusion_ms_per_keyframe']:.0f} | {rss(f'{work}/{name}/{log}'):.0f} |")
@@ -176,6 +176,8 @@ EOF
   echo "\`tests/mapping/score_damage.py OUT F\` (a candidate is on a pothole when its centre is in the"
   echo "ellipse grown by 10 cm or its polygon overlaps it; on a crack when a crack passes within 2 cm of"
   echo "its polygon; false otherwise; potholes counted when deeper than 3 cm and inside the map)."
+  echo "Local RMS: cloud-to-surface after removing each 5 m x 5 m block's median error (the VO/BA"
+  echo "trajectory's slow vertical drift moves whole stretches of the map, not heights above the road)."
   echo
   cat "$work/tables.md"
   echo

@@ -25,6 +25,10 @@ points inside its polygon whose scalar_height is below the threshold:
                 + (road_true - fitted road)   surface-fit error (the rest)
 road_true: a least-squares quadratic through the true surface's asphalt, patch and marking
 grid points within 1.2 m of the candidate (potholes, cracks, kerb and shoulder left out).
+Also, for the whole map, the cloud-to-surface error after removing the median error of each
+5 m x 5 m block ("local"): a map fused on VO/BA poses inherits the trajectory's slow vertical
+drift (cm over tens of metres), which moves whole stretches of road but not the heights above
+the road that damage is measured by.
 Also: the truth classes under the polygon, the share of empty 2 cm cells in a 15 cm ring
 around it (the map's border), the mean observations and confidence of its points.
 """
@@ -273,6 +277,17 @@ def main():
         row["cause"] = cause
         rows.append(row)
 
+    error = cloud["z"] - sample(cloud["x"], cloud["y"])
+    finite = np.isfinite(error)
+    block_key = (np.floor(cloud["x"][finite] / 5.0).astype(np.int64) * 100003 +
+                 np.floor(cloud["y"][finite] / 5.0).astype(np.int64))
+    local_error = error[finite].copy()
+    for key in np.unique(block_key):
+        in_block = block_key == key
+        local_error[in_block] -= np.median(local_error[in_block])
+    local = {"rms_m": float(np.sqrt(np.mean(local_error ** 2))) if len(local_error) else float("nan"),
+             "p95_abs_m": float(np.percentile(np.abs(local_error), 95)) if len(local_error) else float("nan")}
+
     per_pothole = []
     for p in potholes:
         seen = bool(np.isfinite(tree_cloud.query([p["centre_enu_m"][:2]], k=1, distance_upper_bound=0.10)[0][0]))
@@ -305,6 +320,7 @@ def main():
     depth_errors = [p["depth_error_m"] for p in deep if p["detected"]]
     result = {
         "mapped_road_area_m2": mapped_area,
+        "cloud_to_surface_local_5m": local,
         "num_candidates": len(rows),
         "on_pothole": sum(r["pothole"] is not None for r in rows),
         "on_crack_only": sum(r["pothole"] is None and r["crack"] for r in rows),
