@@ -18,6 +18,10 @@
 #     --only A,B         only the flights with these directory names
 #     --threads N        threads per run (default 0 = all cores; results do not depend on it)
 #     --output NAME      results/NAME.md and results/NAME.json (default: accuracy)
+#     --pavemap PATH     use this pavemap binary (e.g. a frozen copy) instead of BUILD's
+#     --methods A,B      run only these methods (default lambda0,ours); with fewer than both
+#                        the runs are made but nothing is evaluated (fill WORK/runs first)
+#     --ours-set K=V     extra override for "ours" (repeatable), e.g. vo.normal_weight=1000
 # The textures come from ../shared/data/textures when it exists (procedural otherwise).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,6 +37,9 @@ vo_max_frames=""
 only=""
 threads=0
 output=accuracy
+pavemap=""
+methods="lambda0,ours"
+ours_sets=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build) build="$2"; shift 2 ;;
@@ -45,15 +52,19 @@ while [[ $# -gt 0 ]]; do
     --only) only="$2"; shift 2 ;;
     --threads) threads="$2"; shift 2 ;;
     --output) output="$2"; shift 2 ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    --pavemap) pavemap="$2"; shift 2 ;;
+    --methods) methods="$2"; shift 2 ;;
+    --ours-set) ours_sets+=" --set $2"; shift 2 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) echo "benchmark_accuracy.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
-pavemap="$root/$build/pipelines/pavemap"
+[[ -n "$pavemap" ]] || pavemap="$root/$build/pipelines/pavemap"
 [[ -x "$pavemap" ]] || { echo "missing $pavemap (build the pavemap target)" >&2; exit 1; }
 mkdir -p "$work" results
 command_log="$work/commands.txt"
-: > "$command_log"
+# Appended to, never truncated: resumed runs keep the commands that made them (deduplicated below).
+touch "$command_log"
 run() { echo "$*" >> "$command_log"; "$@"; }
 
 # 1. Flights.
@@ -79,10 +90,11 @@ if [[ -n "$vo_max_frames" && $stages -eq 0 ]]; then
 fi
 
 # 2. Runs: the two methods differ only in λ (VO and full BA alike).
-declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0" [ours]="")
+declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0" [ours]="$ours_sets")
+IFS=, read -r -a run_methods <<< "$methods"
 for flight in "${flight_dirs[@]}"; do
   name="$(basename "$flight")"
-  for method in lambda0 ours; do
+  for method in "${run_methods[@]}"; do
     out="$work/runs/$name/$method"
     # shellcheck disable=SC2206
     sets=(${method_sets[$method]})
@@ -104,6 +116,7 @@ for flight in "${flight_dirs[@]}"; do
     ln -sf "$vo_trajectory" "$out/vo_only.tum"
     ln -sf "$ba_trajectory" "$out/full_ba.tum"
   done
+  [[ ${#run_methods[@]} -eq 2 ]] || continue
   # 3. Evaluation of all four trajectories against the ground truth and against the GPS.
   estimates=()
   for method in lambda0 ours; do
@@ -119,8 +132,9 @@ for flight in "${flight_dirs[@]}"; do
   fi
 done
 
+[[ ${#run_methods[@]} -eq 2 ]] || exit 0
 # 4. Tables in the paper's layout, the target checks, and the JSON they came from.
-python3 - "$work" "$output" "$command_log" "$stages" "${flight_dirs[@]}" <<'PY'
+OURS_SETS="$ours_sets" python3 - "$work" "$output" "$command_log" "$stages" "${flight_dirs[@]}" <<'PY'
 import datetime, json, math, os, subprocess, sys
 
 work, output, command_log, stages = sys.argv[1:5]
@@ -239,7 +253,7 @@ out = [f"# Accuracy: normal factor vs λ = 0, VO alone vs full BA", "",
        f"Produced by `scripts/benchmark_accuracy.sh` (commands below; raw numbers in `results/{output}.json`); do not edit by hand.", "",
        f"- date (UTC) {data['provenance']['date_utc']}, commit {commit}{' (working tree had uncommitted changes of other modules)' if dirty else ''}",
        f"- machine: {nproc} cores, {cpu}; load average at the end {' '.join(load)} (accuracy does not depend on load)",
-       f"- mode: {data['provenance']['mode']}; methods: λ = 0 for VO and BA (`--set vo.normal_weight=0 --set ba.normal_weight=0`) vs the defaults",
+       f"- mode: {data['provenance']['mode']}; methods: λ = 0 for VO and BA (`--set vo.normal_weight=0 --set ba.normal_weight=0`) vs the defaults" + (f" with `{os.environ.get('OURS_SETS', '').strip()}`" if os.environ.get('OURS_SETS', '').strip() else "") + "",
        f"- ATE: horizontal, after SE(3) Umeyama alignment; RDE: Δ = 20 samples (paper §IV-C); `pavemap evaluate`", ""]
 if checks:
     out += ["## Targets (issue 6), against the ground truth", "", "| target | met | measured |", "|---|---|---|"]
@@ -253,7 +267,7 @@ if any("gps" in e for e in data["flights"]):
     out += ["## Against the noisy GPS (as the paper)", ""]
     out += table("gps", "ate_horizontal", "ATE (horizontal)")
     out += table("gps", "rde", "RDE")
-out += ["## Commands", "", "```"] + [l.rstrip() for l in open(command_log)] + ["```", ""]
+out += ["## Commands", "", "```"] + list(dict.fromkeys(l.rstrip() for l in open(command_log))) + ["```", ""]
 open(f"results/{output}.md", "w").write("\n".join(out))
 print("\n".join(out))
 PY

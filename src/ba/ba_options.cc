@@ -88,6 +88,7 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["reprojection_loss"] = ToString(options.reprojection_loss);
   j["reprojection_loss_scale"] = options.reprojection_loss_scale;
   j["normal_weight"] = options.normal_weight;
+  j["normal_weight_mode"] = ToString(options.normal_weight_mode);
   j["normal_loss_scale"] = options.normal_loss_scale;
   j["pyramid_scale_factor"] = options.pyramid_scale_factor;
   j["reject_outliers"] = options.reject_outliers;
@@ -117,6 +118,9 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
   }
   reader.Read("reprojection_loss_scale", &options->reprojection_loss_scale);
   reader.Read("normal_weight", &options->normal_weight);
+  if (reader.Read("normal_weight_mode", &name)) {
+    options->normal_weight_mode = ParseNormalWeightMode(name, context + ": field 'normal_weight_mode'");
+  }
   reader.Read("normal_loss_scale", &options->normal_loss_scale);
   reader.Read("pyramid_scale_factor", &options->pyramid_scale_factor);
   reader.Read("reject_outliers", &options->reject_outliers);

@@ -7,6 +7,8 @@
 
 #include <string>
 
+#include "ba/normal_weight.h"
+
 namespace pavemap {
 
 // Robust loss ρ on a residual block's squared norm.
@@ -39,6 +41,11 @@ struct BaOptions {
   // a frame normal good to σ_n ≈ 0.5°). 0 = no normal terms: the plain stereo BA of the
   // ablation.
   double normal_weight = 10000.0;
+  // kAuto: λ = 1 / (τ σ²) estimated from the problem keyframes' residuals against the mean
+  // world normal (ba/normal_weight.h), so a road that is not one plane gets the weight its
+  // correlated model error deserves; normal_weight is then used only when there are too few
+  // keyframes for an estimate (and 0 still means no normal terms). kFixed: λ = normal_weight.
+  NormalWeightMode normal_weight_mode = NormalWeightMode::kAuto;
   // Huber scale of the normal residual, whose norm is about the angle in radians.
   double normal_loss_scale = 0.035;
   // Ratio between pyramid levels of the features (features.scale_factor): an observation at

@@ -107,6 +107,7 @@ class FullBaRun {
     Timer total;
     BaSummary summary;
     summary.normal_in_world_before = map_->normal_in_world.normalized();
+    ChooseNormalWeight(&summary);
     RejectBehindCamera(&summary);
     Solve(&summary.first_solve, &summary);
     if (options_.reject_outliers) {
@@ -179,6 +180,43 @@ class FullBaRun {
     return in_problem;
   }
 
+  // λ of this solve: the option, or (kAuto) estimated from the residuals of the keyframes'
+  // normals against their mean world normal, which then also starts n_w when it is free.
+  void ChooseNormalWeight(BaSummary* summary) {
+    normal_weight_ = options_.normal_weight;
+    summary->normal_weight_used = normal_weight_;
+    if (options_.normal_weight <= 0.0 || options_.normal_weight_mode != NormalWeightMode::kAuto) {
+      return;
+    }
+    std::vector<int> frames;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int frame_id : config_.frames()) {  // ascending = time order
+      const MapFrame& frame = map_->frames[frame_id];
+      if (!frame.ground.valid || !config_.HasNormalTerm(frame_id)) continue;
+      frames.push_back(frame_id);
+      sum += frame.cam_from_world.rotation.toRotationMatrix().transpose() *
+             frame.ground.normal_in_cam.normalized();
+    }
+    if (frames.empty() || sum.norm() == 0.0) return;
+    const Eigen::Vector3d normal_in_world =
+        config_.normal_in_world_free() ? Eigen::Vector3d(sum.normalized())
+                                       : Eigen::Vector3d(map_->normal_in_world.normalized());
+    std::vector<Eigen::Vector2d> residuals;
+    for (int frame_id : frames) {
+      const MapFrame& frame = map_->frames[frame_id];
+      residuals.push_back(NormalResidual(frame.cam_from_world.rotation.toRotationMatrix(),
+                                         normal_in_world, frame.ground.normal_in_cam));
+    }
+    const NormalWeightEstimate estimate =
+        EstimateNormalWeight(residuals, kMinNormalSigmaRad, kMaxNormalWeight);
+    summary->normal_sigma_deg = estimate.sigma_rad * 180.0 / M_PI;
+    summary->normal_tau = estimate.tau;
+    if (!estimate.valid) return;
+    normal_weight_ = estimate.weight;
+    summary->normal_weight_used = normal_weight_;
+    if (config_.normal_in_world_free()) map_->normal_in_world = normal_in_world;
+  }
+
   // Builds the problem over the live observations and solves it in place.
   void Solve(BaSolveSummary* solve_summary, BaSummary* summary) {
     const std::vector<char> landmark_in_problem = LandmarksInProblem();
@@ -190,7 +228,7 @@ class FullBaRun {
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
-        new ceres::HuberLoss(options_.normal_loss_scale), options_.normal_weight,
+        new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
         ceres::TAKE_OWNERSHIP);
 
     // Reprojection residuals, in observation order (deterministic problem layout).
@@ -468,7 +506,7 @@ class FullBaRun {
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
-        new ceres::HuberLoss(options_.normal_loss_scale), options_.normal_weight,
+        new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
         ceres::TAKE_OWNERSHIP);
     int inliers = 0;
     for (int round = 0; round < options_.frame_rounds; ++round) {
@@ -560,6 +598,7 @@ class FullBaRun {
 
   const BaOptions& options_;
   const BaProblemConfig& config_;
+  double normal_weight_ = 0.0;  // λ of this run (ChooseNormalWeight)
   SparseMap* map_;
   std::vector<Rigid3d> old_cam_from_world_;
   std::vector<double> sqrt_weights_;
@@ -620,6 +659,9 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   j["normal_in_world_before"] = VectorToJson(summary.normal_in_world_before);
   j["normal_in_world_after"] = VectorToJson(summary.normal_in_world_after);
   j["normal_in_world_change_deg"] = summary.normal_in_world_change_deg;
+  j["normal_weight_used"] = summary.normal_weight_used;
+  j["normal_sigma_deg"] = summary.normal_sigma_deg;
+  j["normal_tau_keyframes"] = summary.normal_tau;
   j["frames_refined"] = summary.num_frames_refined;
   j["frames_interpolated"] = summary.num_frames_interpolated;
   j["frame_outliers_removed"] = summary.num_frame_outliers_removed;

@@ -106,6 +106,11 @@ struct BaSummary {
   Eigen::Vector3d normal_in_world_before = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_in_world_after = Eigen::Vector3d::Zero();
   double normal_in_world_change_deg = 0.0;
+  // λ used (BaOptions::normal_weight, or estimated with NormalWeightMode::kAuto) and the
+  // estimate's robust σ of one residual component and autocorrelation time (keyframes).
+  double normal_weight_used = 0.0;
+  double normal_sigma_deg = 0.0;
+  double normal_tau = 0.0;
 
   // Re-estimation of the other frames.
   int num_frames_refined = 0;       // pose-only optimised

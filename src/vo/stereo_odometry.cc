@@ -15,6 +15,7 @@
 #include <time.h>
 
 #include "ba/cost_functions.h"
+#include "ba/normal_weight.h"
 #include "ba/pose_parameterization.h"
 #include "core/timer.h"
 #include "features/orb_extractor.h"
@@ -152,6 +153,8 @@ struct StereoOdometry::Impl {
     pose_options.scale_factor = options.features.scale_factor;
     pose_options.normal_weight = options.normal_weight;
     pose_options.normal_huber = options.normal_huber;
+    normal_weight = options.normal_weight;
+    report->normal_weight = normal_weight;
   }
 
   bool Track(const VoFrameInput& input);
@@ -170,6 +173,8 @@ struct StereoOdometry::Impl {
   void CreateKeyframe(const Frame& frame, int map_frame, const std::vector<int>& feature_landmark);
   void UpdateCovisibility(int keyframe);
   void LocalBundleAdjustment(int keyframe);
+  // kAuto: λ from the residuals of the newest keyframes against the held n_w.
+  void UpdateNormalWeight();
   void CullLandmarks();
   void InvalidateLandmark(int landmark);
   void HandleLoss(const Frame& frame, const VoFrameInput& input, TrackingLossReason reason,
@@ -207,6 +212,8 @@ struct StereoOdometry::Impl {
   bool normal_initialized = false;
   bool normal_fixed = false;
   int normal_keyframes = 0;
+  // λ in use (options.normal_weight until a kAuto estimate replaces it).
+  double normal_weight = 0.0;
 
   bool lost = false;
   int lost_frames = 0;
@@ -705,6 +712,27 @@ void StereoOdometry::Impl::InvalidateLandmark(int id) {
   ++report->num_culled_landmarks;
 }
 
+void StereoOdometry::Impl::UpdateNormalWeight() {
+  std::vector<Eigen::Vector2d> residuals;
+  for (int k = static_cast<int>(keyframes.size()) - 1;
+       k >= 0 && static_cast<int>(residuals.size()) < options.normal_noise_keyframes; --k) {
+    const MapFrame& frame = map.frames[keyframes[k].map_frame];
+    if (!frame.ground.valid) continue;
+    residuals.push_back(NormalResidual(frame.cam_from_world.rotation.toRotationMatrix(),
+                                       map.normal_in_world, frame.ground.normal_in_cam));
+  }
+  std::reverse(residuals.begin(), residuals.end());  // time order for the autocorrelation
+  const NormalWeightEstimate estimate =
+      EstimateNormalWeight(residuals, kMinNormalSigmaRad, kMaxNormalWeight);
+  if (!estimate.valid) return;
+  normal_weight = estimate.weight;
+  pose_options.normal_weight = normal_weight;
+  report->normal_weight = normal_weight;
+  report->normal_sigma_deg = estimate.sigma_rad * 180.0 / M_PI;
+  report->normal_tau = estimate.tau;
+  ++report->num_normal_weight_updates;
+}
+
 void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
   // The window: the newest keyframe and its best covisible ones.
   std::vector<int> window = {newest};
@@ -801,8 +829,8 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
         if (!ground.valid) continue;
         problem.AddResidualBlock(
             GroundNormalCost::Create(ground.normal_in_cam),
-            new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber),
-                                  options.normal_weight, ceres::TAKE_OWNERSHIP),
+            new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber), normal_weight,
+                                  ceres::TAKE_OWNERSHIP),
             Rotation(pose), map.normal_in_world.data());
         ++normal_terms;
       }
@@ -863,6 +891,10 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
   if (normal_initialized && !normal_fixed &&
       normal_keyframes >= options.normal_window_keyframes) {
     normal_fixed = true;
+  }
+  if (normal_fixed && options.normal_weight > 0.0 &&
+      options.normal_weight_mode == NormalWeightMode::kAuto) {
+    UpdateNormalWeight();
   }
   report->normal_in_world = map.normal_in_world;
   report->normal_fixed = normal_fixed;
@@ -1021,6 +1053,10 @@ nlohmann::ordered_json VoReportToJson(const VoReport& report) {
   j["normal_in_world"] = {report.normal_in_world.x(), report.normal_in_world.y(),
                           report.normal_in_world.z()};
   j["normal_fixed"] = report.normal_fixed;
+  j["normal_weight"] = report.normal_weight;
+  j["normal_sigma_deg"] = report.normal_sigma_deg;
+  j["normal_tau_keyframes"] = report.normal_tau;
+  j["normal_weight_updates"] = report.num_normal_weight_updates;
   auto stat = [](const std::vector<double>& values) {
     nlohmann::ordered_json s;
     s["median"] = Percentile(values, 0.5);

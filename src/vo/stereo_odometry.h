@@ -94,6 +94,12 @@ struct VoReport {
   Eigen::Vector3d initial_normal_in_world = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_in_world = Eigen::Vector3d::Zero();
   bool normal_fixed = false;
+  // λ in use at the end (vo.normal_weight, or the last kAuto estimate), that estimate's
+  // robust σ (deg) and autocorrelation time (keyframes), and how often λ was re-estimated.
+  double normal_weight = 0.0;
+  double normal_sigma_deg = 0.0;
+  double normal_tau = 0.0;
+  int num_normal_weight_updates = 0;
 };
 // Per-frame timings and counts, the gaps, totals, and timing statistics (median, p95).
 nlohmann::ordered_json VoReportToJson(const VoReport& report);

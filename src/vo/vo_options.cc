@@ -31,6 +31,10 @@ void VoOptions::Check() const {
   RequireNonNegative("normal_weight", normal_weight);
   RequirePositive("normal_huber", normal_huber);
   RequirePositive("normal_window_keyframes", normal_window_keyframes);
+  if (normal_noise_keyframes < 8) {
+    throw std::invalid_argument("field 'normal_noise_keyframes': expected an integer >= 8, got " +
+                                std::to_string(normal_noise_keyframes));
+  }
   RequirePositive("chi2_stereo", chi2_stereo);
   RequirePositive("chi2_mono", chi2_mono);
   RequirePositive("pose_rounds", pose_rounds);
@@ -79,6 +83,8 @@ nlohmann::ordered_json VoOptionsToJson(const VoOptions& options) {
   j["normal_weight"] = options.normal_weight;
   j["normal_huber"] = options.normal_huber;
   j["normal_window_keyframes"] = options.normal_window_keyframes;
+  j["normal_weight_mode"] = ToString(options.normal_weight_mode);
+  j["normal_noise_keyframes"] = options.normal_noise_keyframes;
   j["chi2_stereo"] = options.chi2_stereo;
   j["chi2_mono"] = options.chi2_mono;
   j["pose_rounds"] = options.pose_rounds;
@@ -120,6 +126,11 @@ void VoOptionsFromJson(const nlohmann::json& json, const std::string& context, V
   reader.Read("normal_weight", &options->normal_weight);
   reader.Read("normal_huber", &options->normal_huber);
   reader.Read("normal_window_keyframes", &options->normal_window_keyframes);
+  std::string mode;
+  if (reader.Read("normal_weight_mode", &mode)) {
+    options->normal_weight_mode = ParseNormalWeightMode(mode, context + ": field 'normal_weight_mode'");
+  }
+  reader.Read("normal_noise_keyframes", &options->normal_noise_keyframes);
   reader.Read("chi2_stereo", &options->chi2_stereo);
   reader.Read("chi2_mono", &options->chi2_mono);
   reader.Read("pose_rounds", &options->pose_rounds);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "features/orb_extractor.h"
+#include "ba/normal_weight.h"
 #include "features/stereo_matcher.h"
 
 namespace pavemap {
@@ -25,6 +26,12 @@ struct VoOptions {
   // Δ: n_w is optimised with the first this many keyframes that carry a valid normal, then
   // held constant.
   int normal_window_keyframes = 10;
+  // kAuto: once n_w is held, λ = 1 / (τ σ²) re-estimated after every local BA from the
+  // residuals of the last normal_noise_keyframes keyframes against n_w (ba/normal_weight.h):
+  // a road that bends away from n_w raises σ and τ and so lowers λ, a planar road keeps it
+  // near 1 / σ_n². normal_weight is λ until then. kFixed: λ = normal_weight throughout.
+  NormalWeightMode normal_weight_mode = NormalWeightMode::kAuto;
+  int normal_noise_keyframes = 50;
 
   // --- Tracking ---
   // χ² rejection thresholds (95 %, 1-px sigma) for stereo (3 dof) and mono (2 dof).

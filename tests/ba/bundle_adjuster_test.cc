@@ -241,6 +241,45 @@ TEST(BundleAdjuster, NormalInWorldRecoversKnownGroundTilt) {
   EXPECT_NEAR((fixed.map.normal_in_world - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-12);
 }
 
+TEST(BundleAdjuster, AutomaticNormalWeightFollowsTheNormalsAgreement) {
+  // Exact normals on a planar world: λ goes to its cap (n_k trusted to 0.05°). λ is taken
+  // from the input poses (the VO's), so they are exact here.
+  SyntheticBaWorldOptions world_options;
+  world_options.num_keyframes = 40;
+  world_options.translation_noise_m = 0.0;
+  world_options.rotation_noise_deg = 0.0;
+  SyntheticBaWorld planar = MakeSyntheticBaWorld(world_options);
+  BaOptions options;
+  ASSERT_EQ(options.normal_weight_mode, NormalWeightMode::kAuto);
+  const BaSummary flat = BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(planar.map), &planar.map);
+  EXPECT_GT(flat.normal_weight_used, 1e5);  // the world's n_k noise is ~0.1°
+  EXPECT_LE(flat.normal_weight_used, kMaxNormalWeight);
+  // A road whose normal bends by up to 1° along the flight (a vertical curve), measured
+  // exactly: the residuals against one n_w are correlated, so λ drops by orders of
+  // magnitude instead of forcing every keyframe's attitude onto the mean normal.
+  SyntheticBaWorld curved = MakeSyntheticBaWorld(world_options);
+  const int n = static_cast<int>(curved.map.frames.size());
+  for (int i = 0; i < n; ++i) {
+    const double angle = (2.0 * i / (n - 1) - 1.0) * kDeg;
+    MapFrame& frame = curved.map.frames[i];
+    frame.ground.normal_in_cam =
+        frame.cam_from_world.rotation * (Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()) *
+                                         (frame.cam_from_world.rotation.inverse() * frame.ground.normal_in_cam));
+  }
+  const BaSummary bent = BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(curved.map), &curved.map);
+  EXPECT_GT(bent.normal_tau, 5.0);
+  EXPECT_LT(bent.normal_weight_used, 0.01 * flat.normal_weight_used);
+  // The attitudes are not forced onto the mean normal (that would tilt the end keyframes by
+  // up to 1°).
+  EXPECT_LT(ErrorsOf(curved.map, curved, true).max_rotation_rad, 0.3 * kDeg);
+  options.normal_weight_mode = NormalWeightMode::kFixed;
+  SyntheticBaWorld fixed = MakeSyntheticBaWorld(world_options);
+  for (int i = 0; i < n; ++i) fixed.map.frames[i].ground = curved.map.frames[i].ground;
+  const BaSummary fixed_summary =
+      BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(fixed.map), &fixed.map);
+  EXPECT_EQ(fixed_summary.normal_weight_used, options.normal_weight);
+}
+
 TEST(BundleAdjuster, TenPercentOutliersAreRejectedWithoutBias) {
   SyntheticBaWorld clean = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
   SyntheticBaWorld dirty = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
@@ -366,14 +405,19 @@ TEST(BundleAdjuster, FramesWithoutObservationsFollowTheirKeyframes) {
     world.map.frames[i].cam_from_world = world.map.frames[i].cam_from_world * drift.Inverse();
   }
   ASSERT_GT(ErrorsOf(world.map, world, false).max_center_m, 0.05);
+  // One fixed λ for both solves: kAuto would (rightly) read the drift's 1° roll as correlated
+  // normal error and weight the normals less than in the undrifted world, and this test is
+  // about the frames between keyframes, not about λ.
+  BaOptions options;
+  options.normal_weight_mode = NormalWeightMode::kFixed;
   const BaSummary summary =
-      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+      BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
   EXPECT_EQ(summary.num_frames_refined, 0);
   EXPECT_EQ(summary.num_frames_interpolated, 9);
   // The BA pulls the keyframes back to where it puts them without the drift (the
   // optimum of this noisy world); the others follow their keyframes.
   SyntheticBaWorld undrifted = MakeSyntheticBaWorld(world_options);
-  BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(undrifted.map), &undrifted.map);
+  BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(undrifted.map), &undrifted.map);
   const PoseErrors keyframes = ErrorsOf(world.map, world, true);
   const PoseErrors others = ErrorsOf(world.map, world, false);
   EXPECT_NEAR(keyframes.max_center_m, ErrorsOf(undrifted.map, world, true).max_center_m, 0.002);
