@@ -4,8 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <exception>
 #include <filesystem>
+#include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <opencv2/core/utility.hpp>
+#include <thread>
 
 #include "ba/run_ba.h"
 #include "ba/sparse_map_io.h"
@@ -110,6 +117,89 @@ std::vector<Keyframe> KeyframesFromPoses(const std::string& path, const FlightRe
   }
   return keyframes;
 }
+
+
+// One keyframe made ready for the fusion: loaded, matched, depth in the map's scale.
+struct PreparedKeyframe {
+  size_t keyframe = 0;
+  bool loaded = false;  // false: the frame could not be read (the reader warned)
+  bool ok = false;      // false: stereo failed (failure says why)
+  std::string failure;
+  double stereo_ms = 0.0;
+  FusionFrame frame;
+};
+
+// Prepares keyframes 0..n-1 in order, ahead of the consumer by at most kDepth keyframes
+// (bounded memory: a prepared keyframe is ~6 MB of images), on a thread of its own when
+// `parallel`, else inline in Next. An exception of `prepare` is rethrown by Next.
+class KeyframePipeline {
+ public:
+  using Prepare = std::function<void(size_t, PreparedKeyframe*)>;
+  KeyframePipeline(size_t count, Prepare prepare, bool parallel)
+      : count_(count), prepare_(std::move(prepare)) {
+    if (parallel && count_ > 1) producer_ = std::thread([this] { Produce(); });
+  }
+  ~KeyframePipeline() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    if (producer_.joinable()) producer_.join();
+  }
+  KeyframePipeline(const KeyframePipeline&) = delete;
+  KeyframePipeline& operator=(const KeyframePipeline&) = delete;
+
+  // The next keyframe in order; false after the last one.
+  bool Next(PreparedKeyframe* out) {
+    if (next_ >= count_) return false;
+    if (!producer_.joinable()) {
+      *out = PreparedKeyframe();
+      prepare_(next_++, out);
+      return true;
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [this] { return !ready_.empty() || error_; });
+    if (ready_.empty()) std::rethrow_exception(error_);
+    *out = std::move(ready_.front());
+    ready_.pop_front();
+    ++next_;
+    changed_.notify_all();
+    return true;
+  }
+
+ private:
+  static constexpr size_t kDepth = 2;
+
+  void Produce() {
+    for (size_t k = 0; k < count_; ++k) {
+      PreparedKeyframe prepared;
+      try {
+        prepare_(k, &prepared);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        error_ = std::current_exception();
+        changed_.notify_all();
+        return;
+      }
+      std::unique_lock<std::mutex> lock(mutex_);
+      changed_.wait(lock, [this] { return ready_.size() < kDepth || stop_; });
+      if (stop_) return;
+      ready_.push_back(std::move(prepared));
+      changed_.notify_all();
+    }
+  }
+
+  const size_t count_;
+  Prepare prepare_;
+  size_t next_ = 0;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<PreparedKeyframe> ready_;
+  std::exception_ptr error_;
+  bool stop_ = false;
+  std::thread producer_;
+};
 
 }  // namespace
 
@@ -240,17 +330,23 @@ FuseSummary RunFuse(const FuseOptions& options) {
   FuseSummary summary;
   double stereo_ms = 0.0;
   ProgressReporter progress("fuse keyframes", static_cast<long>(keyframes.size()));
-  for (size_t k = 0; k < keyframes.size(); ++k) {
+  // Each keyframe's dense stereo depends only on its images (and the pose only on the
+  // keyframe list), so it is prepared ahead of the fusion: with more than one thread a
+  // producer thread matches keyframe k+1 while this thread fuses keyframe k. The fusion
+  // sees the keyframes in the same order either way, so the map does not depend on it.
+  const auto prepare = [&](size_t k, PreparedKeyframe* prepared) {
+    prepared->keyframe = k;
     StereoFrame frame;
-    if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) continue;
+    if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) return;
+    prepared->loaded = true;
     const Timer stereo_timer;
     FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray, outputs);
-    stereo_ms += stereo_timer.ElapsedMs();
     if (!stereo.ok) {
-      LOG(WARNING) << "fuse: keyframe at frame " << keyframes[k].frame_index << ": " << stereo.failure;
-      continue;
+      prepared->failure = stereo.failure;
+      prepared->stereo_ms = stereo_timer.ElapsedMs();
+      return;
     }
-    FusionFrame fusion_frame;
+    FusionFrame& fusion_frame = prepared->frame;
     fusion_frame.keyframe_id = static_cast<int>(k);
     const Rigid3d& world_from_cam = keyframes[k].world_from_cam;
     // p_map = s R (R_wc p_cam + t_wc) + t = (R R_wc) (s p_cam) + (s R t_wc + t): a rigid
@@ -266,9 +362,22 @@ FuseSummary RunFuse(const FuseOptions& options) {
     fusion_frame.normal_in_cam = stereo.normals;
     fusion_frame.color = frame.left_color.empty() ? frame.left_gray : frame.left_color;
     fusion_frame.confidence = stereo.confidence;
-    fusion.Integrate(fusion_frame);
+    prepared->stereo_ms = stereo_timer.ElapsedMs();
+    prepared->ok = true;
+  };
+  KeyframePipeline pipeline(keyframes.size(), prepare, /*parallel=*/cv::getNumThreads() > 1);
+  PreparedKeyframe prepared;
+  while (pipeline.Next(&prepared)) {
+    if (!prepared.loaded) continue;
+    stereo_ms += prepared.stereo_ms;
+    if (!prepared.ok) {
+      LOG(WARNING) << "fuse: keyframe at frame " << keyframes[prepared.keyframe].frame_index
+                   << ": " << prepared.failure;
+      continue;
+    }
+    fusion.Integrate(prepared.frame);
     ++summary.num_keyframes;
-    progress.Update(static_cast<long>(k) + 1);
+    progress.Update(static_cast<long>(prepared.keyframe) + 1);
   }
   fusion.Finish();
   progress.Finish();

@@ -5,6 +5,7 @@
 #include <ctime>
 #include <filesystem>
 #include <functional>
+#include <future>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 
@@ -138,6 +139,13 @@ class StageRunner {
   }
 
   const nlohmann::ordered_json& stages() const { return stages_; }
+
+  // Whether Run would skip the stage (to start a background stage's work early).
+  bool IsFresh(Stage stage, const nlohmann::ordered_json& stage_options,
+               const std::vector<std::string>& upstream_keys) const {
+    return cache_.IsFresh(stage,
+                          StageCache::MakeKey(stage, fingerprint_, stage_options, upstream_keys));
+  }
 
  private:
   StageCache cache_;
@@ -387,6 +395,26 @@ void RunReconstruct(const ReconstructOptions& options) {
   }
 
 
+  // --- plots (started here, recorded after the map): scripts/plot_evaluation.py over eval/
+  // (optional: needs python3 + matplotlib). It needs only eval/, so the Python process runs
+  // beside the map stage instead of adding its start-up (~1-2 s) to the wall time.
+  const auto run_plots = [out] {
+    const Timer timer;
+    nlohmann::ordered_json j;
+    std::string message;
+    j["ok"] = RunEvaluationPlots(out + "/eval", &message);
+    if (!j["ok"].get<bool>()) {
+      LOG(WARNING) << "plots: " << message;
+      j["message"] = message;
+    }
+    j["plot_wall_s"] = timer.ElapsedSeconds();
+    return j;
+  };
+  std::future<nlohmann::ordered_json> background_plots;
+  if (!eval_key.empty() && !runner.IsFresh(Stage::kPlots, nlohmann::ordered_json::object(), {eval_key})) {
+    background_plots = std::async(std::launch::async, run_plots);
+  }
+
   // --- map: full-resolution dense stereo at the keyframes only, fused with the optimised
   // poses (in local ENU when the flight has GPS) into map.ply, plus the damage candidates.
   {
@@ -410,17 +438,11 @@ void RunReconstruct(const ReconstructOptions& options) {
     });
   }
 
-  // --- plots: scripts/plot_evaluation.py over eval/ (optional: needs python3 + matplotlib).
+  // --- plots: recorded now; its wall_s is what it added after the map stage (the wait),
+  // plot_wall_s the Python process's own time.
   if (!eval_key.empty()) {
     runner.Run(Stage::kPlots, nlohmann::ordered_json::object(), {eval_key}, {}, [&] {
-      nlohmann::ordered_json j;
-      std::string message;
-      j["ok"] = RunEvaluationPlots(out + "/eval", &message);
-      if (!j["ok"].get<bool>()) {
-        LOG(WARNING) << "plots: " << message;
-        j["message"] = message;
-      }
-      return j;
+      return background_plots.valid() ? background_plots.get() : run_plots();
     });
   }
 

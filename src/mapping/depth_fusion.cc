@@ -9,6 +9,7 @@
 #include <limits>
 #include <set>
 #include <stdexcept>
+#include <opencv2/core/utility.hpp>
 #include <string>
 
 #include "core/timer.h"
@@ -23,7 +24,9 @@ constexpr double kWeightSigma = 0.01;
 
 int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
-enum class TileState { kActive, kRetired, kProcessed };
+// Active: integrating; retired: voxels extracted; processing: its final filtering/fit is
+// running (possibly on the worker thread); processed: emitted, kept as context.
+enum class TileState { kActive, kRetired, kProcessing, kProcessed };
 
 }  // namespace
 
@@ -92,8 +95,6 @@ DepthFusion::DepthFusion(const MappingOptions& options, const StereoRig& rig,
   cells_per_tile_ = static_cast<int>(std::round(options_.fusion.tile_size_m /
                                                 options_.fusion.voxel_size_m));
 }
-
-DepthFusion::~DepthFusion() = default;
 
 DepthFusion::Tile* DepthFusion::FindOrCreateTile(const TileKey& key) {
   auto it = tiles_.find(key);
@@ -264,12 +265,6 @@ void DepthFusion::Integrate(const FusionFrame& frame) {
   RetireStaleTiles(false);
 }
 
-void DepthFusion::Finish() {
-  if (finished_) return;
-  finished_ = true;
-  RetireStaleTiles(true);
-}
-
 void DepthFusion::ExtractVoxels(Tile* tile) {
   const FusionOptions& f = options_.fusion;
   const double s2 = f.confidence_sigma_m * f.confidence_sigma_m;
@@ -348,7 +343,12 @@ void DepthFusion::ExtractVoxels(Tile* tile) {
   tile->state = TileState::kRetired;
 }
 
-void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
+DepthFusion::TileResult DepthFusion::ComputeTile(const TileKey& key, const Tile& own,
+                                                const std::vector<const Tile*>& neighbours) const {
+  const Timer timer;
+  TileResult result;
+  result.key = key;
+  const Tile* tile = &own;
   const double tile_size = cells_per_tile_ * options_.fusion.voxel_size_m;
   const Eigen::Vector2d tile_min(key.first * tile_size, key.second * tile_size);
   const Eigen::Vector2d tile_max = tile_min + Eigen::Vector2d::Constant(tile_size);
@@ -363,20 +363,15 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
     points_xyh.push_back(ground_from_map_ * voxel.position_in_map);
   }
   const int num_own = static_cast<int>(voxels.size());
-  for (int dy = -1; dy <= 1; ++dy) {
-    for (int dx = -1; dx <= 1; ++dx) {
-      if (dx == 0 && dy == 0) continue;
-      auto it = tiles_.find(TileKey(key.first + dx, key.second + dy));
-      if (it == tiles_.end() || it->second->state == TileState::kActive) continue;
-      for (const FusedVoxel& voxel : it->second->voxels) {
-        const Eigen::Vector3d xyh = ground_from_map_ * voxel.position_in_map;
-        if (xyh.x() < tile_min.x() - margin || xyh.x() > tile_max.x() + margin ||
-            xyh.y() < tile_min.y() - margin || xyh.y() > tile_max.y() + margin) {
-          continue;
-        }
-        voxels.push_back(&voxel);
-        points_xyh.push_back(xyh);
+  for (const Tile* neighbour : neighbours) {
+    for (const FusedVoxel& voxel : neighbour->voxels) {
+      const Eigen::Vector3d xyh = ground_from_map_ * voxel.position_in_map;
+      if (xyh.x() < tile_min.x() - margin || xyh.x() > tile_max.x() + margin ||
+          xyh.y() < tile_min.y() - margin || xyh.y() > tile_max.y() + margin) {
+        continue;
       }
+      voxels.push_back(&voxel);
+      points_xyh.push_back(xyh);
     }
   }
   const Eigen::Vector3d offset(tile_min.x(), tile_min.y(), 0.0);
@@ -411,7 +406,7 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
     if (keep[i]) {
       order.push_back(i);
     } else {
-      ++stats_.dropped_outlier_filter;
+      ++result.dropped_outlier_filter;
     }
   }
   const int num_own_kept = static_cast<int>(order.size());
@@ -448,11 +443,11 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
                 options_.surface.smoothing_radius_m, options_.surface.step_threshold_m, &heights);
 
   const Eigen::Matrix3f map_from_ground = ground_from_map_.transpose().cast<float>();
-  std::vector<MapPoint> points;
+  std::vector<MapPoint>& points = result.points;
   points.reserve(num_own_kept);
   for (int q = 0; q < num_own_kept; ++q) {
     if (!std::isfinite(heights[q])) {
-      ++stats_.dropped_no_surface;
+      ++result.dropped_no_surface;
       continue;
     }
     const FusedVoxel& voxel = *voxels[order[q]];
@@ -470,23 +465,38 @@ void DepthFusion::ProcessTile(const TileKey& key, Tile* tile) {
     point.observations = voxel.views;
     points.push_back(point);
   }
-  stats_.points_emitted += static_cast<long>(points.size());
-  ++stats_.tiles_finished;
-  for (MapPointSink* sink : sinks_) sink->Consume(points);
-  tile->state = TileState::kProcessed;
+  result.compute_ms = timer.ElapsedMs();
+  return result;
+}
+
+void DepthFusion::EmitPendingTiles() {
+  if (pending_.empty()) return;
+  if (worker_.joinable()) worker_.join();
+  if (worker_error_) {
+    std::exception_ptr error = worker_error_;
+    worker_error_ = nullptr;
+    pending_.clear();
+    std::rethrow_exception(error);
+  }
+  // In key order, exactly as a sequential run would emit them.
+  for (TileResult& result : pending_) {
+    stats_.dropped_outlier_filter += result.dropped_outlier_filter;
+    stats_.dropped_no_surface += result.dropped_no_surface;
+    stats_.points_emitted += static_cast<long>(result.points.size());
+    stats_.finish_tiles_ms += result.compute_ms;
+    ++stats_.tiles_finished;
+    for (MapPointSink* sink : sinks_) sink->Consume(result.points);
+    tiles_.at(result.key)->state = TileState::kProcessed;
+  }
+  pending_.clear();
 }
 
 void DepthFusion::RetireStaleTiles(bool all) {
   Timer timer;
-  bool changed = false;
-  for (auto& [key, tile] : tiles_) {
-    if (tile->state != TileState::kActive) continue;
-    if (all || integrate_count_ - tile->last_touched >= options_.fusion.tile_retire_keyframes) {
-      ExtractVoxels(tile.get());
-      changed = true;
-    }
-  }
-  if (!changed) return;
+  // The tiles launched by the previous call are done by now (they ran beside this keyframe's
+  // integration); emitting them first keeps the sequence of states, and so the output,
+  // independent of timing and thread count.
+  EmitPendingTiles();
   auto neighbours_all = [this](const TileKey& key, auto predicate) {
     for (int dy = -1; dy <= 1; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
@@ -497,12 +507,6 @@ void DepthFusion::RetireStaleTiles(bool all) {
     }
     return true;
   };
-  for (auto& [key, tile] : tiles_) {
-    if (tile->state != TileState::kRetired) continue;
-    if (neighbours_all(key, [](const Tile& t) { return t.state != TileState::kActive; })) {
-      ProcessTile(key, tile.get());
-    }
-  }
   // A processed tile is kept as context until all its neighbours are processed too.
   for (auto it = tiles_.begin(); it != tiles_.end();) {
     if (it->second->state == TileState::kProcessed &&
@@ -513,7 +517,70 @@ void DepthFusion::RetireStaleTiles(bool all) {
       ++it;
     }
   }
+  for (auto& [key, tile] : tiles_) {
+    if (tile->state != TileState::kActive) continue;
+    if (all || integrate_count_ - tile->last_touched >= options_.fusion.tile_retire_keyframes) {
+      ExtractVoxels(tile.get());
+    }
+  }
+  // Retired tiles with no active neighbour are final: filter, fit and emit them. Their own
+  // and their neighbours' voxels no longer change and no tile is erased before they are
+  // emitted, so the work can run on a worker thread while the next keyframe is integrated.
+  struct Job {
+    TileKey key;
+    const Tile* tile;
+    std::vector<const Tile*> neighbours;
+  };
+  std::vector<Job> jobs;
+  for (auto& [key, tile] : tiles_) {
+    if (tile->state != TileState::kRetired) continue;
+    if (!neighbours_all(key, [](const Tile& t) { return t.state != TileState::kActive; })) continue;
+    Job job{key, tile.get(), {}};
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (dx == 0 && dy == 0) continue;
+        auto it = tiles_.find(TileKey(key.first + dx, key.second + dy));
+        if (it != tiles_.end() && it->second->state != TileState::kActive) {
+          job.neighbours.push_back(it->second.get());
+        }
+      }
+    }
+    tile->state = TileState::kProcessing;
+    jobs.push_back(std::move(job));
+  }
   stats_.finish_tiles_ms += timer.ElapsedMs();
+  if (jobs.empty()) return;
+  pending_.resize(jobs.size());
+  auto work = [this, jobs = std::move(jobs)] {
+    try {
+      cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& range) {
+        for (int i = range.start; i < range.end; ++i) {
+          pending_[i] = ComputeTile(jobs[i].key, *jobs[i].tile, jobs[i].neighbours);
+        }
+      });
+    } catch (...) {
+      worker_error_ = std::current_exception();
+    }
+  };
+  if (all || cv::getNumThreads() <= 1) {
+    work();
+    if (all) EmitPendingTiles();
+  } else {
+    worker_ = std::thread(std::move(work));
+  }
+}
+
+void DepthFusion::Finish() {
+  if (finished_) return;
+  finished_ = true;
+  RetireStaleTiles(true);
+  // Every tile is processed now; release them.
+  for (auto& [key, tile] : tiles_) finished_tiles_.insert(key);
+  tiles_.clear();
+}
+
+DepthFusion::~DepthFusion() {
+  if (worker_.joinable()) worker_.join();
 }
 
 }  // namespace pavemap

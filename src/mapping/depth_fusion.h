@@ -12,7 +12,9 @@
 #include <map>
 #include <memory>
 #include <opencv2/core/mat.hpp>
+#include <exception>
 #include <set>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -75,7 +77,9 @@ class DepthFusion {
   DepthFusion(const DepthFusion&) = delete;
   DepthFusion& operator=(const DepthFusion&) = delete;
 
-  // Adds one keyframe, then finishes the tiles that are out of reach. Throws
+  // Adds one keyframe, then finishes the tiles that are out of reach (with more than one
+  // OpenCV thread on a worker thread, overlapping the next keyframe; the points reach the
+  // sinks in the same order either way, one Integrate later). Throws
   // std::invalid_argument when the images' sizes or types do not match the rig.
   void Integrate(const FusionFrame& frame);
   // Finishes every remaining tile. Integrate must not be called afterwards.
@@ -93,10 +97,24 @@ class DepthFusion {
   struct Tile;
   using TileKey = std::pair<int, int>;
 
+  // A finished tile's points and counts, computed without touching shared state.
+  struct TileResult {
+    TileKey key;
+    std::vector<MapPoint> points;
+    long dropped_outlier_filter = 0;
+    long dropped_no_surface = 0;
+    double compute_ms = 0.0;
+  };
+
   Tile* FindOrCreateTile(const TileKey& key);
   void RetireStaleTiles(bool all);
   void ExtractVoxels(Tile* tile);
-  void ProcessTile(const TileKey& key, Tile* tile);
+  // Outlier filter, surface fit and heights of one retired tile, with its retired or
+  // processed neighbours as context.
+  TileResult ComputeTile(const TileKey& key, const Tile& tile,
+                         const std::vector<const Tile*>& neighbours) const;
+  // Waits for the tiles launched by the last RetireStaleTiles and hands them to the sinks.
+  void EmitPendingTiles();
 
   MappingOptions options_;
   StereoRig rig_;
@@ -109,6 +127,10 @@ class DepthFusion {
   long integrate_count_ = 0;
   bool finished_ = false;
   FusionStats stats_;
+  // Tiles being finished on worker_ (in key order), emitted by the next RetireStaleTiles.
+  std::vector<TileResult> pending_;
+  std::thread worker_;
+  std::exception_ptr worker_error_;
 };
 
 }  // namespace pavemap

@@ -78,8 +78,10 @@ struct SurfaceFitOptions {
   // Neighbouring cell surfaces that disagree by more than this at a point (a kerb between
   // them) are not blended: the point takes the one it is closest to (metres).
   double step_threshold_m = 0.05;
-  // At most this many points per window enter the fit (deterministic subsampling).
-  int max_fit_points = 1200;
+  // At most this many points per window enter the fit (deterministic subsampling). A
+  // 6-coefficient fit over 300 points has a centre-height standard error of ~0.14 sigma
+  // (~1 mm); 1200 cost 4x the time for the same map (results/speed_map.md).
+  int max_fit_points = 300;
   // Heights (and the points with them) are averaged over this radius (metres, 0 = off),
   // weighted by each point's fused precision: stereo errors are correlated over a matching
   // block, so neighbouring cells of one view are not independent and per-cell fusion alone
