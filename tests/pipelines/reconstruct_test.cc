@@ -170,5 +170,39 @@ TEST_F(ReconstructTest, KilledMidwayAndRestartedProducesTheSameOutputs) {
   }
 }
 
+// The map stage overlaps the keyframes' stereo with the fusion and finishes tiles on a worker
+// thread when it has more than one thread; the map must not depend on that. Small tiles that
+// retire after two keyframes make the short flight go through the worker path many times.
+TEST_F(ReconstructTest, MapIsByteIdenticalWhateverTheThreadCount) {
+  std::string map_ply, damage_csv;
+  for (int threads : {1, 2}) {
+    TempDir copy;
+    fs::remove_all(copy.path());
+    fs::copy(reference_->path(), copy.path(), fs::copy_options::recursive);
+    ReconstructOptions options = Options(*flight_, copy.path());
+    options.num_threads = threads;
+    options.config.mapping.fusion.tile_size_m = 2.0;
+    options.config.mapping.fusion.tile_retire_keyframes = 2;
+    options.config.mapping.surface.window_size_m = 1.0;
+    options.config.mapping.surface.smoothing_radius_m = 0.05;
+    RunReconstruct(options);
+    const nlohmann::json report = ReadJsonFile(copy.File("report.json"));
+    EXPECT_EQ(report["stages"]["vo"]["ran"], false);
+    EXPECT_EQ(report["stages"]["map"]["ran"], true);
+    const nlohmann::json fuse = ReadJsonFile(copy.File("fuse_report.json"));
+    EXPECT_GE(fuse["fusion"]["tiles_finished"].get<int>(), 4);
+    EXPECT_GT(fuse["summary"]["num_points"].get<long>(), 1000);
+    // The plots ran beside the map stage and were recorded after it.
+    EXPECT_TRUE(report["stages"]["plots"]["summary"].contains("plot_wall_s"));
+    if (threads == 1) {
+      map_ply = ReadTextFile(copy.File("map.ply"));
+      damage_csv = ReadTextFile(copy.File("damage.csv"));
+    } else {
+      EXPECT_TRUE(ReadTextFile(copy.File("map.ply")) == map_ply) << "map.ply differs";
+      EXPECT_EQ(ReadTextFile(copy.File("damage.csv")), damage_csv);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace pavemap
