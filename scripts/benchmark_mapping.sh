@@ -157,7 +157,7 @@ EOF
   echo "# mapping — measured"
   echo
   echo "Produced by \`scripts/benchmark_mapping.sh $build $seconds\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
-  echo "commit $(git rev-parse --short=12 HEAD) (working tree: $(git status --porcelain src/mapping pipelines | wc -l) modified files in src/mapping + pipelines),"
+  echo "binary \`$("$pavemap" --version)\` (built $(date -u -r "$pavemap" '+%H:%M UTC'); HEAD at the end: $(git rev-parse --short=12 HEAD)),"
   echo "$(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)),"
   echo "load average at the start: $start_load, at the end: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "(the machine is shared: timings are only indicative above 2)."

@@ -6,8 +6,9 @@
 // mm wide, <= 1 cm deep) are below the map's resolution and are not candidates.
 //
 // The detector is a MapPointSink. It keeps the grid cells that hold depressed points (a small
-// share of a road), one occupancy bit per cell of the map (for the enclosure test) and a
-// 64-bin histogram of heights above the road per noise block: about 1.3 kB per m^2 of map.
+// share of a road at 2.5-4 m, but 15-17 % at 5.5-7 m), one occupancy bit per cell of the map
+// (for the enclosure test) and a 64-bin histogram of heights above the road per noise block:
+// about 1.3 kB per m^2 of map plus ~70 B per depressed cell (docs/mapping.md).
 
 #include <Eigen/Core>
 #include <array>
