@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -81,6 +82,24 @@ std::string Hasher::Hex() const {
   return text;
 }
 
+namespace {
+
+// Images are fingerprinted by size and modification time whatever their size: an 824x449
+// PNG is ~250 KB, below the content limit, and reading every image of a 90 s flight
+// (1.4 GB) took 4-5 s of a reconstruct run (results/speed_map.md).
+bool IsImageFile(const fs::path& file) {
+  std::string extension = file.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  for (const char* image : {".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".pfm", ".tif", ".tiff",
+                            ".bmp", ".exr"}) {
+    if (extension == image) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 std::string FingerprintDirectory(const std::string& flight_dir, uint64_t content_limit_bytes) {
   std::error_code error;
   if (!fs::is_directory(flight_dir, error)) {
@@ -100,7 +119,7 @@ std::string FingerprintDirectory(const std::string& flight_dir, uint64_t content
     const uint64_t size = fs::file_size(file, error);
     if (error) ThrowInputError(file.string(), "cannot stat: " + error.message());
     hasher.Add(fs::relative(file, flight_dir).generic_string()).Add(size);
-    if (size <= content_limit_bytes) {
+    if (size <= content_limit_bytes && !IsImageFile(file)) {
       std::ifstream in(file, std::ios::binary);
       if (!in) ThrowInputError(file.string(), "cannot open for reading");
       buffer.resize(size);

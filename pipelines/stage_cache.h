@@ -46,8 +46,9 @@ class Hasher {
 
 // Fingerprint of everything below `flight_dir` (recursively, in sorted order): each file's
 // relative path and size, plus the content of files up to `content_limit_bytes` (calibration,
-// frame lists, GPS, ground truth) and the modification time of larger ones (images), so that a
-// flight of thousands of images is fingerprinted in milliseconds, yet any edit is seen.
+// frame lists, GPS, ground truth) and the modification time of images (by extension: .png,
+// .jpg, .pgm, ...) and of larger files, so that a flight of thousands of images is
+// fingerprinted in milliseconds, yet any edit is seen.
 std::string FingerprintDirectory(const std::string& flight_dir,
                                  uint64_t content_limit_bytes = 1 << 20);
 

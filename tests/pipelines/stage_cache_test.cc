@@ -50,6 +50,22 @@ TEST(FingerprintTest, SeesContentAddedFilesAndLargeFileTimes) {
   EXPECT_THROW(FingerprintDirectory(dir.File("missing")), InputError);
 }
 
+TEST(FingerprintTest, ImagesCountByTimeWhateverTheirSize) {
+  TempDir dir;
+  const std::string image = dir.File("flight/left/000000.png");
+  WriteTextFile(image, std::string(100, 'x'));
+  const std::string flight = dir.File("flight");
+  const auto time = fs::last_write_time(image);
+  const std::string base = FingerprintDirectory(flight, 1 << 20);
+  // Same size and time, other content: not read (an image below the limit is not hashed).
+  WriteTextFile(image, std::string(100, 'y'));
+  fs::last_write_time(image, time);
+  EXPECT_EQ(FingerprintDirectory(flight, 1 << 20), base);
+  // A new time (any edit) is seen.
+  fs::last_write_time(image, time + std::chrono::seconds(10));
+  EXPECT_NE(FingerprintDirectory(flight, 1 << 20), base);
+}
+
 TEST(StageTest, NamesRoundTrip) {
   for (Stage stage : AllStages()) EXPECT_EQ(ParseStage(ToString(stage), "test"), stage);
   try {
