@@ -59,18 +59,19 @@ def link(target, name):
     os.symlink(os.path.abspath(target), name)
 
 def head_csv(path, out, limit_s, column="timestamp_s"):
+    """Rows with timestamp < limit_s (60 s at 30 fps: 1800 frames)."""
     with open(path) as f, open(out, "w") as o:
         header = f.readline()
         o.write(header)
         index = header.strip().split(",").index(column)
         for line in f:
-            if line.strip() and float(line.split(",")[index]) <= limit_s + 1e-6:
+            if line.strip() and float(line.split(",")[index]) < limit_s - 1e-6:
                 o.write(line)
 
 def head_tum(path, out, limit_s):
     with open(path) as f, open(out, "w") as o:
         for line in f:
-            if line.startswith("#") or not line.strip() or float(line.split()[0]) <= limit_s + 1e-6:
+            if line.startswith("#") or not line.strip() or float(line.split()[0]) < limit_s - 1e-6:
                 o.write(line)
 
 # The timed flight: the first `duration` seconds.
