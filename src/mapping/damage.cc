@@ -18,7 +18,8 @@ namespace pavemap {
 namespace {
 
 // Noise histogram bins: bin 0 holds [0, kBinBase), bin k >= 1 [kBinBase r^(k-1), kBinBase r^k)
-// with r = kBinRatio, the last bin everything above: 0.1 mm .. 10 cm at ~12 % resolution.
+// with r = BinRatio(bins) (bins 1 .. bins - 2 span 0.1 mm .. 10 cm, ~12 % wide each), the last
+// bin everything above.
 constexpr double kBinBase = 1e-4;
 constexpr int kMinNoiseSamples = 30;
 
@@ -30,11 +31,12 @@ int NoiseBin(double height, int bins) {
   return std::min(k, bins - 1);
 }
 
-// Lower edge and width factor of a bin (for interpolating the median inside it).
+// Edges of bin k (the median is interpolated geometrically inside its bin, linearly in bin 0).
 double BinLower(int k, int bins) { return k == 0 ? 0.0 : kBinBase * std::pow(BinRatio(bins), k - 1); }
 double BinUpper(int k, int bins) { return kBinBase * std::pow(BinRatio(bins), k); }
 
-int FloorDiv(int a, int shift) { return a >> shift; }  // arithmetic shift: floor for negatives
+// floor(a / 2^shift), also for negative a.
+int FloorDiv(int a, int shift) { return a >= 0 ? a >> shift : -((-(a + 1)) >> shift) - 1; }
 
 }  // namespace
 
