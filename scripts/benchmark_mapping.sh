@@ -15,7 +15,8 @@
 #   default flights: $MAPPING_BENCH_DIR (/work/flights/bench) h2.5, h3 and h4 flights and the
 #   240-frame h5.5 and h7 copies in $MAPPING_SHORT_DIR (/tmp/vo_flights/bench).
 # Long CPU job: run it under nice; one at a time. MAPPING_RESCORE=1 with MAPPING_WORK_DIR of an
-# earlier run only re-scores its maps and rewrites results/mapping.md.
+# earlier run only re-scores its maps and rewrites results/mapping.md. MAPPING_RESULTS: another
+# output file (e.g. results/mapping_high.md for a second set of flights).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build-mapping}"
@@ -186,5 +187,5 @@ EOF
   echo '```'
   grep -E "Test #|tests passed" "$work/real.txt" || true
   echo '```'
-} > results/mapping.md
-echo "wrote results/mapping.md (work dir $work)" >&2
+} > "${MAPPING_RESULTS:-results/mapping.md}"
+echo "wrote ${MAPPING_RESULTS:-results/mapping.md} (work dir $work)" >&2
