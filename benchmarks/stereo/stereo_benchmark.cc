@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <ctime>
+#include <opencv2/imgproc.hpp>
 
 #include "stereo/plane_pair_renderer.h"
 #include "stereo/stereo_matcher.h"
@@ -84,6 +85,51 @@ void BM_GroundPlaneFast(benchmark::State& state) {
   SetModeLabel(state);
 }
 
+// The steps of the fast path apart (default options): 0 = half-resolution pair (INTER_AREA)
+// + SGBM + sub-pixel refinement, 1 = RANSAC + least-squares plane fit on the samples,
+// 2 = photometric refinement at full resolution.
+void BM_GroundPlaneStep(benchmark::State& state) {
+  StereoOptions options;
+  if (options.plane_subpixel_iterations >= 0) {  // as ComputeGroundPlane
+    options.subpixel_iterations = options.plane_subpixel_iterations;
+  }
+  const StereoRig rig;
+  const StereoMatcher matcher(rig, options);
+  const int factor = options.plane_downsample;
+  const auto half = [&](const cv::Mat& image) {
+    cv::Mat small;
+    cv::resize(image, small, cv::Size(image.cols / factor, image.rows / factor), 0, 0,
+               cv::INTER_AREA);
+    return small;
+  };
+  const cv::Mat left_small = half(Pair().left(cv::Rect(0, 0, rig.width / factor * factor,
+                                                       rig.height / factor * factor)));
+  const cv::Mat right_small = half(Pair().right(cv::Rect(0, 0, rig.width / factor * factor,
+                                                         rig.height / factor * factor)));
+  const cv::Mat disparity = matcher.ComputeDisparity(left_small, right_small, factor);
+  const StereoRig small_rig = DownsampleRig(rig, factor);
+  const std::vector<DisparitySample> samples =
+      SampleDisparity(disparity, options.plane_sample_stride);
+  const GroundPlane fitted = FitGroundPlane(samples, small_rig, options, ValidRatio(disparity));
+  StereoOptions full_options = options;
+  full_options.ransac_threshold *= factor;
+  const ProcessCpu cpu;
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      benchmark::DoNotOptimize(
+          matcher.ComputeDisparity(half(Pair().left), half(Pair().right), factor));
+    } else if (state.range(0) == 1) {
+      benchmark::DoNotOptimize(FitGroundPlane(samples, small_rig, options, 1.0));
+    } else {
+      GroundPlane plane = fitted;
+      benchmark::DoNotOptimize(RefinePlanePhotometric(Pair().left, Pair().right, disparity,
+                                                      factor, rig, full_options, &plane));
+    }
+  }
+  cpu.Report(state);
+  state.counters["samples"] = static_cast<double>(samples.size());
+}
+
 void BM_NormalMap(benchmark::State& state) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   const cv::Mat disparity = matcher.ComputeDisparity(Pair().left, Pair().right);
@@ -106,6 +152,7 @@ BENCHMARK(BM_Sgbm)->Apply(Modes);
 BENCHMARK(BM_Disparity)->Apply(Modes);
 BENCHMARK(BM_FullFrame)->Apply(Modes);
 BENCHMARK(BM_GroundPlaneFast)->Apply(Modes);
+BENCHMARK(BM_GroundPlaneStep)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_NormalMap)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -57,6 +58,13 @@ struct NormalErrors {
   std::vector<double> fast_refined, fast_raw, full_refined, full_raw, full_metric;
 };
 
+// Stereo options of every mode: the defaults with the `--set key=value` pairs of the command
+// line applied (values parsed as JSON, e.g. --set ransac_confidence=0.999999).
+StereoOptions& BaseOptions() {
+  static StereoOptions options;
+  return options;
+}
+
 int RunSynth(int argc, char** argv) {
   std::vector<double> distances = {3.0, 5.0, 7.0};
   int frames = 10;
@@ -82,7 +90,7 @@ int RunSynth(int argc, char** argv) {
       const Eigen::Vector3d normal = testing::TiltedNormal(tilt(random), tilt(random));
       const testing::PlanePair pair =
           testing::RenderPlanePair(rig, normal, distance, 1000 + f, noise);
-      StereoOptions options;
+      StereoOptions options = BaseOptions();
       StereoOutputs outputs;
       outputs.normals = true;
       const StereoMatcher matcher(rig, options);
@@ -261,7 +269,7 @@ int RunMiddlebury(int argc, char** argv) {
     rig.cx = 0.5 * (left.cols - 1);
     rig.cy = 0.5 * (left.rows - 1);
     for (int variant = 0; variant < 4; ++variant) {
-      StereoOptions options;
+      StereoOptions options = BaseOptions();
       options.min_disparity = 0;
       options.num_disparities = num_disparities;
       std::string label = "pavemap defaults";
@@ -309,7 +317,7 @@ int RunPavement(int argc, char** argv) {
       rig.cx = 0.5 * (left.cols - 1);
       rig.cy = 0.5 * (left.rows - 1);
       rig.baseline_m = 0.1194;
-      StereoOptions options;
+      StereoOptions options = BaseOptions();
       options.min_depth_m = 0.5;
       options.max_depth_m = 1.1;
       const StereoMatcher matcher(rig, options);
@@ -339,7 +347,7 @@ int RunFlight(int argc, char** argv) {
   reader_options.keep_color = false;
   FlightReader reader(flight, reader_options);
   const StereoRig& rig = reader.rig();
-  const StereoOptions options;
+  const StereoOptions options = BaseOptions();
   const StereoMatcher matcher(rig, options);
   StereoOptions truth_options = options;
   truth_options.plane_photometric_refinement = false;
@@ -410,6 +418,23 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string mode = argv[1];
+  // Strip the --set pairs so that each mode sees only its own arguments.
+  nlohmann::json overrides = nlohmann::json::object();
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--set" && i + 1 < argc) {
+      const std::string pair = argv[++i];
+      const size_t eq = pair.find('=');
+      if (eq == std::string::npos) return 2;
+      overrides[pair.substr(0, eq)] = nlohmann::json::parse(pair.substr(eq + 1));
+    } else {
+      argv[kept++] = argv[i];
+    }
+  }
+  argc = kept;
+  pavemap::StereoOptionsFromJson(overrides, "--set", &pavemap::BaseOptions());
+  pavemap::BaseOptions().Check();
   if (mode == "synth") return pavemap::RunSynth(argc, argv);
   if (mode == "middlebury") return pavemap::RunMiddlebury(argc, argv);
   if (mode == "pavement") return pavemap::RunPavement(argc, argv);

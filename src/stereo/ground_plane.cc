@@ -51,6 +51,18 @@ bool SolveDisparityPlane(const std::vector<DisparitySample>& samples,
   return coefficients->allFinite();
 }
 
+// RANSAC draws needed to have drawn an all-inlier sample of three with probability
+// `confidence` when the inlier ratio is count / total (confidence 1: max_iterations).
+int RequiredRansacIterations(int count, int total, double confidence, int max_iterations) {
+  if (!(confidence < 1.0) || total <= 0) return max_iterations;
+  const double w = static_cast<double>(count) / total;
+  const double all_inliers = w * w * w;
+  if (!(all_inliers > 1e-12)) return max_iterations;
+  if (all_inliers >= 1.0) return 1;
+  const double needed = std::ceil(std::log(1.0 - confidence) / std::log(1.0 - all_inliers));
+  return static_cast<int>(std::min<double>(max_iterations, std::max(1.0, needed)));
+}
+
 // Plane through three points as (unit normal, offset) with n . X + offset = 0.
 bool PlaneThroughPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                         const Eigen::Vector3d& c, Eigen::Vector3d* normal, double* offset) {
@@ -160,7 +172,8 @@ GroundPlane FitGroundPlane(const std::vector<DisparitySample>& samples, const St
   int best_count = -1;
   Eigen::Vector3d best_model = Eigen::Vector3d::Zero();  // coefficients, or normal
   double best_offset = 0.0;
-  for (int iteration = 0; iteration < options.ransac_iterations; ++iteration) {
+  int needed_iterations = options.ransac_iterations;
+  for (int iteration = 0; iteration < needed_iterations; ++iteration) {
     const int i0 = pick(random), i1 = pick(random), i2 = pick(random);
     if (i0 == i1 || i1 == i2 || i0 == i2) continue;
     Eigen::Vector3d model;
@@ -190,6 +203,9 @@ GroundPlane FitGroundPlane(const std::vector<DisparitySample>& samples, const St
       best_count = count;
       best_model = model;
       best_offset = offset;
+      needed_iterations = RequiredRansacIterations(count, plane.num_samples,
+                                                   options.ransac_confidence,
+                                                   options.ransac_iterations);
     }
   }
   if (best_count < 3) {

@@ -3,6 +3,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
@@ -92,6 +93,11 @@ std::string StereoMatcher::CheckPair(const cv::Mat& left, const cv::Mat& right) 
 
 cv::Mat StereoMatcher::ComputeDisparity(const cv::Mat& left_gray, const cv::Mat& right_gray,
                                         int downsample) const {
+  return ComputeDisparityRefined(left_gray, right_gray, downsample, options_.subpixel_iterations);
+}
+
+cv::Mat StereoMatcher::ComputeDisparityRefined(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                               int downsample, int subpixel_iterations) const {
   CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
   int min_disparity = min_disparity_;
   int num_disparities = num_disparities_;
@@ -137,9 +143,9 @@ cv::Mat StereoMatcher::ComputeDisparity(const cv::Mat& left_gray, const cv::Mat&
       out[u] = in[u] >= first_valid ? in[u] * (1.0f / 16.0f) : 0.0f;
     }
   }
-  if (options_.subpixel_iterations > 0) {
-    RefineDisparitySubpixel(left_gray, right_gray, options_.subpixel_radius,
-                            options_.subpixel_iterations, &disparity);
+  if (subpixel_iterations > 0) {
+    RefineDisparitySubpixel(left_gray, right_gray, options_.subpixel_radius, subpixel_iterations,
+                            &disparity);
   }
   return disparity;
 }
@@ -189,22 +195,42 @@ GroundPlane StereoMatcher::ComputeGroundPlane(const cv::Mat& left, const cv::Mat
   if (!plane.invalid_reason.empty()) return plane;
   const int factor = options_.plane_downsample;
   const StereoRig small_rig = DownsampleRig(rig_, factor);
+  const cv::Mat left_small = Downsample(left_gray, factor);
+  const cv::Mat right_small = Downsample(right_gray, factor);
+  const int subpixel_iterations = options_.plane_subpixel_iterations < 0
+                                      ? options_.subpixel_iterations
+                                      : options_.plane_subpixel_iterations;
   cv::Mat disparity;
   try {
-    disparity = ComputeDisparity(Downsample(left_gray, factor), Downsample(right_gray, factor),
-                                 factor);
+    disparity =
+        ComputeDisparityRefined(left_small, right_small, factor, subpixel_iterations);
   } catch (const cv::Exception& error) {
     plane.invalid_reason = std::string("matching failed: ") + error.what();
     return plane;
   }
-  plane = FitGroundPlane(SampleDisparity(disparity, options_.plane_sample_stride), small_rig,
-                         options_, ValidRatio(disparity));
-  if (plane.valid && options_.plane_photometric_refinement) {
-    // The agreement threshold of the refinement is in full-resolution pixels.
-    StereoOptions full_options = options_;
-    if (options_.plane_space == PlaneFitSpace::kDisparity) full_options.ransac_threshold *= factor;
-    RefinePlanePhotometric(left_gray, right_gray, disparity, factor, rig_, full_options, &plane);
+  // The agreement threshold of the photometric refinement is in full-resolution pixels.
+  StereoOptions full_options = options_;
+  if (options_.plane_space == PlaneFitSpace::kDisparity) full_options.ransac_threshold *= factor;
+  const auto fit = [&] {
+    GroundPlane fitted = FitGroundPlane(SampleDisparity(disparity, options_.plane_sample_stride),
+                                        small_rig, options_, ValidRatio(disparity));
+    const bool refined = fitted.valid && options_.plane_photometric_refinement &&
+                         RefinePlanePhotometric(left_gray, right_gray, disparity, factor, rig_,
+                                                full_options, &fitted);
+    return std::make_pair(fitted, refined);
+  };
+  std::pair<GroundPlane, bool> result = fit();
+  // The photometric step aligns the full-resolution pair, so the plane does not need a
+  // sub-pixel disparity first (plane_subpixel_iterations = 0, the cheap path). Where it
+  // cannot run or is rejected, the plane of the raw SGBM disparity would keep SGBM's pixel
+  // locking (degrees at 3-7 px disparity): refine the disparity as the full path does and
+  // fit again.
+  if (!result.second && subpixel_iterations < options_.subpixel_iterations) {
+    RefineDisparitySubpixel(left_small, right_small, options_.subpixel_radius,
+                            options_.subpixel_iterations - subpixel_iterations, &disparity);
+    result = fit();
   }
+  plane = result.first;
   plane.disparity_coefficients =
       DisparityCoefficientsFromPlane(plane.normal_in_cam, plane.distance_m, rig_);
   return plane;

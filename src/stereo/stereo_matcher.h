@@ -64,6 +64,10 @@ class StereoMatcher {
   std::string CheckPair(const cv::Mat& left, const cv::Mat& right) const;
 
  private:
+  // ComputeDisparity with this many sub-pixel refinement iterations.
+  cv::Mat ComputeDisparityRefined(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                  int downsample, int subpixel_iterations) const;
+
   // Empty when the pair is usable, else the reason; fills gray copies.
   std::string PreparePair(const cv::Mat& left, const cv::Mat& right, cv::Mat* left_gray,
                           cv::Mat* right_gray) const;

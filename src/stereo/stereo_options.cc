@@ -88,9 +88,13 @@ void StereoOptions::Check() const {
   RequireRange("normal_radius", normal_radius, 1, 64);
   RequireRange("normal_min_valid_fraction", normal_min_valid_fraction, 0.0, 1.0);
   RequireRange("plane_downsample", plane_downsample, 1, 8);
+  RequireRange("plane_subpixel_iterations", plane_subpixel_iterations, -1, 20);
   RequireRange("plane_sample_stride", plane_sample_stride, 1, 64);
   RequireRange("ransac_iterations", ransac_iterations, 1, 100000);
   if (!(ransac_threshold > 0.0)) Invalid("ransac_threshold", "a positive number");
+  if (!(ransac_confidence > 0.0 && ransac_confidence <= 1.0)) {
+    Invalid("ransac_confidence", "a probability in (0, 1]");
+  }
   RequireRange("photometric_iterations", photometric_iterations, 0, 100);
   RequireRange("min_valid_ratio", min_valid_ratio, 0.0, 1.0);
   RequireRange("min_inlier_ratio", min_inlier_ratio, 0.0, 1.0);
@@ -138,9 +142,11 @@ nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& o) {
   j["normal_min_valid_fraction"] = o.normal_min_valid_fraction;
   j["plane_space"] = ToString(o.plane_space);
   j["plane_downsample"] = o.plane_downsample;
+  j["plane_subpixel_iterations"] = o.plane_subpixel_iterations;
   j["plane_sample_stride"] = o.plane_sample_stride;
   j["ransac_iterations"] = o.ransac_iterations;
   j["ransac_threshold"] = o.ransac_threshold;
+  j["ransac_confidence"] = o.ransac_confidence;
   j["ransac_seed"] = o.ransac_seed;
   j["plane_photometric_refinement"] = o.plane_photometric_refinement;
   j["photometric_iterations"] = o.photometric_iterations;
@@ -180,9 +186,11 @@ void StereoOptionsFromJson(const nlohmann::json& json, const std::string& contex
     o->plane_space = ParsePlaneFitSpace(text, reader.context());
   }
   reader.Read("plane_downsample", &o->plane_downsample);
+  reader.Read("plane_subpixel_iterations", &o->plane_subpixel_iterations);
   reader.Read("plane_sample_stride", &o->plane_sample_stride);
   reader.Read("ransac_iterations", &o->ransac_iterations);
   reader.Read("ransac_threshold", &o->ransac_threshold);
+  reader.Read("ransac_confidence", &o->ransac_confidence);
   reader.Read("ransac_seed", &o->ransac_seed);
   reader.Read("plane_photometric_refinement", &o->plane_photometric_refinement);
   reader.Read("photometric_iterations", &o->photometric_iterations);
