@@ -3,6 +3,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include <malloc.h>
+
 #include <ctime>
 #include <opencv2/imgproc.hpp>
 
@@ -158,4 +160,14 @@ BENCHMARK(BM_NormalMap)->Unit(benchmark::kMillisecond)->UseRealTime();
 }  // namespace
 }  // namespace pavemap
 
-BENCHMARK_MAIN();
+// The allocator settings of the pavemap binary (pipelines/main.cc): freed image buffers are
+// kept for reuse instead of being page-faulted in again each call, as in the pipeline.
+int main(int argc, char** argv) {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

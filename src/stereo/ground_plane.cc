@@ -166,6 +166,31 @@ GroundPlane FitGroundPlane(const std::vector<DisparitySample>& samples, const St
     for (const DisparitySample& s : samples) points.push_back(rig.Backproject(s.u, s.v, s.disparity));
   }
 
+  // The samples as double arrays: the hypothesis scoring below is the hot loop (ransac_iterations
+  // x samples), and contiguous doubles let the compiler vectorise it; the arithmetic is the
+  // same as on the float samples (float to double is exact).
+  std::vector<double> sample_u, sample_v, sample_d;
+  if (!metric) {
+    sample_u.reserve(samples.size());
+    sample_v.reserve(samples.size());
+    sample_d.reserve(samples.size());
+    for (const DisparitySample& s : samples) {
+      sample_u.push_back(s.u);
+      sample_v.push_back(s.v);
+      sample_d.push_back(s.disparity);
+    }
+  }
+  const auto count_disparity_inliers = [&](const Eigen::Vector3d& model, double threshold) {
+    const double a = model(0), b = model(1), c = model(2);
+    const double* u = sample_u.data();
+    const double* v = sample_v.data();
+    const double* d = sample_d.data();
+    int count = 0;
+    for (int i = 0; i < plane.num_samples; ++i) {
+      count += std::abs(d[i] - (a * u[i] + b * v[i] + c)) < threshold ? 1 : 0;
+    }
+    return count;
+  };
   std::mt19937 random(static_cast<unsigned>(options.ransac_seed));
   std::uniform_int_distribution<int> pick(0, plane.num_samples - 1);
   const double threshold = options.ransac_threshold;
@@ -193,11 +218,12 @@ GroundPlane FitGroundPlane(const std::vector<DisparitySample>& samples, const St
       model = lu.solve(d);
     }
     int count = 0;
-    for (int i = 0; i < plane.num_samples; ++i) {
-      const double residual =
-          metric ? model.dot(points[i]) + offset
-                 : samples[i].disparity - (model(0) * samples[i].u + model(1) * samples[i].v + model(2));
-      if (std::abs(residual) < threshold) ++count;
+    if (metric) {
+      for (int i = 0; i < plane.num_samples; ++i) {
+        if (std::abs(model.dot(points[i]) + offset) < threshold) ++count;
+      }
+    } else {
+      count = count_disparity_inliers(model, threshold);
     }
     if (count > best_count) {
       best_count = count;

@@ -161,7 +161,10 @@ void VoRunOptions::Check() const {
 VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess) {
   options.Check();
   Timer timer;
-  FlightReader reader(options.flight_dir, options.input);
+  // The VO needs the gray pair only: no colour copy of each left image.
+  FlightReaderOptions input = options.input;
+  input.keep_color = false;
+  FlightReader reader(options.flight_dir, input);
   VoRunSummary summary;
   summary.num_frames = reader.num_frames();
   if (options.max_frames > 0) summary.num_frames = std::min(summary.num_frames, options.max_frames);

@@ -48,7 +48,8 @@ struct VoRunOptions {
 };
 
 // Fills input->disparity and input->ground from the loaded frame (input->left_gray and
-// right_gray are already set). May leave them empty/invalid. With prefetch threads it is
+// right_gray are already set; frame.left_color is empty: the VO reads no colour). May leave
+// them empty/invalid. With prefetch threads it is
 // called from those threads, for several frames at once: it must be thread-safe and must not
 // depend on the order of the calls (input->frame_index says which frame it is).
 using VoFramePreprocessor = std::function<void(const StereoFrame& frame, VoFrameInput* input)>;
