@@ -94,7 +94,7 @@ struct StereoOptions {
   // Sub-pixel refinement iterations of the downsampled disparity (-1 = subpixel_iterations).
   // With the photometric refinement below, which aligns the full-resolution pair directly,
   // the plane hardly needs them: 0 saves ~4 ms CPU per frame, and a frame whose photometric
-  // step is rejected falls back to the refined disparity (results/stereo_speed_idle.md has
+  // step is rejected falls back to the refined disparity (results/vo_speed.md has
   // the n_k errors of both settings). Default -1 keeps the measured results of this session.
   int plane_subpixel_iterations = -1;
   // Pixel stride when collecting plane samples (after downsampling).
@@ -108,7 +108,7 @@ struct StereoOptions {
   // this probability (the usual N = log(1 - p) / log(1 - w^3) for an inlier ratio w; 1 =
   // always ransac_iterations, the default that keeps this session's measured results). A road
   // frame has w > 0.9, so 0.999999 needs ~15 draws instead of 200 (~5 ms CPU per frame less;
-  // n_k errors in results/stereo_speed_idle.md); the least-squares refit on the inliers, not
+  // n_k errors in results/vo_speed.md); the least-squares refit on the inliers, not
   // the draw, sets the plane.
   double ransac_confidence = 1.0;
   // Seed of the RANSAC sampler (results are deterministic for a given seed).
