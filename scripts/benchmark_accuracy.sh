@@ -212,7 +212,8 @@ rde = lambda e, m: stat(e, "groundtruth", m, "rde", "mean")
 for e in data["flights"]:
     d = e["distance_m"]
     rows.append(f"| {e['name']} | {d:.1f} | " + " | ".join(f"{pct(ate(e, m), d):.3f}" for m, _ in methods) +
-                f" | {100 * (1 - ate(e, 'ours') / ate(e, 'lambda0')):+.1f} |")
+                f" | {100 * (1 - ate(e, 'ours') / ate(e, 'lambda0')):+.1f} | " +
+                " / ".join(f"{stat(e, 'groundtruth', m, 'ate_vertical', 'rmse'):.4f}" for m, _ in methods) + " |")
 flights_ok = [e for e in data["flights"] if "groundtruth" in e]
 if flights_ok:
     all_within = all(pct(ate(e, "ours"), e["distance_m"]) <= 0.1 for e in flights_ok)
@@ -259,7 +260,8 @@ if checks:
     out += ["## Targets (issue 6), against the ground truth", "", "| target | met | measured |", "|---|---|---|"]
     out += [f"| {t} | {'yes' if ok else '**no**'} | {s} |" for t, ok, s in checks]
     out += ["", "| Flight | distance (m) | " + " | ".join(f"{label} ATE RMSE (% of distance)" for _, label in methods) +
-            " | ours vs λ=0 |", "|---|---:|" + "---:|" * (len(methods) + 1)] + rows + [""]
+            " | ours vs λ=0 (% lower) | z (vertical) RMSE " + " / ".join(label for _, label in methods) + " (m) |",
+            "|---|---:|" + "---:|" * (len(methods) + 2)] + rows + [""]
 out += ["## Against the ground-truth poses", ""]
 out += table("groundtruth", "ate_horizontal", "ATE (horizontal)")
 out += table("groundtruth", "rde", "RDE")
