@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -89,11 +90,17 @@ struct Landmark {
   long local_map_stamp = -1;
 };
 
+// One tracked (non-keyframe) observation kept for the full BA's frame refinement. Every
+// tracked frame adds several hundred, for the whole flight, so it is stored compactly: the
+// measurement comes from float keypoints and a float u_right, so floats lose nothing
+// (20 bytes instead of 48 with an Eigen::Vector3d).
 struct FrameObservation {
-  int landmark = -1;
-  Eigen::Vector3d measurement;
-  int octave = 0;
+  int32_t landmark = -1;
+  float u_left = 0.0f, v = 0.0f, u_right = -1.0f;
+  int8_t octave = 0;
   bool has_right = true;
+
+  Eigen::Vector3d Measurement() const { return Eigen::Vector3d(u_left, v, u_right); }
 };
 
 struct Match {
@@ -392,14 +399,20 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   std::vector<int> feature_landmark(frame.left.size(), -1);
   last_frame_landmarks.clear();
   std::vector<FrameObservation>& recorded = frame_observations[map_frame];
+  if (options.record_frame_observations) {
+    // Exact size: a growing vector would keep up to twice the capacity for the whole flight.
+    recorded.reserve(std::count(inliers.begin(), inliers.end(), true));
+  }
   for (size_t i = 0; i < matches.size(); ++i) {
     if (!inliers[i]) continue;
     feature_landmark[matches[i].feature] = matches[i].landmark;
     ++landmarks[matches[i].landmark].found;
     last_frame_landmarks.push_back(matches[i].landmark);
     if (options.record_frame_observations) {
-      recorded.push_back({matches[i].landmark, observations[i].measurement, observations[i].octave,
-                          observations[i].has_right});
+      const Eigen::Vector3d& measurement = observations[i].measurement;
+      recorded.push_back({matches[i].landmark, static_cast<float>(measurement.x()),
+                          static_cast<float>(measurement.y()), static_cast<float>(measurement.z()),
+                          static_cast<int8_t>(observations[i].octave), observations[i].has_right});
     }
   }
   UpdateMotion(cam_from_world, input.timestamp_s);
@@ -1004,7 +1017,7 @@ void StereoOdometry::Impl::RebuildMapCache() const {
         observation.landmark_id = new_id[recorded.landmark];
         observation.octave = recorded.octave;
         observation.has_right = recorded.has_right;
-        observation.measurement = recorded.measurement;
+        observation.measurement = recorded.Measurement();
         if (!recorded.has_right) observation.measurement.z() = -1.0;
         map_cache.observations.push_back(observation);
       }
