@@ -230,9 +230,21 @@ L.append("| target | measured | met |\n|---|---|---|")
 L.append("| whole pipeline >= 30 frames/s | %.1f frames/s | %s |" % (fps, "yes" if fps >= 30 else "no"))
 if tracking.get("count"):
     L.append("| tracking <= 15 ms/frame median | %.1f ms | %s |" % (tracking["median_ms"], "yes" if tracking["median_ms"] <= 15 else "no"))
-if factor > 0:
-    L.append("| peak memory of the x%d flight <= 2 GB (2048 MiB) | %.0f MiB (benchmark flight: %.0f MiB) | %s |" % (
-        factor, peak_long, peak_mib(os.path.join(work, "benchmark.time")), "yes" if peak_long <= 2048 else "no"))
+if factor > 1:
+    # The check is a flight ten times the benchmark length; a shorter check only
+    # projects it, from the growth between the two runs (linear in the number of frames).
+    peak_bench = peak_mib(os.path.join(work, "benchmark.time"))
+    growth_per_frame = (peak_long - peak_bench) / ((factor - 1) * bench["num_frames"])
+    projected_x10 = peak_bench + growth_per_frame * 9 * bench["num_frames"]
+    if factor >= 10:
+        verdict = "yes" if peak_long <= 2048 else "no"
+    else:
+        verdict = "not shown (x%d run); projected x10 %.0f MiB: %s" % (
+            factor, projected_x10, "would pass" if projected_x10 <= 2048 else "would fail")
+    L.append("| peak memory of the x10 flight <= 2 GB (2048 MiB) | x%d flight %.0f MiB (benchmark flight: %.0f MiB) | %s |" % (
+        factor, peak_long, peak_bench, verdict))
+    L.append("| peak memory does not grow with flight length | %.1f MiB per 1000 frames | %s |" % (
+        1000 * growth_per_frame, "yes" if peak_long <= 1.1 * peak_bench else "no"))
 open(output, "w").write("\n".join(L) + "\n")
 print("\n".join(L))
 PY
