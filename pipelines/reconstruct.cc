@@ -11,7 +11,10 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <sstream>
+#include <utility>
 
 #include "ba/run_ba.h"
 #include "ba/sparse_map_io.h"
@@ -245,9 +248,10 @@ void RunReconstruct(const ReconstructOptions& options) {
       [&] {
         const StereoMatcher matcher(reader.rig(), config.stereo);
         // RunVo computes the ground normals of the next frames on its prefetch threads while
-        // it tracks the current one; each call writes only its own frame's slots.
-        std::vector<double> ground_ms(reader.num_frames(), -1.0);
-        std::vector<char> normal_valid(reader.num_frames(), 0);
+        // it tracks the current one, so the per-frame records are keyed by frame index (which
+        // need not run 0..N-1) under a lock, and read in frame order afterwards.
+        std::mutex ground_mutex;
+        std::map<int, std::pair<double, bool>> ground_by_frame;  // frame index -> (ms, valid)
         VoRunOptions run;
         run.flight_dir = options.flight_dir;
         run.output_dir = vo_dir;
@@ -260,15 +264,16 @@ void RunReconstruct(const ReconstructOptions& options) {
               input->ground.normal_in_cam = plane.normal_in_cam;
               input->ground.distance_m = plane.distance_m;
               input->ground.valid = plane.valid;
-              const size_t slot = static_cast<size_t>(input->frame_index);
-              if (slot < ground_ms.size()) {
-                ground_ms[slot] = timer.ElapsedMs();
-                normal_valid[slot] = plane.valid ? 1 : 0;
-              }
+              const double elapsed_ms = timer.ElapsedMs();
+              const std::lock_guard<std::mutex> lock(ground_mutex);
+              ground_by_frame[input->frame_index] = {elapsed_ms, plane.valid};
             });
-        const int num_valid_normals =
-            static_cast<int>(std::count(normal_valid.begin(), normal_valid.end(), 1));
-        ground_ms.erase(std::remove(ground_ms.begin(), ground_ms.end(), -1.0), ground_ms.end());
+        std::vector<double> ground_ms;
+        int num_valid_normals = 0;
+        for (const auto& [frame_index, record] : ground_by_frame) {
+          ground_ms.push_back(record.first);
+          if (record.second) ++num_valid_normals;
+        }
         const nlohmann::ordered_json vo_report =
             ReadOrderedJson(vo_dir + "/" + kVoReportFileName);
         std::vector<double> features_ms, tracking_ms, mapping_ms;
