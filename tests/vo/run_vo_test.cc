@@ -47,6 +47,14 @@ void WriteFlight(const std::string& dir, const std::vector<Rigid3d>& poses, cons
   }
 }
 
+// The true ground normal of the flight's frame `frame_index`, as the stereo stage would
+// measure it. Frame indices count the frame list, which lacks poses 5 and 6 (WriteFlight).
+void SetTrueGround(const std::vector<Rigid3d>& poses, int frame_index, VoFrameInput* input) {
+  const int pose = frame_index < 5 ? frame_index : frame_index + 2;
+  input->ground.valid = true;
+  input->ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(poses[pose]);
+}
+
 TEST(RunVoTest, DroppedAndCorruptFramesCompleteWithGapsAndFiles) {
   testing::TempDir temp;
   StereoRig rig;
@@ -58,10 +66,8 @@ TEST(RunVoTest, DroppedAndCorruptFramesCompleteWithGapsAndFiles) {
   options.flight_dir = flight;
   options.output_dir = temp.File("out");
   options.verbose = false;
-  // The ground normal from the truth, as the stereo stage would measure it.
   const VoRunSummary summary = RunVo(options, [&](const StereoFrame& frame, VoFrameInput* input) {
-    input->ground.valid = true;
-    input->ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(poses[frame.index < 5 ? frame.index : frame.index + 2]);
+    SetTrueGround(poses, frame.index, input);
   });
   EXPECT_EQ(summary.num_frames, 14);
   EXPECT_EQ(summary.num_loaded, 13);
@@ -108,9 +114,7 @@ TEST(RunVoTest, PrefetchThreadsGiveByteIdenticalOutputs) {
   WriteFlight(flight, poses, rig);
   const auto preprocess = [&](const StereoFrame& frame, VoFrameInput* input) {
     if (frame.index % 2 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    input->ground.valid = true;
-    input->ground.normal_in_cam = testing::TexturedPlaneWorld::NormalInCam(
-        poses[frame.index < 5 ? frame.index : frame.index + 2]);
+    SetTrueGround(poses, frame.index, input);
   };
   std::vector<std::string> maps, trajectories, gaps, warnings;
   for (const int threads : {-1, 1, 3}) {
