@@ -1,9 +1,5 @@
 #include "mapping/depth_fusion.h"
 
-#include <pcl/filters/statistical_outlier_removal.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -84,6 +80,115 @@ Eigen::Matrix3d GroundFromMap(const Eigen::Vector3d& up_in_map) {
   ground_from_map.row(1) = y_axis.transpose();
   ground_from_map.row(2) = up.transpose();
   return ground_from_map;
+}
+
+std::vector<char> StatisticalOutlierInliers(const std::vector<Eigen::Vector3d>& points,
+                                            int mean_k, double stddev_mul, double grid_cell_m) {
+  const int n = static_cast<int>(points.size());
+  std::vector<char> keep(points.size(), 1);
+  if (mean_k <= 0 || n <= mean_k + 1) return keep;
+  if (!(grid_cell_m > 0.0)) throw std::invalid_argument("StatisticalOutlierInliers: grid cell must be > 0");
+  // The cloud as PCL holds it (float), and its horizontal bounds.
+  std::vector<float> xyz(3 * points.size());
+  float min_x = std::numeric_limits<float>::infinity(), min_y = min_x;
+  float max_x = -min_x, max_y = -min_x;
+  for (int i = 0; i < n; ++i) {
+    const float x = static_cast<float>(points[i].x()), y = static_cast<float>(points[i].y());
+    xyz[3 * i] = x;
+    xyz[3 * i + 1] = y;
+    xyz[3 * i + 2] = static_cast<float>(points[i].z());
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(xyz[3 * i + 2])) {
+      throw std::invalid_argument("StatisticalOutlierInliers: non-finite point");
+    }
+    min_x = std::min(min_x, x);
+    min_y = std::min(min_y, y);
+    max_x = std::max(max_x, x);
+    max_y = std::max(max_y, y);
+  }
+  // A sparse or wide cloud gets coarser cells, so the grid stays within a few cells per point.
+  double cell = grid_cell_m;
+  const double area = std::max(1e-12, (static_cast<double>(max_x) - min_x + cell) *
+                                          (static_cast<double>(max_y) - min_y + cell));
+  cell = std::max(cell, std::sqrt(area / (4.0 * n + 16.0)));
+  const int nx = static_cast<int>((static_cast<double>(max_x) - min_x) / cell) + 1;
+  const int ny = static_cast<int>((static_cast<double>(max_y) - min_y) / cell) + 1;
+  const auto cell_x = [&](float x) {
+    return std::min(nx - 1, static_cast<int>((static_cast<double>(x) - min_x) / cell));
+  };
+  const auto cell_y = [&](float y) {
+    return std::min(ny - 1, static_cast<int>((static_cast<double>(y) - min_y) / cell));
+  };
+  // Points bucketed by cell (counting sort: start offsets, then indices in input order).
+  std::vector<int> start(static_cast<size_t>(nx) * ny + 1, 0);
+  std::vector<int> cell_of(points.size());
+  for (int i = 0; i < n; ++i) {
+    cell_of[i] = cell_y(xyz[3 * i + 1]) * nx + cell_x(xyz[3 * i]);
+    ++start[cell_of[i] + 1];
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  std::vector<int> bucketed(points.size());
+  for (int i = 0; i < n; ++i) bucketed[fill[cell_of[i]]++] = i;
+
+  const int k_total = mean_k + 1;  // as PCL: the query point itself is the first neighbour
+  std::vector<float> best(k_total);
+  std::vector<float> distances(points.size());
+  for (int i = 0; i < n; ++i) {
+    const float qx = xyz[3 * i], qy = xyz[3 * i + 1], qz = xyz[3 * i + 2];
+    const int cx = cell_x(qx), cy = cell_y(qy);
+    int count = 0;
+    // Ascending squared distances, computed as FLANN's L2_Simple does (float, x then y then z).
+    const auto visit = [&](int gx, int gy) {
+      const int c = gy * nx + gx;
+      for (int slot = start[c]; slot < start[c + 1]; ++slot) {
+        const float* p = &xyz[3 * bucketed[slot]];
+        const float dx = qx - p[0], dy = qy - p[1], dz = qz - p[2];
+        float d = dx * dx;
+        d += dy * dy;
+        d += dz * dz;
+        if (count == k_total && !(d < best[k_total - 1])) continue;
+        int pos = count < k_total ? count++ : k_total - 1;
+        while (pos > 0 && best[pos - 1] > d) {
+          best[pos] = best[pos - 1];
+          --pos;
+        }
+        best[pos] = d;
+      }
+    };
+    for (int r = 0;; ++r) {
+      const int x0 = cx - r, x1 = cx + r, y0 = cy - r, y1 = cy + r;
+      for (int gx = std::max(0, x0); gx <= std::min(nx - 1, x1); ++gx) {
+        if (y0 >= 0) visit(gx, y0);
+        if (r > 0 && y1 < ny) visit(gx, y1);
+      }
+      for (int gy = std::max(0, y0 + 1); gy <= std::min(ny - 1, y1 - 1); ++gy) {
+        if (x0 >= 0) visit(x0, gy);
+        if (r > 0 && x1 < nx) visit(x1, gy);
+      }
+      if (x0 <= 0 && y0 <= 0 && x1 >= nx - 1 && y1 >= ny - 1) break;  // every cell seen
+      if (count < k_total) continue;
+      // Any point outside the searched block is at least this far away horizontally; the
+      // 1e-6 margin covers the float rounding of the squared distances.
+      const double reach = std::min(
+          std::min(static_cast<double>(qx) - (min_x + x0 * cell), min_x + (x1 + 1) * cell - static_cast<double>(qx)),
+          std::min(static_cast<double>(qy) - (min_y + y0 * cell), min_y + (y1 + 1) * cell - static_cast<double>(qy)));
+      if (reach > 0.0 && best[k_total - 1] <= reach * reach * (1.0 - 1e-6)) break;
+    }
+    double dist_sum = 0.0;
+    for (int k = 1; k < k_total; ++k) dist_sum += std::sqrt(static_cast<double>(best[k]));
+    distances[i] = static_cast<float>(dist_sum / mean_k);
+  }
+  // PCL's mean and (sample) standard deviation, term by term.
+  double sum = 0.0, sq_sum = 0.0;
+  for (const float distance : distances) {
+    sum += distance;
+    sq_sum += distance * distance;
+  }
+  const double mean = sum / static_cast<double>(n);
+  const double variance = (sq_sum - sum * sum / static_cast<double>(n)) / (static_cast<double>(n) - 1);
+  const double threshold = mean + stddev_mul * std::sqrt(variance);
+  for (int i = 0; i < n; ++i) keep[i] = distances[i] > threshold ? 0 : 1;
+  return keep;
 }
 
 DepthFusion::DepthFusion(const MappingOptions& options, const StereoRig& rig,
@@ -197,15 +302,33 @@ void DepthFusion::Integrate(const FusionFrame& frame) {
 
       // The closest agreeing hypothesis of the cell, if any.
       const double h = p.z();
-      int best = -1;
-      double best_score = std::numeric_limits<double>::infinity();
-      for (int k = head; k >= 0; k = tile.hypotheses[k].next) {
-        const Hypothesis& hyp = tile.hypotheses[k];
+      // The gate and the score (distance / gate) are only computed where they decide
+      // something: within min_gate_m every hypothesis passes, and a lone passing one needs
+      // no score (the same choice as scoring all, at a fraction of the divisions and roots).
+      const auto gate_of = [&](const Hypothesis& hyp) {
         const double sigma_mean_sq = kWeightSigma * kWeightSigma / hyp.sum_w;
         const double sigma = std::sqrt(sigma_h * sigma_h + sigma_mean_sq);
-        const double gate = std::max(f.min_gate_m, f.gate_sigmas * sigma);
+        return std::max(f.min_gate_m, f.gate_sigmas * sigma);
+      };
+      int best = -1;
+      double best_distance = 0.0;
+      double best_score = std::numeric_limits<double>::quiet_NaN();  // NaN: not computed yet
+      for (int k = head; k >= 0; k = tile.hypotheses[k].next) {
+        const Hypothesis& hyp = tile.hypotheses[k];
         const double distance = std::abs(h - hyp.MeanHeight());
-        if (distance <= gate && distance / gate < best_score) {
+        double gate = 0.0;  // 0: not computed
+        if (distance > f.min_gate_m) {
+          gate = gate_of(hyp);
+          if (!(distance <= gate)) continue;
+        }
+        if (best < 0) {
+          best = k;
+          best_distance = distance;
+          continue;
+        }
+        if (std::isnan(best_score)) best_score = best_distance / gate_of(tile.hypotheses[best]);
+        if (gate == 0.0) gate = gate_of(hyp);
+        if (distance / gate < best_score) {
           best_score = distance / gate;
           best = k;
         }
@@ -377,28 +500,10 @@ DepthFusion::TileResult DepthFusion::ComputeTile(const TileKey& key, const Tile&
   const Eigen::Vector3d offset(tile_min.x(), tile_min.y(), 0.0);
   for (Eigen::Vector3d& p : points_xyh) p -= offset;
 
-  // PCL statistical outlier removal over own + context points.
-  std::vector<char> keep(points_xyh.size(), 1);
+  // Statistical outlier removal over own + context points (PCL's statistic, on the grid).
   const OutlierFilterOptions& outliers = options_.outliers;
-  if (outliers.mean_k > 0 && static_cast<int>(points_xyh.size()) > outliers.mean_k + 1) {
-    pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-    cloud->points.reserve(points_xyh.size());
-    for (const Eigen::Vector3d& p : points_xyh) {
-      cloud->points.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                                 static_cast<float>(p.z()));
-    }
-    cloud->width = static_cast<std::uint32_t>(cloud->points.size());
-    cloud->height = 1;
-    cloud->is_dense = true;
-    pcl::StatisticalOutlierRemoval<pcl::PointXYZ> filter;
-    filter.setInputCloud(cloud);
-    filter.setMeanK(outliers.mean_k);
-    filter.setStddevMulThresh(outliers.stddev_mul);
-    pcl::Indices kept;
-    filter.filter(kept);
-    std::fill(keep.begin(), keep.end(), 0);
-    for (const auto index : kept) keep[index] = 1;
-  }
+  const std::vector<char> keep = StatisticalOutlierInliers(
+      points_xyh, outliers.mean_k, outliers.stddev_mul, options_.fusion.voxel_size_m);
   // Indices into voxels/points_xyh: own kept points first, then the context points within
   // the smoothing radius of the tile (they need heights too), then the rest of the context.
   std::vector<int> order;

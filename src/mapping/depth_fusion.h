@@ -67,6 +67,18 @@ struct FusionStats {
 // zero or non-finite vector.
 Eigen::Matrix3d GroundFromMap(const Eigen::Vector3d& up_in_map);
 
+// Statistical outlier removal of a nearly 2.5-D cloud: the same statistic, decision and float
+// arithmetic as pcl::StatisticalOutlierRemoval<pcl::PointXYZ> (mean distance of each point to
+// its mean_k exact nearest neighbours in 3-D; a point is an outlier when that exceeds the
+// mean over all points + stddev_mul standard deviations), but the neighbours come from a
+// horizontal grid of `grid_cell_m` cells searched ring by ring instead of a k-d tree: the
+// fused voxels hold at most one point per map cell, so ~25 grid cells answer each query
+// (PCL's k-d tree took a fifth of the map stage's CPU). Points are cast to float as PCL's
+// cloud would hold them. Returns 1 (keep) / 0 per point; all 1 when there are no more than
+// mean_k + 1 points or mean_k <= 0.
+std::vector<char> StatisticalOutlierInliers(const std::vector<Eigen::Vector3d>& points,
+                                            int mean_k, double stddev_mul, double grid_cell_m);
+
 class DepthFusion {
  public:
   // up_in_map: the road's up direction in the map frame ((0, 0, 1) in ENU); heights and the
