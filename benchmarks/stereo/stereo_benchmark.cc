@@ -132,6 +132,52 @@ void BM_GroundPlaneStep(benchmark::State& state) {
   state.counters["samples"] = static_cast<double>(samples.size());
 }
 
+// The per-frame ground plane by seed (default options otherwise): 0 = sparse row-search
+// stereo + RANSAC + photometric refinement, 1 = half-resolution SGBM seed.
+void BM_GroundPlaneSeed(benchmark::State& state) {
+  StereoOptions options;
+  options.plane_seed = state.range(0) == 0 ? PlaneSeed::kSparse : PlaneSeed::kSgbm;
+  const StereoMatcher matcher(StereoRig(), options);
+  Pair();  // rendered once, outside the timing
+  const ProcessCpu cpu;
+  for (auto _ : state) benchmark::DoNotOptimize(matcher.ComputeGroundPlane(Pair().left, Pair().right));
+  cpu.Report(state);
+}
+
+// The steps of the sparse seed apart, for a grid stride of range(1) pixels: 0 = row-search
+// matches, 1 = RANSAC + least-squares fit on them, 2 = photometric refinement at full
+// resolution over the inlier cells.
+void BM_GroundPlaneSparseStep(benchmark::State& state) {
+  StereoOptions options;
+  options.plane_seed_stride = static_cast<int>(state.range(1));
+  const StereoRig rig;
+  const StereoMatcher matcher(rig, options);
+  StereoOptions full_options = options;
+  full_options.ransac_threshold *= options.plane_downsample;
+  full_options.max_rms_px *= options.plane_downsample;
+  const auto match = [&] {
+    return SparseRowMatches(Pair().left, Pair().right, matcher.min_disparity(),
+                            matcher.num_disparities(), options.plane_seed_stride,
+                            options.plane_seed_radius, options.plane_seed_min_score);
+  };
+  const std::vector<DisparitySample> samples = match();
+  const GroundPlane fitted = FitGroundPlane(samples, rig, full_options, 1.0);
+  const ProcessCpu cpu;
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      benchmark::DoNotOptimize(match());
+    } else if (state.range(0) == 1) {
+      benchmark::DoNotOptimize(FitGroundPlane(samples, rig, full_options, 1.0));
+    } else {
+      GroundPlane plane = fitted;
+      benchmark::DoNotOptimize(RefinePlanePhotometricSparse(
+          Pair().left, Pair().right, samples, options.plane_seed_stride, rig, full_options, &plane));
+    }
+  }
+  cpu.Report(state);
+  state.counters["samples"] = static_cast<double>(samples.size());
+}
+
 void BM_NormalMap(benchmark::State& state) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   const cv::Mat disparity = matcher.ComputeDisparity(Pair().left, Pair().right);
@@ -155,6 +201,11 @@ BENCHMARK(BM_Disparity)->Apply(Modes);
 BENCHMARK(BM_FullFrame)->Apply(Modes);
 BENCHMARK(BM_GroundPlaneFast)->Apply(Modes);
 BENCHMARK(BM_GroundPlaneStep)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GroundPlaneSeed)->DenseRange(0, 1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GroundPlaneSparseStep)
+    ->ArgsProduct({{0, 1, 2}, {8, 12, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_NormalMap)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

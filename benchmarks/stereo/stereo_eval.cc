@@ -299,11 +299,11 @@ int RunMiddlebury(int argc, char** argv) {
 int RunPavement(int argc, char** argv) {
   if (argc < 3) return 2;
   const std::string data = argv[2];
-  std::printf("| model | pairs | valid-pixel ratio (mean) | plane valid: full-res / fast path | inlier ratio (mean, full-res) | plane RMS (mm, mean) | plane distance (m, mean) |\n");
+  std::printf("| model | pairs | valid-pixel ratio (mean) | plane valid: full-res / fast path (sparse seed) | inlier ratio (mean, full-res) | plane RMS (mm, mean) | plane distance (m, mean) |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   for (const char* model : {"model1", "model2", "model3"}) {
     std::vector<double> valid_ratio, inliers, rms, distance;
-    int pairs = 0, valid = 0, valid_fast = 0;
+    int pairs = 0, valid = 0, valid_fast = 0, sparse_fast = 0;
     for (int i = 1; i <= 30; ++i) {
       const std::string dir = data + "/real_pavement/" + model;
       if (!std::filesystem::exists(dir + "/L" + std::to_string(i) + ".png")) continue;
@@ -326,13 +326,15 @@ int RunPavement(int argc, char** argv) {
       ++pairs;
       valid_ratio.push_back(stereo.valid_ratio);
       if (stereo.plane.valid) ++valid;
-      if (matcher.ComputeGroundPlane(left, right).valid) ++valid_fast;
+      const GroundPlane fast = matcher.ComputeGroundPlane(left, right);
+      if (fast.valid) ++valid_fast;
+      if (fast.valid && fast.seed == PlaneSeed::kSparse) ++sparse_fast;
       inliers.push_back(stereo.plane.inlier_ratio);
       rms.push_back(1e3 * stereo.plane.rms_m);
       distance.push_back(stereo.plane.distance_m);
     }
-    std::printf("| %s | %d | %.3f | %d/%d / %d/%d | %.3f | %.2f | %.3f |\n", model, pairs,
-                Mean(valid_ratio), valid, pairs, valid_fast, pairs, Mean(inliers), Mean(rms),
+    std::printf("| %s | %d | %.3f | %d/%d / %d/%d (%d) | %.3f | %.2f | %.3f |\n", model, pairs,
+                Mean(valid_ratio), valid, pairs, valid_fast, pairs, sparse_fast, Mean(inliers), Mean(rms),
                 Mean(distance));
     std::fflush(stdout);
   }
@@ -354,7 +356,7 @@ int RunFlight(int argc, char** argv) {
   truth_options.plane_sample_stride = 1;
   truth_options.plane_downsample = 1;
   std::vector<double> mae, median_error, bad, valid, normal_map, nk_fast, nk_full, altitude;
-  int frames = 0, fast_valid = 0;
+  int frames = 0, fast_valid = 0, fast_sparse = 0;
   for (int i = 0; i < reader.num_frames(); ++i) {
     char name[64];
     std::snprintf(name, sizeof(name), "/groundtruth/disparity/%06d.png", i);
@@ -395,17 +397,18 @@ int RunFlight(int argc, char** argv) {
     altitude.push_back(true_plane.distance_m);
     const GroundPlane fast = matcher.ComputeGroundPlane(frame.left_gray, frame.right_gray);
     if (fast.valid) ++fast_valid;
+    if (fast.valid && fast.seed == PlaneSeed::kSparse) ++fast_sparse;
     nk_fast.push_back(fast.valid ? testing::AngleDeg(fast.normal_in_cam, true_plane.normal_in_cam) : 90.0);
     nk_full.push_back(stereo.plane.valid
                           ? testing::AngleDeg(stereo.plane.normal_in_cam, true_plane.normal_in_cam)
                           : 90.0);
   }
-  std::printf("| flight | frames with truth | plane distance (m, mean) | valid %% | disparity MAE (px) | median |err| (px) | bad-0.5 %% | normal map median err vs true-disparity normals (deg) | n_k fast median / max (deg) | fast valid | n_k full-res median (deg) |\n");
+  std::printf("| flight | frames with truth | plane distance (m, mean) | valid %% | disparity MAE (px) | median |err| (px) | bad-0.5 %% | normal map median err vs true-disparity normals (deg) | n_k fast median / max (deg) | fast valid (sparse seed) | n_k full-res median (deg) |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
-  std::printf("| %s | %d | %.2f | %.1f | %.3f | %.3f | %.2f | %.2f | %.3f / %.3f | %d/%d | %.3f |\n",
+  std::printf("| %s | %d | %.2f | %.1f | %.3f | %.3f | %.2f | %.2f | %.3f / %.3f | %d/%d (%d) | %.3f |\n",
               std::filesystem::path(flight).filename().c_str(), frames, Mean(altitude), Mean(valid),
               Mean(mae), Mean(median_error), Mean(bad), Median(normal_map), Median(nk_fast),
-              Percentile(nk_fast, 1.0), fast_valid, frames, Median(nk_full));
+              Percentile(nk_fast, 1.0), fast_valid, frames, fast_sparse, Median(nk_full));
   return 0;
 }
 

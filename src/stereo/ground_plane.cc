@@ -22,8 +22,10 @@ std::string Format(const char* what, double value, const char* bound_name, doubl
   return text.str();
 }
 
-// Least squares disparity = a*u + b*v + c over the selected samples, solved by SVD on
-// coordinates centred on their mean (the raw u^2 terms would make the system ill conditioned).
+// Least squares disparity = a*u + b*v + c over the selected samples, by the normal equations
+// on coordinates centred on their mean (centring keeps them well conditioned: the raw u^2
+// terms would not be; and the centred columns are orthogonal to the constant one, so c is the
+// mean disparity and (a, b) solve a 2x2 system).
 bool SolveDisparityPlane(const std::vector<DisparitySample>& samples,
                          const std::vector<int>& selected, Eigen::Vector3d* coefficients) {
   if (selected.size() < 3) return false;
@@ -34,20 +36,23 @@ bool SolveDisparityPlane(const std::vector<DisparitySample>& samples,
   }
   mean_u /= selected.size();
   mean_v /= selected.size();
-  Eigen::MatrixXd design(selected.size(), 3);
-  Eigen::VectorXd rhs(selected.size());
-  for (size_t k = 0; k < selected.size(); ++k) {
-    const DisparitySample& s = samples[selected[k]];
-    design(k, 0) = s.u - mean_u;
-    design(k, 1) = s.v - mean_v;
-    design(k, 2) = 1.0;
-    rhs(k) = s.disparity;
+  double suu = 0.0, suv = 0.0, svv = 0.0, sud = 0.0, svd = 0.0, sd = 0.0;
+  for (int i : selected) {
+    const DisparitySample& s = samples[i];
+    const double u = s.u - mean_u, v = s.v - mean_v, d = s.disparity;
+    suu += u * u;
+    suv += u * v;
+    svv += v * v;
+    sud += u * d;
+    svd += v * d;
+    sd += d;
   }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(design, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  if (svd.singularValues()(2) < 1e-9 * svd.singularValues()(0)) return false;
-  const Eigen::Vector3d centred = svd.solve(rhs);
-  *coefficients = Eigen::Vector3d(centred(0), centred(1),
-                                  centred(2) - centred(0) * mean_u - centred(1) * mean_v);
+  const double det = suu * svv - suv * suv;
+  if (!(suu > 0.0) || !(svv > 0.0) || !(det > 1e-12 * suu * svv)) return false;
+  const double a = (svv * sud - suv * svd) / det;
+  const double b = (suu * svd - suv * sud) / det;
+  const double c = sd / static_cast<double>(selected.size());
+  *coefficients = Eigen::Vector3d(a, b, c - a * mean_u - b * mean_v);
   return coefficients->allFinite();
 }
 
@@ -109,6 +114,149 @@ void ComputeMetricResiduals(const std::vector<DisparitySample>& samples,
   const double n = std::max<size_t>(1, inliers.size());
   plane->rms_m = std::sqrt(sum_m / n);
   plane->rms_px = std::sqrt(sum_px / n);
+}
+
+// The photometric refinement of RefinePlanePhotometric over the textured grid pixels for which
+// keep(u, v, plane disparity) holds.
+template <typename Keep>
+bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, const StereoRig& rig,
+                       const StereoOptions& options, GroundPlane* plane, const Keep& keep) {
+  if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
+  // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
+  cv::Mat left, right, gradient_right;
+  left_gray.convertTo(left, CV_32F);
+  right_gray.convertTo(right, CV_32F);
+  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
+  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
+  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
+  cv::Mat gradient_left;
+  cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
+
+  Eigen::Vector3d coefficients = DisparityCoefficientsFromPlane(plane->normal_in_cam,
+                                                                plane->distance_m, rig);
+  // Pixels: a grid over the left image, textured along x, and agreeing with the plane.
+  struct Pixel {
+    float u, v, intensity;
+  };
+  std::vector<Pixel> pixels;
+  const int stride = std::max(1, options.plane_sample_stride * options.plane_downsample);
+  constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
+  for (int v = 2; v < left.rows - 2; v += stride) {
+    for (int u = 2; u < left.cols - 2; u += stride) {
+      if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
+      const double expected = coefficients(0) * u + coefficients(1) * v + coefficients(2);
+      if (!keep(u, v, expected)) continue;
+      pixels.push_back({static_cast<float>(u), static_cast<float>(v), left.at<float>(v, u)});
+    }
+  }
+  if (pixels.size() < 200) return false;
+
+  double gain = 1.0, bias = 0.0;
+  double scale = -1.0;  // robust residual scale, fixed after the first iteration
+  double initial_cost = -1.0, cost = 0.0;
+  const Eigen::Vector3d start = coefficients;
+  // Per pixel of an iteration: the warped right intensity and its x-gradient.
+  struct Sample {
+    float value, slope;
+    int pixel;
+  };
+  std::vector<Sample> warped;
+  warped.reserve(pixels.size());
+  std::vector<float> residuals;
+  residuals.reserve(pixels.size());
+  for (int iteration = 0; iteration < options.photometric_iterations; ++iteration) {
+    warped.clear();
+    for (size_t k = 0; k < pixels.size(); ++k) {
+      const Pixel& p = pixels[k];
+      const double d = coefficients(0) * p.u + coefficients(1) * p.v + coefficients(2);
+      const float x = static_cast<float>(p.u - d);
+      if (!(x >= 0.0f && x < right.cols - 1)) continue;
+      warped.push_back({Bilinear(right, x, p.v), Bilinear(gradient_right, x, p.v),
+                        static_cast<int>(k)});
+    }
+    if (warped.size() < 100) return false;
+    if (scale < 0.0) {
+      residuals.clear();
+      for (const Sample& w : warped) {
+        residuals.push_back(
+            static_cast<float>(std::abs(gain * w.value + bias - pixels[w.pixel].intensity)));
+      }
+      std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
+      scale = std::max(0.5, 1.4826 * residuals[residuals.size() / 2]);
+    }
+    const double huber = 1.345 * scale;
+    // Normal equations of the Huber-weighted Gauss-Newton step in (a, b, c, gain, bias): the
+    // Jacobian row is (s u, s v, s, value, 1) with s = -gain * slope, so the symmetric 5x5
+    // Hessian has 15 distinct sums (accumulated directly, no per-pixel 5x5 products).
+    double h_uu = 0, h_uv = 0, h_u = 0, h_vv = 0, h_v = 0, h_1 = 0;
+    double h_uI = 0, h_vI = 0, h_I = 0, h_u1 = 0, h_v1 = 0, h_11 = 0;
+    double h_II = 0, h_Ib = 0, h_bb = 0;
+    double g_u = 0, g_v = 0, g_1 = 0, g_I = 0, g_b = 0;
+    cost = 0.0;
+    for (const Sample& w : warped) {
+      const Pixel& p = pixels[w.pixel];
+      const double r = gain * w.value + bias - p.intensity;
+      const double abs_r = std::abs(r);
+      const double weight = abs_r <= huber ? 1.0 : huber / abs_r;
+      cost += abs_r <= huber ? 0.5 * r * r : huber * (abs_r - 0.5 * huber);
+      const double sl = -gain * w.slope;
+      const double u = p.u, v = p.v, value = w.value;
+      const double ws = weight * sl, wss = ws * sl;
+      h_uu += wss * u * u;
+      h_uv += wss * u * v;
+      h_u += wss * u;
+      h_vv += wss * v * v;
+      h_v += wss * v;
+      h_1 += wss;
+      h_uI += ws * u * value;
+      h_vI += ws * v * value;
+      h_I += ws * value;
+      h_u1 += ws * u;
+      h_v1 += ws * v;
+      h_11 += ws;
+      h_II += weight * value * value;
+      h_Ib += weight * value;
+      h_bb += weight;
+      const double wr = weight * r, wsr = ws * r;
+      g_u += wsr * u;
+      g_v += wsr * v;
+      g_1 += wsr;
+      g_I += wr * value;
+      g_b += wr;
+    }
+    Eigen::Matrix<double, 5, 5> hessian;
+    hessian << h_uu, h_uv, h_u, h_uI, h_u1,  //
+        h_uv, h_vv, h_v, h_vI, h_v1,          //
+        h_u, h_v, h_1, h_I, h_11,             //
+        h_uI, h_vI, h_I, h_II, h_Ib,          //
+        h_u1, h_v1, h_11, h_Ib, h_bb;
+    Eigen::Matrix<double, 5, 1> gradient;
+    gradient << g_u, g_v, g_1, g_I, g_b;
+    cost /= warped.size();
+    if (initial_cost < 0.0) initial_cost = cost;
+    const Eigen::Matrix<double, 5, 1> step = -hessian.ldlt().solve(gradient);
+    if (!step.allFinite()) return false;
+    coefficients += step.head<3>();
+    gain += step(3);
+    bias += step(4);
+    if (std::abs(step(2)) + std::abs(step(0)) * rig.width + std::abs(step(1)) * rig.height < 1e-4) {
+      break;
+    }
+  }
+  // Accept only a small, cost-reducing correction of the SGBM plane: a large jump means the
+  // alignment slid into a neighbouring texture period.
+  const double corner_change =
+      std::abs(coefficients(2) - start(2)) + std::abs(coefficients(0) - start(0)) * rig.width +
+      std::abs(coefficients(1) - start(1)) * rig.height;
+  if (!(cost <= initial_cost) || corner_change > 2.0 * options.ransac_threshold + 0.5) return false;
+  Eigen::Vector3d normal;
+  double distance = 0.0;
+  if (!PlaneFromDisparityCoefficients(coefficients, rig, &normal, &distance)) return false;
+  plane->normal_in_cam = normal;
+  plane->distance_m = distance;
+  plane->disparity_coefficients = coefficients;
+  return true;
 }
 
 }  // namespace
@@ -378,104 +526,118 @@ GroundPlane FitGroundPlaneToPoints(const std::vector<Eigen::Vector3d>& points_in
 bool RefinePlanePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray,
                             const cv::Mat& disparity_hint, int hint_scale, const StereoRig& rig,
                             const StereoOptions& options, GroundPlane* plane) {
-  if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
-  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
   CV_Assert(disparity_hint.type() == CV_32FC1 && hint_scale >= 1);
-  // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
-  cv::Mat left, right, gradient_right;
-  left_gray.convertTo(left, CV_32F);
-  right_gray.convertTo(right, CV_32F);
-  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
-  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
-  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
-  cv::Mat gradient_left;
-  cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
-
-  Eigen::Vector3d coefficients = DisparityCoefficientsFromPlane(plane->normal_in_cam,
-                                                                plane->distance_m, rig);
-  // Pixels: a grid over the left image, textured along x, and agreeing with the plane.
-  struct Pixel {
-    float u, v, intensity;
-  };
-  std::vector<Pixel> pixels;
-  const int stride = std::max(1, options.plane_sample_stride * options.plane_downsample);
   // Pixels of `rig`; a metric fit has no pixel threshold, so one pixel is used.
   const double agree_px =
       options.plane_space == PlaneFitSpace::kDisparity ? options.ransac_threshold : 1.0;
-  constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
-  for (int v = 2; v < left.rows - 2; v += stride) {
-    const int hv = std::min(v / hint_scale, disparity_hint.rows - 1);
-    for (int u = 2; u < left.cols - 2; u += stride) {
-      if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
-      const float hint = disparity_hint.at<float>(hv, std::min(u / hint_scale, disparity_hint.cols - 1));
-      if (!(hint > 0.0f)) continue;
-      const double expected = coefficients(0) * u + coefficients(1) * v + coefficients(2);
-      if (std::abs(hint * hint_scale - expected) > agree_px) continue;
-      pixels.push_back({static_cast<float>(u), static_cast<float>(v), left.at<float>(v, u)});
-    }
-  }
-  if (pixels.size() < 200) return false;
+  return RefinePhotometric(left_gray, right_gray, rig, options, plane,
+                           [&](int u, int v, double expected) {
+                             const int hv = std::min(v / hint_scale, disparity_hint.rows - 1);
+                             const float hint = disparity_hint.at<float>(
+                                 hv, std::min(u / hint_scale, disparity_hint.cols - 1));
+                             return hint > 0.0f &&
+                                    std::abs(hint * hint_scale - expected) <= agree_px;
+                           });
+}
 
-  double gain = 1.0, bias = 0.0;
-  double scale = -1.0;  // robust residual scale, fixed after the first iteration
-  double initial_cost = -1.0, cost = 0.0;
-  const Eigen::Vector3d start = coefficients;
-  std::vector<float> residuals;
-  for (int iteration = 0; iteration < options.photometric_iterations; ++iteration) {
-    Eigen::Matrix<double, 5, 5> hessian = Eigen::Matrix<double, 5, 5>::Zero();
-    Eigen::Matrix<double, 5, 1> gradient = Eigen::Matrix<double, 5, 1>::Zero();
-    residuals.clear();
-    std::vector<std::pair<Eigen::Matrix<double, 5, 1>, double>> terms;
-    terms.reserve(pixels.size());
-    for (const Pixel& p : pixels) {
-      const double d = coefficients(0) * p.u + coefficients(1) * p.v + coefficients(2);
-      const float x = static_cast<float>(p.u - d);
-      if (!(x >= 0.0f && x < right.cols - 1)) continue;
-      const float value = Bilinear(right, x, p.v);
-      const float slope = Bilinear(gradient_right, x, p.v);
-      const double r = gain * value + bias - p.intensity;
-      Eigen::Matrix<double, 5, 1> j;
-      j << -gain * slope * p.u, -gain * slope * p.v, -gain * slope, value, 1.0;
-      terms.emplace_back(j, r);
-      residuals.push_back(static_cast<float>(std::abs(r)));
-    }
-    if (terms.size() < 100) return false;
-    if (scale < 0.0) {
-      std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
-      scale = std::max(0.5, 1.4826 * residuals[residuals.size() / 2]);
-    }
-    const double huber = 1.345 * scale;
-    cost = 0.0;
-    for (const auto& [j, r] : terms) {
-      const double w = std::abs(r) <= huber ? 1.0 : huber / std::abs(r);
-      cost += std::abs(r) <= huber ? 0.5 * r * r : huber * (std::abs(r) - 0.5 * huber);
-      hessian += w * j * j.transpose();
-      gradient += w * j * r;
-    }
-    cost /= terms.size();
-    if (initial_cost < 0.0) initial_cost = cost;
-    const Eigen::Matrix<double, 5, 1> step = -hessian.ldlt().solve(gradient);
-    if (!step.allFinite()) return false;
-    coefficients += step.head<3>();
-    gain += step(3);
-    bias += step(4);
-    if (std::abs(step(2)) + std::abs(step(0)) * rig.width + std::abs(step(1)) * rig.height < 1e-4) {
-      break;
+std::vector<DisparitySample> SparseRowMatches(const cv::Mat& left_gray,
+                                              const cv::Mat& right_gray, int min_disparity,
+                                              int num_disparities, int stride, int radius,
+                                              double min_score, int* num_grid_points) {
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1 &&
+            left_gray.size() == right_gray.size() && stride >= 1 && radius >= 1);
+  const int max_disparity = min_disparity + num_disparities - 1;
+  const int side = 2 * radius + 1;
+  const double n = static_cast<double>(side * side);
+  // Below this standard deviation (gray levels) a window is textureless.
+  constexpr double kMinStd = 2.0;
+  // The best score must beat every candidate outside its +-1 neighbourhood by this much.
+  constexpr double kMinMargin = 0.05;
+  std::vector<DisparitySample> samples;
+  std::vector<double> scores(std::max(0, num_disparities));
+  std::vector<float> patch(side * side);
+  int grid_points = 0;
+  for (int v = stride / 2; v < left_gray.rows; v += stride) {
+    if (v - radius < 0 || v + radius >= left_gray.rows) continue;
+    for (int u = stride / 2; u < left_gray.cols; u += stride) {
+      ++grid_points;
+      // The window at every disparity (and +-1 for the parabola) must lie inside the images.
+      if (u + radius >= left_gray.cols || u - radius - max_disparity < 0) continue;
+      const int first = std::max(min_disparity, 0);
+      const int last = std::min(max_disparity, u - radius);
+      if (last - first < 2) continue;
+      double sum = 0.0, sum_square = 0.0;
+      for (int y = -radius, k = 0; y <= radius; ++y) {
+        const uint8_t* row = left_gray.ptr<uint8_t>(v + y);
+        for (int x = -radius; x <= radius; ++x, ++k) {
+          patch[k] = row[u + x];
+          sum += row[u + x];
+          sum_square += static_cast<double>(row[u + x]) * row[u + x];
+        }
+      }
+      const double mean = sum / n;
+      const double variance = sum_square / n - mean * mean;
+      if (!(variance > kMinStd * kMinStd)) continue;
+      for (float& value : patch) value -= static_cast<float>(mean);
+      // ZNCC at every integer disparity of the search range.
+      int best = -1;
+      for (int d = first; d <= last; ++d) {
+        float sum_r = 0.0f, sum_rr = 0.0f, sum_lr = 0.0f;
+        for (int y = -radius, k = 0; y <= radius; ++y) {
+          const uint8_t* row = right_gray.ptr<uint8_t>(v + y) + (u - d);
+          for (int x = -radius; x <= radius; ++x, ++k) {
+            const float r = row[x];
+            sum_r += r;
+            sum_rr += r * r;
+            sum_lr += patch[k] * r;
+          }
+        }
+        const double right_variance = sum_rr / n - (sum_r / n) * (sum_r / n);
+        const double score = right_variance > 1e-6
+                                 ? sum_lr / (n * std::sqrt(variance * right_variance))
+                                 : -1.0;
+        scores[d - first] = score;
+        if (best < 0 || score > scores[best - first]) best = d;
+      }
+      if (best <= first || best >= last) continue;  // no parabola at the range ends
+      const double s0 = scores[best - 1 - first], s1 = scores[best - first],
+                   s2 = scores[best + 1 - first];
+      if (s1 < min_score) continue;
+      bool distinct = true;
+      for (int d = first; d <= last && distinct; ++d) {
+        if (std::abs(d - best) > 1 && scores[d - first] > s1 - kMinMargin) distinct = false;
+      }
+      if (!distinct) continue;
+      const double curvature = s0 - 2.0 * s1 + s2;
+      if (!(curvature < 0.0)) continue;
+      const double offset = std::max(-0.5, std::min(0.5, 0.5 * (s0 - s2) / curvature));
+      samples.push_back({static_cast<float>(u), static_cast<float>(v),
+                         static_cast<float>(best + offset)});
     }
   }
-  // Accept only a small, cost-reducing correction of the SGBM plane: a large jump means the
-  // alignment slid into a neighbouring texture period.
-  const double corner_change =
-      std::abs(coefficients(2) - start(2)) + std::abs(coefficients(0) - start(0)) * rig.width +
-      std::abs(coefficients(1) - start(1)) * rig.height;
-  if (!(cost <= initial_cost) || corner_change > 2.0 * options.ransac_threshold + 0.5) return false;
-  Eigen::Vector3d normal;
-  double distance = 0.0;
-  if (!PlaneFromDisparityCoefficients(coefficients, rig, &normal, &distance)) return false;
-  plane->normal_in_cam = normal;
-  plane->distance_m = distance;
-  plane->disparity_coefficients = coefficients;
-  return true;
+  if (num_grid_points != nullptr) *num_grid_points = grid_points;
+  return samples;
+}
+
+bool RefinePlanePhotometricSparse(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                  const std::vector<DisparitySample>& samples, int stride,
+                                  const StereoRig& rig, const StereoOptions& options,
+                                  GroundPlane* plane) {
+  CV_Assert(stride >= 1);
+  // Grid cells whose sample agrees with the plane: the photometric step uses their pixels
+  // only, as the dense path uses the pixels whose SGBM disparity agrees.
+  const int cells_x = left_gray.cols / stride + 1, cells_y = left_gray.rows / stride + 1;
+  std::vector<uint8_t> on_plane(static_cast<size_t>(cells_x) * cells_y, 0);
+  const Eigen::Vector3d& k = plane->disparity_coefficients;
+  for (const DisparitySample& s : samples) {
+    if (std::abs(s.disparity - (k(0) * s.u + k(1) * s.v + k(2))) < options.ransac_threshold) {
+      on_plane[static_cast<int>(s.v) / stride * cells_x + static_cast<int>(s.u) / stride] = 1;
+    }
+  }
+  return RefinePhotometric(left_gray, right_gray, rig, options, plane,
+                           [&](int u, int v, double) {
+                             return on_plane[v / stride * cells_x + u / stride] != 0;
+                           });
 }
 
 StereoRig DownsampleRig(const StereoRig& rig, int factor) {

@@ -30,6 +30,9 @@ struct GroundPlane {
   int num_samples = 0;
   int num_inliers = 0;
   bool valid = false;
+  // Which first estimate the plane came from (StereoMatcher::ComputeGroundPlane: kSgbm also
+  // when the sparse seed failed and the dense one decided the frame).
+  PlaneSeed seed = PlaneSeed::kSgbm;
   // Why the plane is not valid (empty when valid).
   std::string invalid_reason;
 
@@ -79,6 +82,26 @@ GroundPlane FitGroundPlaneToPoints(const std::vector<Eigen::Vector3d>& points_in
 bool RefinePlanePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray,
                             const cv::Mat& disparity_hint, int hint_scale, const StereoRig& rig,
                             const StereoOptions& options, GroundPlane* plane);
+
+// Sparse row-search stereo for seeding the plane: on a grid of `stride` pixels (first point at
+// stride/2), textured left windows of (2*radius+1)^2 pixels matched along the same row of the
+// right image by ZNCC over the integer disparities [min_disparity, min_disparity +
+// num_disparities), with a parabola through the best score and its neighbours. A point is kept
+// when its best score is >= min_score, lies inside the range (not at an end) and beats every
+// candidate beyond its neighbours by a margin. `num_grid_points` (optional) receives the number
+// of grid points tried, for the valid ratio.
+std::vector<DisparitySample> SparseRowMatches(const cv::Mat& left_gray,
+                                              const cv::Mat& right_gray, int min_disparity,
+                                              int num_disparities, int stride, int radius,
+                                              double min_score, int* num_grid_points = nullptr);
+
+// RefinePlanePhotometric seeded by sparse samples on a grid of `stride` pixels (from
+// SparseRowMatches): it aligns the pixels of the grid cells whose sample agrees with the plane
+// within options.ransac_threshold (pixels of `rig`) instead of those whose dense disparity does.
+bool RefinePlanePhotometricSparse(const cv::Mat& left_gray, const cv::Mat& right_gray,
+                                  const std::vector<DisparitySample>& samples, int stride,
+                                  const StereoRig& rig, const StereoOptions& options,
+                                  GroundPlane* plane);
 
 // The rig of images resized by 1/factor with cv::INTER_AREA (pixel centres move accordingly).
 StereoRig DownsampleRig(const StereoRig& rig, int factor);

@@ -194,6 +194,32 @@ GroundPlane StereoMatcher::ComputeGroundPlane(const cv::Mat& left, const cv::Mat
   plane.invalid_reason = PreparePair(left, right, &left_gray, &right_gray);
   if (!plane.invalid_reason.empty()) return plane;
   const int factor = options_.plane_downsample;
+  // The per-frame plane from sparse stereo, refined photometrically: no dense matching. The
+  // thresholds of the SGBM path are in pixels of the downsampled pair; the same disparity
+  // error is `factor` full-resolution pixels.
+  StereoOptions full_options = options_;
+  if (options_.plane_space == PlaneFitSpace::kDisparity) {
+    full_options.ransac_threshold *= factor;
+    full_options.max_rms_px *= factor;
+  }
+  if (options_.plane_seed == PlaneSeed::kSparse && options_.plane_photometric_refinement &&
+      options_.plane_space == PlaneFitSpace::kDisparity) {
+    int grid_points = 0;
+    const std::vector<DisparitySample> samples = SparseRowMatches(
+        left_gray, right_gray, min_disparity_, num_disparities_, options_.plane_seed_stride,
+        options_.plane_seed_radius, options_.plane_seed_min_score, &grid_points);
+    GroundPlane seeded = FitGroundPlane(
+        samples, rig_, full_options,
+        grid_points > 0 ? static_cast<double>(samples.size()) / grid_points : 0.0);
+    if (seeded.valid && RefinePlanePhotometricSparse(left_gray, right_gray, samples,
+                                                     options_.plane_seed_stride, rig_,
+                                                     full_options, &seeded)) {
+      seeded.seed = PlaneSeed::kSparse;
+      return seeded;
+    }
+    // Too few matches, not planar enough, or the photometric step was rejected: the dense
+    // seed below decides this frame.
+  }
   const StereoRig small_rig = DownsampleRig(rig_, factor);
   const cv::Mat left_small = Downsample(left_gray, factor);
   const cv::Mat right_small = Downsample(right_gray, factor);
@@ -208,9 +234,8 @@ GroundPlane StereoMatcher::ComputeGroundPlane(const cv::Mat& left, const cv::Mat
     plane.invalid_reason = std::string("matching failed: ") + error.what();
     return plane;
   }
-  // The agreement threshold of the photometric refinement is in full-resolution pixels.
-  StereoOptions full_options = options_;
-  if (options_.plane_space == PlaneFitSpace::kDisparity) full_options.ransac_threshold *= factor;
+  // The agreement threshold of the photometric refinement is in full-resolution pixels
+  // (full_options; its max_rms_px is not used on this path: the fit below takes options_).
   const auto fit = [&] {
     GroundPlane fitted = FitGroundPlane(SampleDisparity(disparity, options_.plane_sample_stride),
                                         small_rig, options_, ValidRatio(disparity));

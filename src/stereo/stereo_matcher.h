@@ -50,9 +50,13 @@ class StereoMatcher {
   FrameStereo Compute(const cv::Mat& left, const cv::Mat& right,
                       const StereoOutputs& outputs = StereoOutputs()) const;
 
-  // Fast per-frame ground normal: SGBM on the pair downsampled by options.plane_downsample,
-  // RANSAC + SVD plane fit, then (options.plane_photometric_refinement) direct photometric
-  // refinement at full resolution. A frame that cannot be matched gets valid = false.
+  // Fast per-frame ground normal. Default (options.plane_seed kSparse): sparse row-search
+  // stereo on a grid (SparseRowMatches), RANSAC + least-squares plane in disparity space, then
+  // direct photometric refinement of the full-resolution pair; no dense matching. A frame whose
+  // sparse fit is invalid or whose photometric step is rejected falls back to the dense seed:
+  // SGBM on the pair downsampled by options.plane_downsample, RANSAC + least squares, then
+  // (options.plane_photometric_refinement) the photometric refinement. plane.seed says which
+  // decided. A frame that cannot be matched gets valid = false.
   GroundPlane ComputeGroundPlane(const cv::Mat& left, const cv::Mat& right) const;
 
   // SGBM disparity (CV_32F, <= 0 invalid) of a gray pair of any size, with the search range

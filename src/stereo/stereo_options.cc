@@ -63,6 +63,22 @@ PlaneFitSpace ParsePlaneFitSpace(const std::string& name, const std::string& con
                    "', expected disparity or metric");
 }
 
+const char* ToString(PlaneSeed seed) {
+  switch (seed) {
+    case PlaneSeed::kSparse:
+      return "sparse";
+    case PlaneSeed::kSgbm:
+      return "sgbm";
+  }
+  return "?";
+}
+
+PlaneSeed ParsePlaneSeed(const std::string& name, const std::string& context) {
+  if (name == "sparse") return PlaneSeed::kSparse;
+  if (name == "sgbm") return PlaneSeed::kSgbm;
+  throw InputError(context + ": unknown plane seed '" + name + "', expected sparse or sgbm");
+}
+
 void StereoOptions::Check() const {
   if (!(min_depth_m > 0.0) || !(max_depth_m > min_depth_m)) {
     Invalid("min_depth_m/max_depth_m", "0 < min_depth_m < max_depth_m");
@@ -88,6 +104,9 @@ void StereoOptions::Check() const {
   RequireRange("normal_radius", normal_radius, 1, 64);
   RequireRange("normal_min_valid_fraction", normal_min_valid_fraction, 0.0, 1.0);
   RequireRange("plane_downsample", plane_downsample, 1, 8);
+  RequireRange("plane_seed_stride", plane_seed_stride, 2, 256);
+  RequireRange("plane_seed_radius", plane_seed_radius, 1, 15);
+  RequireRange("plane_seed_min_score", plane_seed_min_score, -1.0, 1.0);
   RequireRange("plane_subpixel_iterations", plane_subpixel_iterations, -1, 20);
   RequireRange("plane_sample_stride", plane_sample_stride, 1, 64);
   RequireRange("ransac_iterations", ransac_iterations, 1, 100000);
@@ -141,6 +160,10 @@ nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& o) {
   j["normal_radius"] = o.normal_radius;
   j["normal_min_valid_fraction"] = o.normal_min_valid_fraction;
   j["plane_space"] = ToString(o.plane_space);
+  j["plane_seed"] = ToString(o.plane_seed);
+  j["plane_seed_stride"] = o.plane_seed_stride;
+  j["plane_seed_radius"] = o.plane_seed_radius;
+  j["plane_seed_min_score"] = o.plane_seed_min_score;
   j["plane_downsample"] = o.plane_downsample;
   j["plane_subpixel_iterations"] = o.plane_subpixel_iterations;
   j["plane_sample_stride"] = o.plane_sample_stride;
@@ -185,6 +208,10 @@ void StereoOptionsFromJson(const nlohmann::json& json, const std::string& contex
   if (reader.Read("plane_space", &text)) {
     o->plane_space = ParsePlaneFitSpace(text, reader.context());
   }
+  if (reader.Read("plane_seed", &text)) o->plane_seed = ParsePlaneSeed(text, reader.context());
+  reader.Read("plane_seed_stride", &o->plane_seed_stride);
+  reader.Read("plane_seed_radius", &o->plane_seed_radius);
+  reader.Read("plane_seed_min_score", &o->plane_seed_min_score);
   reader.Read("plane_downsample", &o->plane_downsample);
   reader.Read("plane_subpixel_iterations", &o->plane_subpixel_iterations);
   reader.Read("plane_sample_stride", &o->plane_sample_stride);

@@ -33,6 +33,19 @@ enum class PlaneFitSpace {
 const char* ToString(PlaneFitSpace space);
 PlaneFitSpace ParsePlaneFitSpace(const std::string& name, const std::string& context);
 
+// Where the per-frame ground plane's first estimate (before the photometric refinement)
+// comes from.
+enum class PlaneSeed {
+  // Sparse stereo: a grid of textured left pixels matched along their row of the right
+  // image (ZNCC), RANSAC in disparity space. ~1 ms instead of a dense SGBM; a frame whose
+  // sparse fit or photometric step fails falls back to kSgbm.
+  kSparse,
+  // SGBM on the pair downsampled by plane_downsample (dense work on every frame).
+  kSgbm,
+};
+const char* ToString(PlaneSeed seed);
+PlaneSeed ParsePlaneSeed(const std::string& name, const std::string& context);
+
 struct StereoOptions {
   // --- Dense disparity (cv::StereoSGBM) ---
   // SGBM variant.
@@ -88,6 +101,16 @@ struct StereoOptions {
 
   // --- Per-frame ground plane ---
   PlaneFitSpace plane_space = PlaneFitSpace::kDisparity;
+  // First estimate of the plane; kSparse needs plane_photometric_refinement and
+  // plane_space kDisparity (otherwise the SGBM seed is used). results/vo_speed.md has the n_k
+  // errors of both.
+  PlaneSeed plane_seed = PlaneSeed::kSparse;
+  // Sparse seed: grid step (full-resolution pixels), ZNCC window half size, and the lowest
+  // ZNCC score a match may have. The RANSAC threshold and max_rms_px of the sparse fit are
+  // those below times plane_downsample (the same disparity error in full-resolution pixels).
+  int plane_seed_stride = 16;
+  int plane_seed_radius = 3;
+  double plane_seed_min_score = 0.8;
   // The plane is fitted on a pair downsampled by this factor (1 = full resolution): n_k is
   // needed for every frame, full-resolution depth only at keyframes.
   int plane_downsample = 2;

@@ -122,6 +122,61 @@ TEST_F(StereoMatcherTest, GroundPlaneRecoversTrueNormal) {
   EXPECT_LT(AngleDeg(full.plane.normal_in_cam, kNormal()), 0.5);
 }
 
+// The sparse seed's row-search matches against the closed-form disparity: nearly every grid
+// point of a textured plane is matched, to a fraction of a pixel.
+TEST_F(StereoMatcherTest, SparseRowMatchesFollowTrueDisparity) {
+  const StereoMatcher matcher{StereoRig(), StereoOptions()};
+  int grid_points = 0;
+  const std::vector<DisparitySample> samples =
+      SparseRowMatches(pair_->left, pair_->right, matcher.min_disparity(),
+                       matcher.num_disparities(), 16, 3, 0.8, &grid_points);
+  // Grid points at 8, 24, ... in both directions.
+  EXPECT_EQ(grid_points, ((StereoRig().width - 8 + 15) / 16) * ((StereoRig().height - 8 + 15) / 16));
+  ASSERT_GT(samples.size(), 0.8 * grid_points);
+  std::vector<double> errors;
+  for (const DisparitySample& s : samples) {
+    EXPECT_EQ(static_cast<int>(s.u) % 16, 8);
+    EXPECT_EQ(static_cast<int>(s.v) % 16, 8);
+    errors.push_back(std::abs(s.disparity - pair_->true_disparity.at<float>(s.v, s.u)));
+  }
+  EXPECT_LT(Median(errors), 0.15);
+  EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 1.0);
+  // A pair that is not a stereo pair (right = another texture) gives few distinct matches.
+  const testing::PlanePair other = RenderPlanePair(StereoRig(), kNormal(), 3.0, 11);
+  const std::vector<DisparitySample> wrong =
+      SparseRowMatches(pair_->left, other.right, matcher.min_disparity(),
+                       matcher.num_disparities(), 16, 3, 0.8, nullptr);
+  EXPECT_LT(wrong.size(), 0.1 * grid_points);
+}
+
+// The sparse seed (default) and the dense SGBM seed both reach the true normal; a sparse seed
+// that finds nothing falls back to the dense path and gives exactly its plane.
+TEST_F(StereoMatcherTest, SparseSeedMatchesDenseSeedAndFallsBack) {
+  StereoOptions dense_options;
+  dense_options.plane_seed = PlaneSeed::kSgbm;
+  const GroundPlane sparse =
+      StereoMatcher(StereoRig(), StereoOptions()).ComputeGroundPlane(pair_->left, pair_->right);
+  const GroundPlane dense =
+      StereoMatcher(StereoRig(), dense_options).ComputeGroundPlane(pair_->left, pair_->right);
+  ASSERT_TRUE(sparse.valid) << sparse.invalid_reason;
+  ASSERT_TRUE(dense.valid) << dense.invalid_reason;
+  EXPECT_EQ(sparse.seed, PlaneSeed::kSparse);
+  EXPECT_EQ(dense.seed, PlaneSeed::kSgbm);
+  EXPECT_LT(AngleDeg(sparse.normal_in_cam, kNormal()), 0.2);
+  EXPECT_LT(AngleDeg(dense.normal_in_cam, kNormal()), 0.2);
+  EXPECT_NEAR(sparse.distance_m, 3.0, 0.01);
+  EXPECT_GT(sparse.inlier_ratio, 0.9);
+
+  StereoOptions impossible;  // no ZNCC score reaches 1: no sparse samples
+  impossible.plane_seed_min_score = 1.0;
+  const GroundPlane fallback =
+      StereoMatcher(StereoRig(), impossible).ComputeGroundPlane(pair_->left, pair_->right);
+  ASSERT_TRUE(fallback.valid);
+  EXPECT_EQ(fallback.seed, PlaneSeed::kSgbm);
+  EXPECT_EQ(fallback.normal_in_cam, dense.normal_in_cam);
+  EXPECT_EQ(fallback.distance_m, dense.distance_m);
+}
+
 TEST_F(StereoMatcherTest, ColorInputGivesSameDisparityAsGray) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   cv::Mat left_color, right_color;
