@@ -60,6 +60,38 @@ float Zncc(const cv::Mat& left, const cv::Mat& right, int ul, int vl, int ur, in
   return cross * left_stats.inverse_norm * right_stats.inverse_norm;
 }
 
+// Zncc with the right patch sampled half a pixel further right, (R[x] + R[x + 1]) / 2.
+float ZnccHalfPixel(const cv::Mat& left, const cv::Mat& right, int ul, int vl, int ur, int half,
+                    const PatchStats& left_stats) {
+  if (left_stats.inverse_norm == 0.0f) return -1.0f;
+  float sum = 0.0f;
+  float sum_squares = 0.0f;
+  float cross = 0.0f;
+  for (int dv = -half; dv <= half; ++dv) {
+    const uchar* left_row = left.ptr<uchar>(vl + dv);
+    const uchar* right_row = right.ptr<uchar>(vl + dv);
+    for (int du = -half; du <= half; ++du) {
+      const float x = 0.5f * (right_row[ur + du] + right_row[ur + du + 1]);
+      sum += x;
+      sum_squares += x * x;
+      cross += (left_row[ul + du] - left_stats.mean) * x;
+    }
+  }
+  const float n = static_cast<float>((2 * half + 1) * (2 * half + 1));
+  const float variance_sum = sum_squares - sum * sum / n;
+  if (!(variance_sum > 1e-3f)) return -1.0f;
+  return cross * left_stats.inverse_norm / std::sqrt(variance_sum);
+}
+
+// Offset of the parabola's vertex through three equally spaced scores from the middle one, in
+// sample spacings; false when the middle one is not a strict maximum.
+bool ParabolaVertex(float s_minus, float s_zero, float s_plus, float* offset) {
+  const float curvature = s_minus + s_plus - 2.0f * s_zero;
+  if (!(curvature < 0.0f) || s_zero < s_minus || s_zero < s_plus) return false;
+  *offset = 0.5f * (s_minus - s_plus) / curvature;
+  return true;
+}
+
 // Refines a right-image u (level-0 pixels) by correlation at `level`. Returns false when the
 // best score lies on the search border (no true maximum), is below the minimum correlation,
 // or a patch leaves the image.
@@ -101,7 +133,26 @@ bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int le
   if (!(curvature < 0.0f)) return false;
   const float delta = 0.5f * (s_minus - s_plus) / curvature;
   if (delta < -1.0f || delta > 1.0f) return false;
-  *u_right = static_cast<float>((ur0 - search + best + delta + left_offset) * scale);
+  double right_u = ur0 - search + best + delta;
+  if (options.cancel_subpixel_bias) {
+    // A parabola through correlation scores pulls the vertex toward whole pixels (pixel
+    // locking: up to ±0.03 px on the benchmark flights, by the disparity's fractional part,
+    // which biases depth where disparities cluster, as on a road seen from a fixed height). The
+    // same fit on the right image shifted by half a pixel has the mirrored bias; the mean of
+    // the two estimates cancels its first-order part (Shimizu & Okutomi, 2003). The half-shift
+    // triple is centred on the half position nearest the first estimate.
+    const int centre = delta >= 0.0f ? ur0 - search + best : ur0 - search + best - 1;
+    if (centre - 1 - half >= 0 && centre + 2 + half < right_image.cols) {
+      float half_offset = 0.0f;
+      if (ParabolaVertex(ZnccHalfPixel(left_image, right_image, ul, vl, centre - 1, half, left_stats),
+                         ZnccHalfPixel(left_image, right_image, ul, vl, centre, half, left_stats),
+                         ZnccHalfPixel(left_image, right_image, ul, vl, centre + 1, half, left_stats),
+                         &half_offset)) {
+        right_u = 0.5 * (right_u + (centre + 0.5 + half_offset));
+      }
+    }
+  }
+  *u_right = static_cast<float>((right_u + left_offset) * scale);
   *score = best_score;
   return true;
 }
@@ -141,6 +192,7 @@ nlohmann::ordered_json StereoMatchOptionsToJson(const StereoMatchOptions& option
   j["refine_half_window"] = options.refine_half_window;
   j["refine_search_px"] = options.refine_search_px;
   j["min_correlation"] = options.min_correlation;
+  j["cancel_subpixel_bias"] = options.cancel_subpixel_bias;
   return j;
 }
 
@@ -156,6 +208,7 @@ void StereoMatchOptionsFromJson(const nlohmann::json& json, const std::string& c
   reader.Read("refine_half_window", &options->refine_half_window);
   reader.Read("refine_search_px", &options->refine_search_px);
   reader.Read("min_correlation", &options->min_correlation);
+  reader.Read("cancel_subpixel_bias", &options->cancel_subpixel_bias);
   reader.Finish();
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "features/textured_plane_world.h"
 
@@ -99,6 +100,54 @@ TEST_F(StereoMatcherTest, WrongPriorRejectsRatherThanInvents) {
   MatchStereo(left_, right_, prior, rig_, StereoMatchOptions{}, &u_right);
   const DisparityErrors errors = Evaluate(left_, u_right, truth_);
   EXPECT_LT(errors.matched, 0.05 * left_.size());
+}
+
+// Mean signed disparity error of the level-0 matches on a level plane seen from the height
+// that gives a true disparity of `disparity_px` everywhere.
+double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias) {
+  const StereoRig rig;
+  testing::TexturedPlaneWorld world(rig, 5);
+  const double altitude_m = rig.fx * rig.baseline_m / disparity_px;
+  const Rigid3d cam_from_scene = testing::NadirCamFromScene(0.1, 0.2, altitude_m);
+  cv::Mat left_image;
+  cv::Mat right_image;
+  world.Render(cam_from_scene, &left_image, &right_image, 0.5);
+  OrbExtractor extractor{FeatureOptions{}};
+  FeatureSet left;
+  FeatureSet right;
+  extractor.Extract(left_image, &left);
+  extractor.Extract(right_image, &right);
+  StereoMatchOptions options;
+  options.cancel_subpixel_bias = cancel_subpixel_bias;
+  std::vector<float> u_right;
+  MatchStereo(left, right, cv::Mat(), rig, options, &u_right);
+  double sum = 0.0;
+  int count = 0;
+  for (int i = 0; i < left.size(); ++i) {
+    if (u_right[i] < 0 || left.keypoints[i].octave != 0) continue;
+    const double error = left.keypoints[i].pt.x - u_right[i] - disparity_px;
+    if (std::fabs(error) > 0.5) continue;
+    sum += error;
+    ++count;
+  }
+  EXPECT_GT(count, 100);
+  return count > 0 ? sum / count : 0.0;
+}
+
+// A parabola through correlation scores pulls the estimate toward whole pixels: at a
+// fractional disparity of .3 it errs low, at .7 high. The half-pixel-shifted second fit
+// cancels most of it.
+TEST(StereoMatcherSubpixelBiasTest, HalfPixelFitCancelsPixelLocking) {
+  const double locked_low = MeanSignedErrorAtDisparity(6.3, false);
+  const double locked_high = MeanSignedErrorAtDisparity(6.7, false);
+  const double cancelled_low = MeanSignedErrorAtDisparity(6.3, true);
+  const double cancelled_high = MeanSignedErrorAtDisparity(6.7, true);
+  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, cancelled %+.4f / %+.4f\n",
+              locked_low, locked_high, cancelled_low, cancelled_high);
+  EXPECT_LT(locked_low, -0.01);
+  EXPECT_GT(locked_high, 0.01);
+  EXPECT_LT(std::fabs(cancelled_low), 0.4 * std::fabs(locked_low));
+  EXPECT_LT(std::fabs(cancelled_high), 0.4 * std::fabs(locked_high));
 }
 
 TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
