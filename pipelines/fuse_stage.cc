@@ -9,6 +9,7 @@
 #include <exception>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
@@ -28,6 +29,7 @@
 #include "mapping/depth_fusion.h"
 #include "mapping/disparity_refinement.h"
 #include "mapping/ply_map.h"
+#include "stereo/motion_stereo.h"
 #include "stereo/stereo_matcher.h"
 
 namespace pavemap {
@@ -126,6 +128,13 @@ struct PreparedKeyframe {
   bool ok = false;      // false: stereo failed (failure says why)
   std::string failure;
   double stereo_ms = 0.0;
+  // Motion stereo (motion_stereo section): the partner keyframe (-1: none), its baseline, the
+  // pixel counts of the depth combination and its share of stereo_ms.
+  int partner = -1;
+  double baseline_m = 0.0;
+  std::string motion_failure;
+  DepthCombineStats combine;
+  double motion_ms = 0.0;
   FusionFrame frame;
 };
 
@@ -325,7 +334,26 @@ FuseSummary RunFuse(const FuseOptions& options) {
   StereoOutputs outputs;
   outputs.depth = true;
   outputs.normals = true;
+  outputs.normals_downsample = mapping.fusion.normal_downsample;
   outputs.plane = false;
+
+  // Motion stereo pairs each keyframe with a later (or earlier) one, so frames are loaded
+  // through a small cache: a partner loaded ahead is reused when its own turn comes.
+  const MotionStereoOptions& motion = options.config.motion_stereo;
+  std::vector<Rigid3d> world_from_cams;
+  for (const Keyframe& keyframe : keyframes) world_from_cams.push_back(keyframe.world_from_cam);
+  std::map<size_t, StereoFrame> frame_cache;
+  const auto load_keyframe = [&](size_t k) -> const StereoFrame* {
+    auto it = frame_cache.find(k);
+    if (it == frame_cache.end()) {
+      StereoFrame frame;
+      if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) return nullptr;
+      it = frame_cache.emplace(k, std::move(frame)).first;
+    }
+    return &it->second;
+  };
+  // sigma_z = z^2 * scale of the rig's depth (as the fusion weighs it).
+  const double rig_sigma_scale = mapping.fusion.disparity_sigma_px / (rig.fx * rig.baseline_m);
 
   FuseSummary summary;
   double stereo_ms = 0.0;
@@ -336,8 +364,14 @@ FuseSummary RunFuse(const FuseOptions& options) {
   // sees the keyframes in the same order either way, so the map does not depend on it.
   const auto prepare = [&](size_t k, PreparedKeyframe* prepared) {
     prepared->keyframe = k;
-    StereoFrame frame;
-    if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) return;
+    // Frames further back than any partner can reach are no longer needed.
+    const size_t reach = motion.enabled ? static_cast<size_t>(motion.max_partner_offset) : 0;
+    while (!frame_cache.empty() && frame_cache.begin()->first + reach < k) {
+      frame_cache.erase(frame_cache.begin());
+    }
+    const StereoFrame* loaded = load_keyframe(k);
+    if (loaded == nullptr) return;
+    const StereoFrame& frame = *loaded;
     prepared->loaded = true;
     const Timer stereo_timer;
     FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray, outputs);
@@ -357,19 +391,76 @@ FuseSummary RunFuse(const FuseOptions& options) {
                     enu_from_world.translation);
     const cv::Mat disparity =
         RefineDisparity(frame.left_gray, frame.right_gray, stereo.disparity, mapping.refinement);
-    const cv::Mat depth = DepthFromDisparity(disparity, rig);
-    fusion_frame.depth_m = enu_from_world.scale != 1.0 ? cv::Mat(depth * enu_from_world.scale) : depth;
+    cv::Mat depth = DepthFromDisparity(disparity, rig);
+    cv::Mat confidence = stereo.confidence;
+    cv::Mat depth_sigma;
+    double z_low = 0.0, z_median = 0.0, z_high = 0.0;
+    if (motion.enabled && DepthQuantiles(depth, motion.depth_quantile, &z_low, &z_median, &z_high) &&
+        rig_sigma_scale * z_median * z_median >= motion.min_rig_sigma_m) {
+      const Timer motion_timer;
+      const int partner =
+          ChooseMotionStereoPartner(world_from_cams, static_cast<int>(k), z_median, motion);
+      const StereoFrame* partner_frame = partner >= 0 ? load_keyframe(partner) : nullptr;
+      if (partner_frame != nullptr) {
+        const Rigid3d partner_from_cam =
+            world_from_cams[partner].Inverse() * world_from_cams[k];
+        const MotionStereoDepth m = ComputeMotionStereo(
+            frame.left_gray, partner_frame->left_gray, partner_from_cam, rig,
+            z_low * (1.0 - motion.depth_margin), z_high * (1.0 + motion.depth_margin), motion,
+            options.config.stereo);
+        VLOG(1) << "motion stereo: keyframe " << k << " partner " << partner << " baseline "
+                << m.baseline_m << " m, depth " << z_low << " / " << z_median << " / " << z_high
+                << " m, disparities " << m.min_disparity << "+" << m.num_disparities
+                << (m.vertical ? " vertical" : " horizontal") << ", valid " << m.valid_ratio
+                << (m.ok ? "" : " failed: " + m.failure);
+        if (m.ok) {
+          CombinedDepth combined =
+              CombineRigAndMotionDepth(depth, confidence, rig_sigma_scale, m, motion);
+          depth = combined.depth_m;
+          depth_sigma = combined.depth_sigma_m;
+          confidence = combined.confidence;
+          prepared->combine = combined.stats;
+          prepared->partner = partner;
+          prepared->baseline_m = m.baseline_m;
+        } else {
+          prepared->motion_failure = m.failure;
+        }
+      } else {
+        prepared->motion_failure = "no partner keyframe";
+      }
+      prepared->motion_ms = motion_timer.ElapsedMs();
+    }
+    const double scale = enu_from_world.scale;
+    fusion_frame.depth_m = scale != 1.0 ? cv::Mat(depth * scale) : depth;
+    if (!depth_sigma.empty()) {
+      fusion_frame.depth_sigma_m = scale != 1.0 ? cv::Mat(depth_sigma * scale) : depth_sigma;
+    }
     fusion_frame.normal_in_cam = stereo.normals;
     fusion_frame.color = frame.left_color.empty() ? frame.left_gray : frame.left_color;
-    fusion_frame.confidence = stereo.confidence;
+    fusion_frame.confidence = confidence;
     prepared->stereo_ms = stereo_timer.ElapsedMs();
     prepared->ok = true;
   };
   KeyframePipeline pipeline(keyframes.size(), prepare, /*parallel=*/cv::getNumThreads() > 1);
   PreparedKeyframe prepared;
+  DepthCombineStats combine_totals;
+  int motion_keyframes = 0;
+  double motion_ms = 0.0, baseline_sum = 0.0;
+  std::map<std::string, int> motion_failures;
   while (pipeline.Next(&prepared)) {
     if (!prepared.loaded) continue;
     stereo_ms += prepared.stereo_ms;
+    motion_ms += prepared.motion_ms;
+    if (prepared.partner >= 0) {
+      ++motion_keyframes;
+      baseline_sum += prepared.baseline_m;
+      combine_totals.agree += prepared.combine.agree;
+      combine_totals.conflict += prepared.combine.conflict;
+      combine_totals.motion_only += prepared.combine.motion_only;
+      combine_totals.rig_only += prepared.combine.rig_only;
+    } else if (!prepared.motion_failure.empty()) {
+      ++motion_failures[prepared.motion_failure];
+    }
     if (!prepared.ok) {
       LOG(WARNING) << "fuse: keyframe at frame " << keyframes[prepared.keyframe].frame_index
                    << ": " << prepared.failure;
@@ -423,6 +514,17 @@ FuseSummary RunFuse(const FuseOptions& options) {
   s["integrate_ms"] = stats.integrate_ms;
   s["finish_tiles_ms"] = stats.finish_tiles_ms;
   report["fusion"] = s;
+  nlohmann::ordered_json ms;
+  ms["keyframes"] = motion_keyframes;
+  ms["mean_baseline_m"] = motion_keyframes > 0 ? baseline_sum / motion_keyframes : 0.0;
+  ms["ms_per_keyframe"] = motion_ms / n;
+  ms["pixels_agree"] = combine_totals.agree;
+  ms["pixels_conflict"] = combine_totals.conflict;
+  ms["pixels_motion_only"] = combine_totals.motion_only;
+  ms["pixels_rig_only"] = combine_totals.rig_only;
+  ms["failures"] = motion_failures;
+  report["motion_stereo"] = ms;
+  report["motion_stereo_options"] = MotionStereoOptionsToJson(motion);
   report["mapping_options"] = MappingOptionsToJson(mapping);
   WriteJsonFile(out + "/fuse_report.json", report);
   LOG(INFO) << "fuse: " << summary.num_points << " points, " << summary.num_damage_candidates

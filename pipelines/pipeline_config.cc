@@ -29,6 +29,7 @@ void PipelineConfig::Check() const {
   ba.Check();
   evaluation.Check();
   mapping.Check();
+  motion_stereo.Check();
 }
 
 nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
@@ -39,6 +40,7 @@ nlohmann::ordered_json PipelineConfigToJson(const PipelineConfig& config) {
   j["ba"] = BaOptionsToJson(config.ba);
   j["evaluation"] = EvalOptionsToJson(config.evaluation);
   j["mapping"] = MappingOptionsToJson(config.mapping);
+  j["motion_stereo"] = MotionStereoOptionsToJson(config.motion_stereo);
   return j;
 }
 
@@ -62,6 +64,10 @@ PipelineConfig PipelineConfigFromJson(const nlohmann::json& json, const std::str
   }
   if (const nlohmann::json* section = reader.Take("mapping")) {
     MappingOptionsFromJson(*section, context + ": section 'mapping'", &config.mapping);
+  }
+  if (const nlohmann::json* section = reader.Take("motion_stereo")) {
+    MotionStereoOptionsFromJson(*section, context + ": section 'motion_stereo'",
+                                &config.motion_stereo);
   }
   reader.Finish();
   try {

@@ -12,6 +12,7 @@
 #include "eval/eval_options.h"
 #include "io/flight_reader.h"
 #include "mapping/mapping_options.h"
+#include "stereo/motion_stereo.h"
 #include "stereo/stereo_options.h"
 #include "vo/vo_options.h"
 
@@ -24,6 +25,7 @@ struct PipelineConfig {
   BaOptions ba;
   EvalOptions evaluation;
   MappingOptions mapping;
+  MotionStereoOptions motion_stereo;
 
   void Check() const;
 };

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Measures the dense map and its damage candidates (issue 7) on benchmark flights and writes
-# results/mapping.md. For each flight (its first SECONDS seconds):
+# results/mapping.md. For each flight (its first SECONDS seconds) and each motion-stereo
+# setting of $MAPPING_MOTION ("on off" by default: `--set motion_stereo.enabled=true|false`):
 #  1. fusion alone: `pavemap fuse` with the ground-truth poses (keyframes every 0.3 m);
 #  2. what users get: `pavemap vo` + `pavemap ba`, then `pavemap fuse` on the BA keyframes;
 #     the map is put in the truth's ENU frame by an SE(3) fit of the BA keyframes to the true
@@ -12,8 +13,8 @@
 # Then the real-pavement single-pair test.
 #
 # Usage: scripts/benchmark_mapping.sh [BUILD_DIR] [SECONDS] [FLIGHT_DIR...]
-#   default flights: $MAPPING_BENCH_DIR (/work/flights/bench) h2.5, h3 and h4 flights and the
-#   240-frame h5.5 and h7 copies in $MAPPING_SHORT_DIR (/tmp/vo_flights/bench).
+#   default flights: the h2.5, h3, h4, h5.5 and h7 flights of $MAPPING_BENCH_DIR
+#   (/work/flights/bench). MAPPING_GT_ONLY=1: ground-truth poses only (no VO + BA).
 # Long CPU job: run it under nice; one at a time. MAPPING_RESCORE=1 with MAPPING_WORK_DIR of an
 # earlier run only re-scores its maps and rewrites results/mapping.md. MAPPING_RESULTS: another
 # output file (e.g. results/mapping_high.md for a second set of flights).
@@ -23,12 +24,13 @@ build="${1:-$root/build-mapping}"
 seconds="${2:-30}"
 shift $(( $# > 2 ? 2 : $# ))
 bench="${MAPPING_BENCH_DIR:-/work/flights/bench}"
-short="${MAPPING_SHORT_DIR:-/tmp/vo_flights/bench}"
+motion_settings=(${MAPPING_MOTION:-on off})
+gt_only="${MAPPING_GT_ONLY:-0}"
 if [ $# -gt 0 ]; then
   flights=("$@")
 else
   flights=("$bench/bench_h2.5_v1.5_s11" "$bench/bench_h3_v2_s12" "$bench/bench_h4_v3_outliers_s13"
-           "$short/bench_h5.5_v3.5_s14" "$short/bench_h7_v2.5_s15")
+           "$bench/bench_h5.5_v3.5_s14" "$bench/bench_h7_v2.5_s15")
 fi
 work="${MAPPING_WORK_DIR:-$(mktemp -d /tmp/pavemap_mapping_bench.XXXXXX)}"
 mkdir -p "$work"
@@ -65,51 +67,69 @@ for flight in "${flights[@]}"; do
   echo "== $name" >&2
   view="$work/$name/flight"
   if [ "${MAPPING_RESCORE:-0}" = 1 ]; then
-    score "$work/$name/gt" "$view"
-    score "$work/$name/vo_ba" "$view"
+    for m in "${motion_settings[@]}"; do
+      score "$work/$name/gt_$m" "$view"
+      [ "$gt_only" = 1 ] || score "$work/$name/vo_ba_$m" "$view"
+    done
     continue
   fi
   make_view "$flight" "$view"
   # 1. ground-truth poses
-  gt="$work/$name/gt"
-  /usr/bin/time -v "$pavemap" fuse "$gt" --flight "$view" --poses "$view/groundtruth/poses.tum" \
-    --poses-frame enu > "$work/$name/gt_fuse.json" 2> "$work/$name/gt_fuse.log"
-  score "$gt" "$view"
+  for m in "${motion_settings[@]}"; do
+    enabled=$([ "$m" = on ] && echo true || echo false)
+    gt="$work/$name/gt_$m"
+    /usr/bin/time -v "$pavemap" fuse "$gt" --flight "$view" --poses "$view/groundtruth/poses.tum" \
+      --poses-frame enu --set "motion_stereo.enabled=$enabled" \
+      > "$work/$name/gt_${m}_fuse.json" 2> "$work/$name/gt_${m}_fuse.log"
+    score "$gt" "$view"
+  done
+  [ "$gt_only" = 1 ] && continue
   # 2. VO + full BA poses
   rec="$work/$name/rec"
   "$pavemap" vo "$view" -o "$rec" > /dev/null 2> "$work/$name/vo.log"
   "$pavemap" ba "$rec" > /dev/null 2> "$work/$name/ba.log"
   $python tests/mapping/align_to_truth.py "$rec/keyframes.tum" "$view/groundtruth/poses.tum" \
     "$view/groundtruth/origin.json" "$rec/truth_from_world.json" > "$work/$name/align.json"
-  vb="$work/$name/vo_ba"
-  /usr/bin/time -v "$pavemap" fuse "$vb" --flight "$view" --map "$rec/map_ba.bin" \
-    --enu-from-world "$rec/truth_from_world.json" > "$work/$name/vb_fuse.json" 2> "$work/$name/vb_fuse.log"
-  score "$vb" "$view"
+  for m in "${motion_settings[@]}"; do
+    enabled=$([ "$m" = on ] && echo true || echo false)
+    vb="$work/$name/vo_ba_$m"
+    /usr/bin/time -v "$pavemap" fuse "$vb" --flight "$view" --map "$rec/map_ba.bin" \
+      --enu-from-world "$rec/truth_from_world.json" --set "motion_stereo.enabled=$enabled" \
+      > "$work/$name/vo_ba_${m}_fuse.json" 2> "$work/$name/vo_ba_${m}_fuse.log"
+    score "$vb" "$view"
+  done
 done
 if [ "${MAPPING_RESCORE:-0}" != 1 ] || [ ! -f "$work/real.txt" ]; then
   ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
 fi
 
+MAPPING_MOTION="${motion_settings[*]}" MAPPING_GT_ONLY="$gt_only" \
 $python - "$work" "$seconds" "${flights[@]}" > "$work/tables.md" <<'EOF'
 import json, os, re, sys
 work, seconds, flights = sys.argv[1], sys.argv[2], sys.argv[3:]
+motion_settings = os.environ["MAPPING_MOTION"].split()
+gt_only = os.environ["MAPPING_GT_ONLY"] == "1"
 def load(p):
     with open(p) as f:
         return json.load(f)
 def rss(log):
     m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(log).read())
     return int(m.group(1)) / 1024.0 if m else float("nan")
-print("| flight | poses | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | local RMS cm | completeness | points/m² | potholes >3 cm detected (enclosed / in map) | depth err cm (max abs) | area err | candidates | false | false /100 m² | fusion ms/KF | peak MiB |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+print("| flight | poses | motion stereo | keyframes | path m | KF ATE cm | RMS cm | mean abs cm | p95 cm | bias cm | local RMS cm | completeness | points/m² | potholes >3 cm detected (enclosed / in map) | depth err cm (max abs) | area err | candidates | false | false /100 m² | stereo ms/KF (motion) | fusion ms/KF | peak MiB |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 details = []
 totals = {}
 for flight in flights:
     name = os.path.basename(flight.rstrip("/"))
-    align = load(f"{work}/{name}/align.json")
-    for label, sub, fuse, log in (("ground truth", "gt", "gt_fuse.json", "gt_fuse.log"),
-                                  ("VO + BA", "vo_ba", "vb_fuse.json", "vb_fuse.log")):
+    align = None if gt_only else load(f"{work}/{name}/align.json")
+    runs = [("ground truth", "gt")] + ([] if gt_only else [("VO + BA", "vo_ba")])
+    for (label, base), m in [(r, m) for r in runs for m in motion_settings]:
+        sub, log = f"{base}_{m}", f"{base}_{m}_fuse.log"
         out = f"{work}/{name}/{sub}"
-        e, d, f = load(f"{out}/eval.json"), load(f"{out}/damage_score.json"), load(f"{work}/{name}/{fuse}")
+        e, d, f = load(f"{out}/eval.json"), load(f"{out}/damage_score.json"), load(f"{work}/{name}/{sub}_fuse.json")
+        report = load(f"{out}/fuse_report.json")
+        motion_ms = report.get("motion_stereo", {}).get("ms_per_keyframe", 0.0)
+        label = f"{label}, motion stereo {m}"
         c = e["cloud_to_surface"]
         deep = [p for p in d["potholes"] if p["in_map"] and p["true_depth_m"] > 0.03]
         enclosed = [p for p in deep if p["enclosed"]]
@@ -121,12 +141,14 @@ for flight in flights:
         t[4] += d["false_candidates"]; t[5] += d["mapped_road_area_m2"]
         derr = max((abs(p["depth_error_m"]) for p in det), default=None)
         aerr = ", ".join(f"{100 * p['area_error_rel']:+.0f} %" for p in det) or "—"
-        ate = f"{100 * align['ate_rms_m']:.1f}" if label != "ground truth" else "0"
-        print(f"| {name} | {label} | {f['num_keyframes']} | {align['path_length_m']:.0f} | {ate} | "
+        ate = f"{100 * align['ate_rms_m']:.1f}" if base != "gt" else "0"
+        path = f"{align['path_length_m']:.0f}" if align else "—"
+        print(f"| {name} | {label.split(',')[0]} | {m} | {f['num_keyframes']} | {path} | {ate} | "
               f"{100 * c['rms_m']:.2f} | {100 * c['mean_abs_m']:.2f} | {100 * c['p95_abs_m']:.2f} | "
               f"{100 * c['bias_m']:+.2f} | {100 * d['cloud_to_surface_local_5m']['rms_m']:.2f} | {100 * e['completeness_2cm']:.1f} % | {e['density_points_per_m2']:.0f} | "
               f"{len(det_enclosed)}/{len(enclosed)} / {len(det)}/{len(deep)} | {'—' if derr is None else f'{100 * derr:.2f}'} | {aerr} | "
               f"{d['num_candidates']} | {d['false_candidates']} | {d['false_per_100m2']:.2f} | "
+              f"{f['stereo_ms_per_keyframe']:.0f} ({motion_ms:.0f}) | "
               f"{f['fusion_ms_per_keyframe']:.0f} | {rss(f'{work}/{name}/{log}'):.0f} |")
         rows = [f"{name}, {label}: mapped road {d['mapped_road_area_m2']:.1f} m², false by cause {d['false_by_cause']}"]
         for p in d["potholes"]:
@@ -172,7 +194,8 @@ EOF
   echo "(keyframes every 0.3 m: fusion alone); *VO + BA* = \`pavemap vo F -o R\`, \`pavemap ba R\`,"
   echo "\`pavemap fuse OUT --flight F --map R/map_ba.bin --enu-from-world R/truth_from_world.json\` (the BA"
   echo "keyframes, SE(3)-aligned to the truth by tests/mapping/align_to_truth.py; KF ATE = their residual)."
-  echo "Default options throughout. Scores: \`benchmarks/mapping/evaluate_map.py OUT F\` (cloud-to-surface"
+  echo "Default options throughout except \`--set motion_stereo.enabled=true|false\` (the *motion stereo* column;"
+  echo "stereo ms/KF includes the motion stereo's own ms in brackets). Scores: \`benchmarks/mapping/evaluate_map.py OUT F\` (cloud-to-surface"
   echo "vertical distance, completeness within 2 cm, points per m² of mapped road) and"
   echo "\`tests/mapping/score_damage.py OUT F\` (a candidate is on a pothole when its centre is in the"
   echo "ellipse grown by 10 cm or its polygon overlaps it; on a crack when a crack passes within 2 cm of"

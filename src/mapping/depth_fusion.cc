@@ -230,6 +230,10 @@ void DepthFusion::Integrate(const FusionFrame& frame) {
                     frame.color.size() != size)) {
     throw std::invalid_argument("DepthFusion::Integrate: colour must be CV_8UC3 or CV_8UC1 of the rig's size");
   }
+  const bool has_depth_sigma = !frame.depth_sigma_m.empty();
+  if (has_depth_sigma && (frame.depth_sigma_m.type() != CV_32FC1 || frame.depth_sigma_m.size() != size)) {
+    throw std::invalid_argument("DepthFusion::Integrate: depth sigma must be CV_32FC1 of the rig's size");
+  }
   const bool has_confidence = !frame.confidence.empty();
   if (has_confidence && (frame.confidence.type() != CV_32FC1 || frame.confidence.size() != size)) {
     throw std::invalid_argument("DepthFusion::Integrate: confidence must be CV_32FC1 of the rig's size");
@@ -265,7 +269,11 @@ void DepthFusion::Integrate(const FusionFrame& frame) {
       const Eigen::Vector3d p = cam_in_ground + z * ray_in_ground;
       // The depth error moves the point along the ray: its vertical part is what matters
       // for a height map. A floor keeps near-horizontal rays from getting huge weights.
-      const double sigma_z = sigma_scale * z * z;
+      double sigma_z = sigma_scale * z * z;
+      if (has_depth_sigma) {
+        const float s = frame.depth_sigma_m.at<float>(v, u);
+        if (s > 0.f) sigma_z = s;
+      }
       const double sigma_h = std::max(sigma_z * std::abs(ray_in_ground.z()), 0.1 * sigma_z);
       double w = (kWeightSigma / sigma_h) * (kWeightSigma / sigma_h);
       // Ground footprint of the pixel (z^2 / (fx fy) over the cosine of the incidence).

@@ -34,6 +34,9 @@ struct FusionFrame {
   // CV_32FC1 depth (z in the camera frame, metres); <= 0 or non-finite = no measurement
   // (stereo's DepthFromDisparity / StereoMatcher::Compute give it).
   cv::Mat depth_m;
+  // Optional CV_32FC1 per-pixel depth sigma (metres), e.g. of motion-stereo depth with its own
+  // baseline; where empty or <= 0 the rig's z^2 / (fx b) * disparity_sigma_px is used.
+  cv::Mat depth_sigma_m;
   // Optional CV_32FC3 unit normals in the camera frame; a zero or non-finite one is skipped.
   cv::Mat normal_in_cam;
   // Optional CV_8UC3 (BGR, OpenCV's order) or CV_8UC1 image.

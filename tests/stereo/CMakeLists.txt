@@ -5,3 +5,5 @@ pavemap_add_test(NAME disparity_run_test SRCS disparity_run_test.cc
   LINK_LIBS GTest::gtest_main pavemap_stereo opencv_imgcodecs)
 pavemap_add_test(NAME real_pavement_test SRCS real_pavement_test.cc
   LINK_LIBS GTest::gtest_main pavemap_stereo opencv_imgcodecs)
+pavemap_add_test(NAME motion_stereo_test SRCS motion_stereo_test.cc
+  LINK_LIBS GTest::gtest_main pavemap_stereo pavemap_synth)
