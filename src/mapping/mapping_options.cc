@@ -24,6 +24,7 @@ void FusionOptions::Check() const {
           voxel_size_m);
   Require(disparity_sigma_px > 0.0, "fusion", "disparity_sigma_px", "> 0", disparity_sigma_px);
   Require(pixel_stride >= 1, "fusion", "pixel_stride", ">= 1", pixel_stride);
+  Require(normal_downsample >= 1, "fusion", "normal_downsample", ">= 1", normal_downsample);
   Require(min_depth_m > 0.0, "fusion", "min_depth_m", "> 0", min_depth_m);
   Require(max_depth_m > min_depth_m, "fusion", "max_depth_m", "> min_depth_m", max_depth_m);
   Require(gate_sigmas > 0.0, "fusion", "gate_sigmas", "> 0", gate_sigmas);
@@ -108,6 +109,7 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
   fusion["voxel_size_m"] = f.voxel_size_m;
   fusion["disparity_sigma_px"] = f.disparity_sigma_px;
   fusion["pixel_stride"] = f.pixel_stride;
+  fusion["normal_downsample"] = f.normal_downsample;
   fusion["min_depth_m"] = f.min_depth_m;
   fusion["max_depth_m"] = f.max_depth_m;
   fusion["gate_sigmas"] = f.gate_sigmas;
@@ -183,6 +185,7 @@ void MappingOptionsFromJson(const nlohmann::json& json, const std::string& conte
     r.Read("voxel_size_m", &f.voxel_size_m);
     r.Read("disparity_sigma_px", &f.disparity_sigma_px);
     r.Read("pixel_stride", &f.pixel_stride);
+    r.Read("normal_downsample", &f.normal_downsample);
     r.Read("min_depth_m", &f.min_depth_m);
     r.Read("max_depth_m", &f.max_depth_m);
     r.Read("gate_sigmas", &f.gate_sigmas);

@@ -18,6 +18,10 @@ struct FusionOptions {
   double disparity_sigma_px = 0.25;
   // Use every Nth pixel in u and v (1 = all). Pixels much smaller than a cell add little.
   int pixel_stride = 1;
+  // The keyframe's normal map is fitted on the disparity averaged over blocks of this many
+  // pixels square (1 = full resolution). Its 31-pixel window is far wider than a 2x2 block,
+  // so the fused normals barely change, and the normal map costs a quarter.
+  int normal_downsample = 2;
   // Depths outside [min_depth_m, max_depth_m] are ignored.
   double min_depth_m = 0.2;
   double max_depth_m = 40.0;

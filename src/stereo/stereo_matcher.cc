@@ -174,7 +174,8 @@ FrameStereo StereoMatcher::Compute(const cv::Mat& left, const cv::Mat& right,
   if (outputs.points) result.points = PointsFromDisparity(result.disparity, rig_);
   if (outputs.normals) {
     result.normals = NormalMapFromDisparity(result.disparity, rig_, options_.normal_radius,
-                                            options_.normal_min_valid_fraction);
+                                            options_.normal_min_valid_fraction,
+                                            outputs.normals_downsample);
   }
   if (outputs.plane) {
     const int stride = options_.plane_sample_stride * options_.plane_downsample;
@@ -468,6 +469,52 @@ cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, i
       }
     }
   });
+  return normals;
+}
+
+cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, int radius,
+                               double min_valid_fraction, int downsample) {
+  if (downsample <= 1) return NormalMapFromDisparity(disparity, rig, radius, min_valid_fraction);
+  CV_Assert(disparity.type() == CV_32FC1 && radius >= 1);
+  const int f = downsample;
+  const int small_rows = disparity.rows / f, small_cols = disparity.cols / f;
+  if (small_rows < 1 || small_cols < 1) {
+    return NormalMapFromDisparity(disparity, rig, radius, min_valid_fraction);
+  }
+  // Block means of the valid disparities, in pixels of the small image (disparity / f); the
+  // small rig puts each block at the centre of its full-resolution pixels.
+  cv::Mat small(small_rows, small_cols, CV_32F, cv::Scalar(0));
+  for (int i = 0; i < small_rows; ++i) {
+    float* out = small.ptr<float>(i);
+    for (int j = 0; j < small_cols; ++j) {
+      double sum = 0.0;
+      int count = 0;
+      for (int dv = 0; dv < f; ++dv) {
+        const float* d = disparity.ptr<float>(i * f + dv) + j * f;
+        for (int du = 0; du < f; ++du) {
+          if (d[du] > 0.0f) {
+            sum += d[du];
+            ++count;
+          }
+        }
+      }
+      if (2 * count >= f * f) out[j] = static_cast<float>(sum / count / f);
+    }
+  }
+  // Same window width in full-resolution pixels: 2r+1 = f (2r'+1).
+  const int small_radius =
+      std::max(1, static_cast<int>(std::lround((static_cast<double>(2 * radius + 1) / f - 1.0) / 2.0)));
+  const cv::Mat small_normals =
+      NormalMapFromDisparity(small, DownsampleRig(rig, f), small_radius, min_valid_fraction);
+  cv::Mat normals(disparity.size(), CV_32FC3, cv::Scalar::all(0));
+  for (int v = 0; v < disparity.rows; ++v) {
+    const float* d = disparity.ptr<float>(v);
+    const cv::Vec3f* in = small_normals.ptr<cv::Vec3f>(std::min(v / f, small_rows - 1));
+    cv::Vec3f* out = normals.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < disparity.cols; ++u) {
+      if (d[u] > 0.0f) out[u] = in[std::min(u / f, small_cols - 1)];
+    }
+  }
   return normals;
 }
 

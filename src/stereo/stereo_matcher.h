@@ -18,6 +18,9 @@ struct StereoOutputs {
   bool depth = false;
   bool points = false;
   bool normals = false;
+  // Normals from the disparity averaged over this many pixels square (1 = full resolution),
+  // see NormalMapFromDisparity.
+  int normals_downsample = 1;
   bool plane = true;
 };
 
@@ -102,6 +105,13 @@ cv::Mat PointsFromDisparity(const cv::Mat& disparity, const StereoRig& rig);
 // noise homoscedastic; the fitted plane maps exactly to a metric normal.
 cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, int radius,
                                double min_valid_fraction);
+// The same normals from the disparity averaged over `downsample`^2 blocks (a block needs half
+// its pixels valid), with the window scaled to the same width in full-resolution pixels, and
+// each valid pixel given its block's normal: the window (31 px by default) is far wider than a
+// block, so the normals barely change while the cost drops by downsample^2. downsample 1 is
+// the function above.
+cv::Mat NormalMapFromDisparity(const cv::Mat& disparity, const StereoRig& rig, int radius,
+                               double min_valid_fraction, int downsample);
 
 // Fraction of pixels with disparity > 0.
 double ValidRatio(const cv::Mat& disparity);
