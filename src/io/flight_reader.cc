@@ -16,8 +16,142 @@
 #include "core/json_fields.h"
 #include "io/csv.h"
 
+#ifdef PAVEMAP_HAVE_LIBDEFLATE
+#include <libdeflate.h>
+
+#include <cstring>
+#endif
+
 namespace pavemap {
 namespace fs = std::filesystem;
+namespace {
+
+#ifdef PAVEMAP_HAVE_LIBDEFLATE
+uint32_t BigEndian32(const uint8_t* p) {
+  return (uint32_t{p[0]} << 24) | (uint32_t{p[1]} << 16) | (uint32_t{p[2]} << 8) | p[3];
+}
+
+// Decodes an 8-bit gray, non-interlaced PNG held in `file`; false for anything else (any other
+// colour type or bit depth, a palette or transparency chunk, an unknown critical chunk, a bad
+// CRC, truncated or corrupt data), which the caller leaves to cv::imread.
+bool DecodeGrayPng(const std::vector<uint8_t>& file, cv::Mat* image) {
+  static constexpr uint8_t kSignature[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+  if (file.size() < 8 || std::memcmp(file.data(), kSignature, 8) != 0) return false;
+  thread_local std::vector<uint8_t> compressed, filtered;
+  compressed.clear();
+  uint32_t width = 0, height = 0;
+  bool header = false, end = false;
+  for (size_t pos = 8; pos + 12 <= file.size();) {
+    const uint32_t length = BigEndian32(&file[pos]);
+    if (length > file.size() - pos - 12) return false;  // truncated
+    const uint8_t* type = &file[pos + 4];
+    const uint8_t* data = &file[pos + 8];
+    // The CRC covers the type and the data; libpng rejects a file whose CRC is wrong.
+    if (libdeflate_crc32(0, type, 4 + length) != BigEndian32(data + length)) return false;
+    if (std::memcmp(type, "IHDR", 4) == 0) {
+      // 8-bit gray (colour type 0), deflate, adaptive filtering, not interlaced.
+      if (length != 13 || data[8] != 8 || data[9] != 0 || data[10] != 0 || data[11] != 0 ||
+          data[12] != 0) {
+        return false;
+      }
+      width = BigEndian32(data);
+      height = BigEndian32(data + 4);
+      header = true;
+    } else if (std::memcmp(type, "IDAT", 4) == 0) {
+      compressed.insert(compressed.end(), data, data + length);
+    } else if (std::memcmp(type, "IEND", 4) == 0) {
+      end = true;
+      break;
+    } else if ((type[0] & 0x20) == 0 || std::memcmp(type, "tRNS", 4) == 0 ||
+               std::memcmp(type, "sBIT", 4) == 0) {
+      return false;  // a critical chunk we do not know, or one that changes the pixels
+    }
+    pos += 12 + length;
+  }
+  if (!header || !end || width == 0 || height == 0 || width > (1u << 16) || height > (1u << 16)) {
+    return false;
+  }
+  const size_t row_bytes = width;
+  filtered.resize((row_bytes + 1) * height);
+  struct Decompressor {
+    libdeflate_decompressor* handle = libdeflate_alloc_decompressor();
+    ~Decompressor() { libdeflate_free_decompressor(handle); }
+  };
+  thread_local Decompressor decompressor;
+  size_t size = 0;
+  if (decompressor.handle == nullptr ||
+      libdeflate_zlib_decompress(decompressor.handle, compressed.data(), compressed.size(),
+                                 filtered.data(), filtered.size(), &size) != LIBDEFLATE_SUCCESS ||
+      size != filtered.size()) {
+    return false;
+  }
+  // Undo the per-row filters (PNG specification, section 9; one byte per pixel).
+  cv::Mat decoded(static_cast<int>(height), static_cast<int>(width), CV_8UC1);
+  const std::vector<uint8_t> zero_row(row_bytes, 0);
+  for (uint32_t y = 0; y < height; ++y) {
+    const uint8_t* in = &filtered[y * (row_bytes + 1)];
+    const uint8_t filter = *in++;
+    uint8_t* row = decoded.ptr<uint8_t>(static_cast<int>(y));
+    const uint8_t* up = y > 0 ? decoded.ptr<uint8_t>(static_cast<int>(y) - 1) : zero_row.data();
+    switch (filter) {
+      case 0:  // None
+        std::memcpy(row, in, row_bytes);
+        break;
+      case 1:  // Sub
+        row[0] = in[0];
+        for (size_t x = 1; x < row_bytes; ++x) row[x] = static_cast<uint8_t>(in[x] + row[x - 1]);
+        break;
+      case 2:  // Up
+        for (size_t x = 0; x < row_bytes; ++x) row[x] = static_cast<uint8_t>(in[x] + up[x]);
+        break;
+      case 3:  // Average
+        row[0] = static_cast<uint8_t>(in[0] + (up[0] >> 1));
+        for (size_t x = 1; x < row_bytes; ++x) {
+          row[x] = static_cast<uint8_t>(in[x] + ((row[x - 1] + up[x]) >> 1));
+        }
+        break;
+      case 4:  // Paeth
+        row[0] = static_cast<uint8_t>(in[0] + up[0]);
+        for (size_t x = 1; x < row_bytes; ++x) {
+          const int a = row[x - 1], b = up[x], c = up[x - 1];
+          const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
+          const int predictor = (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
+          row[x] = static_cast<uint8_t>(in[x] + predictor);
+        }
+        break;
+      default:
+        return false;
+    }
+  }
+  *image = decoded;
+  return true;
+}
+#endif
+
+}  // namespace
+
+cv::Mat ReadFlightImage(const std::string& path) {
+#ifdef PAVEMAP_HAVE_LIBDEFLATE
+  // Our flights are 8-bit gray PNGs, and zlib's inflate was a fifth of the VO stage's CPU:
+  // libdeflate inflates the same stream about twice as fast. The pixels are those of
+  // cv::imread (tested); any other file goes to cv::imread.
+  if (path.size() >= 4 && path.compare(path.size() - 4, 4, ".png") == 0) {
+    thread_local std::vector<uint8_t> file;
+    if (std::FILE* in = std::fopen(path.c_str(), "rb")) {
+      file.clear();
+      uint8_t buffer[1 << 16];
+      for (size_t n; (n = std::fread(buffer, 1, sizeof(buffer), in)) > 0;) {
+        file.insert(file.end(), buffer, buffer + n);
+      }
+      std::fclose(in);
+      cv::Mat image;
+      if (DecodeGrayPng(file, &image)) return image;
+    }
+  }
+#endif
+  return cv::imread(path, cv::IMREAD_UNCHANGED);
+}
+
 namespace {
 
 std::string SizeText(int width, int height) {
@@ -501,8 +635,8 @@ FlightReader::PairStatus FlightReader::ReadImagePair(const FrameRecord& record,
       *problem = "image " + *paths[side] + " is missing" + frame_text;
       return PairStatus::kUnreadable;
     }
-    // IMREAD_UNCHANGED keeps colour for the map; a truncated or corrupt file reads as empty.
-    images[side] = cv::imread(*paths[side], cv::IMREAD_UNCHANGED);
+    // Colour is kept for the map; a truncated or corrupt file reads as empty.
+    images[side] = ReadFlightImage(*paths[side]);
     if (images[side].empty()) {
       *problem = "image " + *paths[side] + " is unreadable or truncated" + frame_text;
       return PairStatus::kUnreadable;

@@ -73,6 +73,11 @@ struct StereoFrame {
 //            cx, cy; baseline = -(P1[0,3] - P0[0,3]) / P1[0,0]); image size from image 0
 //   euroc    mav0/cam{0,1}/data.csv (ns timestamps, file names), data/, sensor.yaml
 //            (intrinsics, radial-tangential distortion, T_BS); rectified here
+// An image file as cv::imread(path, cv::IMREAD_UNCHANGED) reads it (empty when missing,
+// unreadable or corrupt). 8-bit gray PNGs, what our flights hold, take a faster decoder
+// (libdeflate for the zlib stream, when the build found it) with the same pixels.
+cv::Mat ReadFlightImage(const std::string& path);
+
 class FlightReader {
  public:
   FlightReader(const std::string& flight_dir, const FlightReaderOptions& options);
