@@ -1,6 +1,6 @@
 // Sub-pixel bias of the feature stereo matcher against a rendered flight's true disparity.
 //
-//   stereo_subpixel_eval FLIGHT [NUM_FRAMES] [--no-cancel]
+//   stereo_subpixel_eval FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]
 //
 // Matches the features of every 10th frame (the frames with groundtruth/disparity/NNNNNN.png,
 // true disparity x 256) without a prior, and prints the mean signed error of u_left - u_right
@@ -37,13 +37,14 @@ struct Accumulator {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s FLIGHT [NUM_FRAMES] [--no-cancel]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]\n", argv[0]);
     return 2;
   }
   const std::string flight = argv[1];
   const int num_frames = argc > 2 && argv[2][0] != '-' ? std::atoi(argv[2]) : 20;
   pavemap::StereoMatchOptions options;
   for (int i = 2; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--cancel") == 0) options.cancel_subpixel_bias = true;
     if (std::strcmp(argv[i], "--no-cancel") == 0) options.cancel_subpixel_bias = false;
   }
   const pavemap::Calibration calibration =

@@ -2,8 +2,8 @@
 
 // Stereo matching of the left image's features along the rectified row: descriptor distance
 // against the right image's features, the dense disparity (when given) as a prior that
-// narrows the search, and a subpixel refinement by patch correlation (zero-mean NCC + parabola, with the parabola's
-// pixel-locking bias cancelled by a half-pixel-shifted second fit) at the
+// narrows the search, and a subpixel refinement by patch correlation (zero-mean NCC + parabola; optionally with the
+// parabola's pixel-locking bias cancelled by a half-pixel-shifted second fit) at the
 // feature's pyramid level. The result gives every matched feature its right-image u, hence
 // its depth.
 
@@ -39,8 +39,10 @@ struct StereoMatchOptions {
   // random texture score about 0.5, true ones above 0.9).
   double min_correlation = 0.8;
   // Average the parabola's sub-pixel estimate with the same fit on the right image shifted by
-  // half a pixel, which cancels the parabola's pull toward whole pixels (results/subpixel_bias.md).
-  bool cancel_subpixel_bias = true;
+  // half a pixel, which cancels the parabola's pull toward whole pixels. Off: it leaves a
+  // larger whole-flight mean disparity error at 3-4 px disparities, and the trajectory's scale
+  // follows that mean, not the locking pattern (results/subpixel_bias.md).
+  bool cancel_subpixel_bias = false;
 
   void Check() const;
 };
