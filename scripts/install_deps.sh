@@ -15,6 +15,9 @@ PACKAGES=(
   libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy
+  # Optional at build time (src/io/CMakeLists.txt): faster PNG decoding of the flights' frames;
+  # libtiff-dev (via libopencv-dev) pulls it in anyway, named here so the fast path is certain.
+  libdeflate-dev
 )
 # Optional extras, asked for with --with-slurm (the Slurm executor's integration test).
 SLURM_PACKAGES=(slurm-wlm munge)
