@@ -4,8 +4,12 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "features/textured_plane_world.h"
+#include "io/flight_reader.h"
 #include "vo/stereo_odometry.h"
 
 namespace pavemap {
@@ -64,6 +68,20 @@ void BM_TrackFlight(benchmark::State& state) {
                                       benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_TrackFlight)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// Decoding one left frame of the rendered flight, written as the renderer writes it (8-bit
+// gray PNG, OpenCV's default compression): 0 = cv::imread, 1 = ReadFlightImage (what the
+// flight reader uses).
+void BM_ReadFrame(benchmark::State& state) {
+  const std::string path = "/tmp/pavemap_vo_bench_frame.png";
+  cv::imwrite(path, RenderedFlight().frames[0].left_gray);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(state.range(0) == 0 ? cv::imread(path, cv::IMREAD_UNCHANGED)
+                                                 : ReadFlightImage(path));
+  }
+  std::remove(path.c_str());
+}
+BENCHMARK(BM_ReadFrame)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace pavemap
