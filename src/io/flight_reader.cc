@@ -110,15 +110,16 @@ bool DecodeGrayPng(const std::vector<uint8_t>& file, cv::Mat* image) {
           row[x] = static_cast<uint8_t>(in[x] + ((row[x - 1] + up[x]) >> 1));
         }
         break;
-      case 4:  // Paeth
-        row[0] = static_cast<uint8_t>(in[0] + up[0]);
+      case 4: {  // Paeth; the left neighbour stays in a register (the loop is sequential)
+        int a = row[0] = static_cast<uint8_t>(in[0] + up[0]);
         for (size_t x = 1; x < row_bytes; ++x) {
-          const int a = row[x - 1], b = up[x], c = up[x - 1];
+          const int b = up[x], c = up[x - 1];
           const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
           const int predictor = (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
-          row[x] = static_cast<uint8_t>(in[x] + predictor);
+          a = row[x] = static_cast<uint8_t>(in[x] + predictor);
         }
         break;
+      }
       default:
         return false;
     }
