@@ -290,7 +290,8 @@ FuseSummary RunFuse(const FuseOptions& options) {
       if (!fs::exists(path)) path = out + "/vo/" + kSparseMapFileName;
     }
     pose_source = path;
-    const SparseMap map = ReadSparseMap(path);
+    // Poses only: the observations (most of the file) are never used here.
+    const SparseMap map = ReadSparseMap(path, SparseMapParts::kFramesOnly);
     for (const MapFrame& frame : map.frames) {
       if (frame.is_keyframe) keyframes.push_back({frame.frame_index, frame.cam_from_world.Inverse()});
     }

@@ -89,17 +89,21 @@ std::string TerminationName(ceres::TerminationType type) {
 // The scratch state of one Solve call; keeps BundleAdjuster itself const and reusable.
 class FullBaRun {
  public:
-  FullBaRun(const BaOptions& options, const BaProblemConfig& config, SparseMap* map)
+  // `source` null: every observation is in the map. Otherwise see BundleAdjuster::Solve.
+  FullBaRun(const BaOptions& options, const BaProblemConfig& config, SparseMap* map,
+            ObservationSource* source, std::vector<char>* streamed_rejected)
       : options_(options),
         config_(config),
         map_(map),
+        source_(source),
+        streamed_rejected_(streamed_rejected),
         rejected_(map->observations.size(), 0),
         optimised_landmark_(map->landmarks.size(), 0) {
+    old_cam_from_world_.reserve(map_->frames.size());
     for (const MapFrame& frame : map_->frames) old_cam_from_world_.push_back(frame.cam_from_world);
-    sqrt_weights_.reserve(map_->observations.size());
-    for (const StereoObservation& observation : map_->observations) {
-      sqrt_weights_.push_back(
-          PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor));
+    if (source_ != nullptr) {
+      streamed_had_observation_.assign(map_->landmarks.size(), 0);
+      streamed_observed_.assign(map_->landmarks.size(), 0);
     }
   }
 
@@ -135,6 +139,7 @@ class FullBaRun {
     FollowKeyframeCorrections();
     Timer frames_timer;
     ReestimateOtherFrames(&summary);
+    if (source_ != nullptr && !streamed_) RefineStreamedFrames(false, &summary);
     summary.frames_time_s = frames_timer.ElapsedSeconds();
     summary.num_landmarks_invalidated = RemoveRejectedObservations();
     summary.total_time_s = total.ElapsedSeconds();
@@ -143,6 +148,12 @@ class FullBaRun {
 
  private:
   bool InProblemFrames(int frame_id) const { return config_.HasFrame(frame_id); }
+
+  // Computed where needed rather than stored: one double per observation of a long flight
+  // is tens of MiB, and the function is cheap and exact (same value every time).
+  double SqrtWeight(const StereoObservation& observation) const {
+    return PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor);
+  }
 
   void RejectBehindCamera(BaSummary* summary) {
     for (size_t i = 0; i < map_->observations.size(); ++i) {
@@ -222,8 +233,22 @@ class FullBaRun {
     const std::vector<char> landmark_in_problem = LandmarksInProblem();
     const StereoRig& rig = map_->rig;
 
+    // The cost functions are owned here, not by the problem: a problem that owns them keeps
+    // a hash map entry per residual block to count references (~40 bytes per residual, the
+    // full BA has a million). Declared before the problem, so they outlive it.
+    std::vector<std::unique_ptr<ceres::CostFunction>> cost_functions;
+    size_t max_residuals = config_.frames().size();
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      if (!rejected_[i] && InProblemFrames(map_->observations[i].frame_id)) ++max_residuals;
+    }
+    cost_functions.reserve(max_residuals);
+    const auto own = [&cost_functions](ceres::CostFunction* cost) {
+      cost_functions.emplace_back(cost);
+      return cost;
+    };
     ceres::Problem::Options problem_options;
     problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
@@ -246,13 +271,15 @@ class FullBaRun {
       AddPoseParameterBlocks(&problem, &frame.cam_from_world);
       if (observation.has_right) {
         problem.AddResidualBlock(
-            StereoReprojectionCost::Create(rig, observation.measurement, sqrt_weights_[i]),
+            own(StereoReprojectionCost::Create(rig, observation.measurement,
+                                               SqrtWeight(observation))),
             reprojection_loss.get(), Rotation(&frame.cam_from_world),
             Translation(&frame.cam_from_world), landmark.point_in_world.data());
         ++num_stereo;
       } else {
         problem.AddResidualBlock(
-            MonoReprojectionCost::Create(rig, observation.measurement.head<2>(), sqrt_weights_[i]),
+            own(MonoReprojectionCost::Create(rig, observation.measurement.head<2>(),
+                                             SqrtWeight(observation))),
             reprojection_loss.get(), Rotation(&frame.cam_from_world),
             Translation(&frame.cam_from_world), landmark.point_in_world.data());
         ++num_mono;
@@ -278,7 +305,7 @@ class FullBaRun {
           continue;
         }
         if (num_normal == 0) AddUnitVectorParameterBlock(&problem, &map_->normal_in_world);
-        problem.AddResidualBlock(GroundNormalCost::Create(frame.ground.normal_in_cam),
+        problem.AddResidualBlock(own(GroundNormalCost::Create(frame.ground.normal_in_cam)),
                                  normal_loss.get(), Rotation(&frame.cam_from_world),
                                  map_->normal_in_world.data());
         ++num_normal;
@@ -389,7 +416,7 @@ class FullBaRun {
       double chi2 = 0.0;
       const bool in_front =
           ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
-                    landmark.point_in_world, sqrt_weights_[i], &chi2);
+                    landmark.point_in_world, SqrtWeight(observation), &chi2);
       const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
       if (!in_front || chi2 > threshold) {
         rejected_[i] = 1;
@@ -452,57 +479,197 @@ class FullBaRun {
       map_->frames[frame_id].cam_from_world =
           old_cam_from_world_[frame_id] * correction.Inverse();
     }
+    if (source_ != nullptr) {
+      RefineStreamedFrames(options_.refine_non_keyframes, summary);
+      summary->num_frames_interpolated =
+          static_cast<int>(others.size()) - summary->num_frames_refined;
+      return;
+    }
     if (!options_.refine_non_keyframes) {
       summary->num_frames_interpolated = static_cast<int>(others.size());
       return;
     }
 
-    std::vector<std::vector<int>> observations_of_frame(num_frames);
+    std::vector<std::vector<const StereoObservation*>> observations_of_frame(num_frames);
+    std::vector<std::vector<int>> ids_of_frame(num_frames);
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || InProblemFrames(observation.frame_id)) continue;
-      // Only landmarks the BA optimised: the others carry the VO's error unchanged.
-      if (!optimised_landmark_[observation.landmark_id]) continue;
-      if (!map_->landmarks[observation.landmark_id].valid) continue;
-      observations_of_frame[observation.frame_id].push_back(static_cast<int>(i));
+      if (rejected_[i] || !IsRefinementObservation(observation)) continue;
+      observations_of_frame[observation.frame_id].push_back(&observation);
+      ids_of_frame[observation.frame_id].push_back(static_cast<int>(i));
     }
+    std::vector<int> frames_with_observations;
+    std::vector<std::vector<const StereoObservation*>> observations_of_refined;
+    for (int frame_id : others) {
+      if (observations_of_frame[frame_id].empty()) continue;
+      frames_with_observations.push_back(frame_id);
+      observations_of_refined.push_back(std::move(observations_of_frame[frame_id]));
+    }
+    std::vector<std::vector<char>> outliers;
+    const std::vector<char> refined =
+        RefineFrames(frames_with_observations, observations_of_refined, &outliers);
+    for (size_t k = 0; k < frames_with_observations.size(); ++k) {
+      if (!refined[k]) continue;
+      const std::vector<int>& ids = ids_of_frame[frames_with_observations[k]];
+      for (size_t j = 0; j < ids.size(); ++j) {
+        if (outliers[k][j]) rejected_[ids[j]] = 1;
+      }
+      CountRefined(outliers[k], summary);
+    }
+    summary->num_frames_interpolated = static_cast<int>(others.size()) - summary->num_frames_refined;
+  }
 
-    // Each frame is an independent problem writing only its own pose and its own
-    // observations' flags, so a static split over threads is deterministic.
-    std::vector<char> refined(num_frames, 0);
-    std::vector<int> outliers(num_frames, 0);
+  // Whether a frame's observation takes part in its pose-only re-estimation.
+  bool IsRefinementObservation(const StereoObservation& observation) const {
+    if (InProblemFrames(observation.frame_id)) return false;
+    // Only landmarks the BA optimised: the others carry the VO's error unchanged.
+    if (!optimised_landmark_[observation.landmark_id]) return false;
+    return map_->landmarks[observation.landmark_id].valid;
+  }
+
+  void CountRefined(const std::vector<char>& outliers, BaSummary* summary) const {
+    ++summary->num_frames_refined;
+    summary->num_frame_outliers_removed +=
+        static_cast<int>(std::count(outliers.begin(), outliers.end(), 1));
+  }
+
+  // Pose-only re-estimation of `frames` (frames[k]'s observations in observations[k]).
+  // Each frame is an independent problem writing only its own pose and its own outlier flags,
+  // so a static split over threads is deterministic. Returns per frame whether it was refined;
+  // (*outliers)[k] flags frame k's observations (meaningful when refined).
+  std::vector<char> RefineFrames(
+      const std::vector<int>& frames,
+      const std::vector<std::vector<const StereoObservation*>>& observations,
+      std::vector<std::vector<char>>* outliers) {
+    std::vector<char> refined(frames.size(), 0);
+    outliers->assign(frames.size(), {});
+    if (frames.empty()) return refined;
     const int num_threads =
-        std::min<int>(EffectiveThreads(options_.num_threads), static_cast<int>(others.size()));
+        std::min<int>(EffectiveThreads(options_.num_threads), static_cast<int>(frames.size()));
     auto work = [&](int thread) {
-      for (size_t k = thread; k < others.size(); k += num_threads) {
-        const int frame_id = others[k];
-        refined[frame_id] = RefineFrame(frame_id, observations_of_frame[frame_id], &outliers[frame_id]);
+      for (size_t k = thread; k < frames.size(); k += num_threads) {
+        refined[k] = RefineFrame(frames[k], observations[k], &(*outliers)[k]);
       }
     };
     std::vector<std::thread> threads;
     for (int thread = 1; thread < num_threads; ++thread) threads.emplace_back(work, thread);
     work(0);
     for (std::thread& thread : threads) thread.join();
-    for (int frame_id : others) {
-      if (refined[frame_id]) {
-        ++summary->num_frames_refined;
-        summary->num_frame_outliers_removed += outliers[frame_id];
-      } else {
-        ++summary->num_frames_interpolated;
+    return refined;
+  }
+
+  // The streamed variant: reads the source once, in batches of whole frames, refines each
+  // batch (RefineFrames, when `refine`) and flags every streamed observation. The problem
+  // frames' observations are the map's (checked one by one) and take their flags from
+  // rejected_. Run() calls it too when there was nothing to re-estimate, for the flags.
+  void RefineStreamedFrames(bool refine, BaSummary* summary) {
+    streamed_ = true;
+    // A batch is a few tens of frames: enough work for the threads, little memory.
+    constexpr size_t kBatchObservations = 1 << 15;
+    const int num_frames = static_cast<int>(map_->frames.size());
+    streamed_rejected_->clear();
+    std::vector<StereoObservation> chunk;
+    std::vector<StereoObservation> batch;
+    std::vector<uint64_t> batch_index;  // each batch observation's position in the stream
+    std::vector<int> batch_frames;
+    std::vector<size_t> frame_begin;  // per batch frame: its first batch observation
+    auto process_batch = [&] {
+      if (batch_frames.empty()) return;
+      frame_begin.push_back(batch.size());
+      // Pointers into `batch`, which does not change until the batch is done.
+      std::vector<std::vector<const StereoObservation*>> observations(batch_frames.size());
+      for (size_t f = 0; f < batch_frames.size(); ++f) {
+        for (size_t j = frame_begin[f]; j < frame_begin[f + 1]; ++j) {
+          observations[f].push_back(&batch[j]);
+        }
       }
+      std::vector<std::vector<char>> outliers;
+      const std::vector<char> refined = RefineFrames(batch_frames, observations, &outliers);
+      for (size_t f = 0; f < batch_frames.size(); ++f) {
+        for (size_t j = frame_begin[f]; j < frame_begin[f + 1]; ++j) {
+          const bool outlier = refined[f] && outliers[f][j - frame_begin[f]];
+          if (outlier) {
+            (*streamed_rejected_)[batch_index[j]] = 1;
+          } else {
+            streamed_observed_[batch[j].landmark_id] = 1;
+          }
+        }
+        if (refined[f]) CountRefined(outliers[f], summary);
+      }
+      batch.clear();
+      batch_index.clear();
+      batch_frames.clear();
+      frame_begin.clear();
+    };
+
+    size_t next_in_map = 0;
+    int last_frame = -1;
+    while (source_->Next(&chunk)) {
+      for (const StereoObservation& observation : chunk) {
+        const uint64_t index = streamed_rejected_->size();
+        streamed_rejected_->push_back(0);
+        if (observation.frame_id < 0 || observation.frame_id >= num_frames ||
+            observation.landmark_id < 0 ||
+            observation.landmark_id >= static_cast<int>(map_->landmarks.size())) {
+          throw std::invalid_argument("streamed observation " + std::to_string(index) +
+                                      " refers to frame " + std::to_string(observation.frame_id) +
+                                      " / landmark " + std::to_string(observation.landmark_id) +
+                                      " outside the map");
+        }
+        if (observation.frame_id < last_frame) {
+          throw std::invalid_argument("streamed observation " + std::to_string(index) +
+                                      " of frame " + std::to_string(observation.frame_id) +
+                                      " follows frame " + std::to_string(last_frame) +
+                                      ": the stream must be in frame order");
+        }
+        last_frame = observation.frame_id;
+        if (InProblemFrames(observation.frame_id)) {
+          if (next_in_map >= map_->observations.size() ||
+              map_->observations[next_in_map].frame_id != observation.frame_id ||
+              map_->observations[next_in_map].landmark_id != observation.landmark_id) {
+            throw std::invalid_argument(
+                "streamed observation " + std::to_string(index) +
+                " of a problem frame is not the map's next observation: the map must hold "
+                "exactly the problem frames' observations, in the stream's order");
+          }
+          (*streamed_rejected_)[index] = rejected_[next_in_map++];
+          continue;
+        }
+        streamed_had_observation_[observation.landmark_id] = 1;
+        if (!refine || !IsRefinementObservation(observation)) {
+          streamed_observed_[observation.landmark_id] = 1;
+          continue;
+        }
+        if (batch_frames.empty() || batch_frames.back() != observation.frame_id) {
+          if (batch.size() >= kBatchObservations) process_batch();
+          batch_frames.push_back(observation.frame_id);
+          frame_begin.push_back(batch.size());
+        }
+        batch.push_back(observation);
+        batch_index.push_back(index);
+      }
+    }
+    process_batch();
+    if (next_in_map != map_->observations.size()) {
+      throw std::invalid_argument("the stream ended before the map's observation " +
+                                  std::to_string(next_in_map) +
+                                  ": the map must hold exactly the problem frames' observations");
     }
   }
 
   // Pose-only optimisation of one frame (paper Eq. 7 with n_w constant). Returns false, and
-  // leaves the interpolated pose, when too few observations remain inliers.
-  bool RefineFrame(int frame_id, const std::vector<int>& observation_ids, int* num_outliers) {
-    if (static_cast<int>(observation_ids.size()) < std::max(1, options_.min_frame_observations)) {
+  // leaves the interpolated pose, when too few observations remain inliers; otherwise
+  // (*outlier)[k] says whether observations[k] is rejected.
+  bool RefineFrame(int frame_id, const std::vector<const StereoObservation*>& observations,
+                   std::vector<char>* outlier_flags) {
+    if (static_cast<int>(observations.size()) < std::max(1, options_.min_frame_observations)) {
       return false;
     }
     MapFrame& frame = map_->frames[frame_id];
     const Rigid3d interpolated = frame.cam_from_world;
     const StereoRig& rig = map_->rig;
-    std::vector<char> outlier(observation_ids.size(), 0);
+    std::vector<char>& outlier = *outlier_flags;
+    outlier.assign(observations.size(), 0);
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
@@ -515,11 +682,11 @@ class FullBaRun {
       ceres::Problem problem(problem_options);
       AddPoseParameterBlocks(&problem, &frame.cam_from_world);
       int num_residuals = 0;
-      for (size_t k = 0; k < observation_ids.size(); ++k) {
+      for (size_t k = 0; k < observations.size(); ++k) {
         if (outlier[k]) continue;
-        const StereoObservation& observation = map_->observations[observation_ids[k]];
+        const StereoObservation& observation = *observations[k];
         const Eigen::Vector3d& point = map_->landmarks[observation.landmark_id].point_in_world;
-        const double sqrt_weight = sqrt_weights_[observation_ids[k]];
+        const double sqrt_weight = SqrtWeight(observation);
         ceres::CostFunction* cost =
             observation.has_right
                 ? StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement, point,
@@ -547,13 +714,13 @@ class FullBaRun {
       if (!ceres_summary.IsSolutionUsable()) break;
       // Re-classify every observation (an outlier may come back), as ORB-SLAM2's tracking.
       inliers = 0;
-      for (size_t k = 0; k < observation_ids.size(); ++k) {
-        const StereoObservation& observation = map_->observations[observation_ids[k]];
+      for (size_t k = 0; k < observations.size(); ++k) {
+        const StereoObservation& observation = *observations[k];
         double chi2 = 0.0;
         const bool in_front =
             ChiSquare(rig, observation, frame.cam_from_world,
                       map_->landmarks[observation.landmark_id].point_in_world,
-                      sqrt_weights_[observation_ids[k]], &chi2);
+                      SqrtWeight(observation), &chi2);
         const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
         outlier[k] = (!in_front || chi2 > threshold) ? 1 : 0;
         if (!outlier[k]) ++inliers;
@@ -563,29 +730,29 @@ class FullBaRun {
       frame.cam_from_world = interpolated;
       return false;
     }
-    *num_outliers = 0;
-    for (size_t k = 0; k < observation_ids.size(); ++k) {
-      if (outlier[k]) {
-        rejected_[observation_ids[k]] = 1;
-        ++*num_outliers;
-      }
-    }
     return true;
   }
 
-  // Drops rejected observations from the map; landmarks left unobserved become invalid.
+  // Drops rejected observations from the map; landmarks left unobserved (by the map's and
+  // the streamed observations) become invalid.
   int RemoveRejectedObservations() {
-    std::vector<StereoObservation> kept;
-    kept.reserve(map_->observations.size());
+    size_t kept = 0;
     std::vector<char> observed(map_->landmarks.size(), 0);
     std::vector<char> had_observation(map_->landmarks.size(), 0);
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       had_observation[map_->observations[i].landmark_id] = 1;
       if (rejected_[i]) continue;
-      kept.push_back(map_->observations[i]);
       observed[map_->observations[i].landmark_id] = 1;
+      map_->observations[kept++] = map_->observations[i];  // in place: no second copy
     }
-    map_->observations = std::move(kept);
+    map_->observations.resize(kept);
+    map_->observations.shrink_to_fit();
+    if (source_ != nullptr) {
+      for (size_t i = 0; i < map_->landmarks.size(); ++i) {
+        had_observation[i] = had_observation[i] | streamed_had_observation_[i];
+        observed[i] = observed[i] | streamed_observed_[i];
+      }
+    }
     int invalidated = 0;
     for (size_t i = 0; i < map_->landmarks.size(); ++i) {
       if (map_->landmarks[i].valid && had_observation[i] && !observed[i]) {
@@ -600,10 +767,15 @@ class FullBaRun {
   const BaProblemConfig& config_;
   double normal_weight_ = 0.0;  // λ of this run (ChooseNormalWeight)
   SparseMap* map_;
+  ObservationSource* source_;             // null: every observation is in the map
+  bool streamed_ = false;                 // source_ has been read
+  std::vector<char>* streamed_rejected_;  // with source_: one flag per streamed observation
   std::vector<Rigid3d> old_cam_from_world_;
-  std::vector<double> sqrt_weights_;
-  std::vector<char> rejected_;
+  std::vector<char> rejected_;  // per map observation
   std::vector<char> optimised_landmark_;
+  // With source_: landmarks the streamed (non-problem-frame) observations saw / kept.
+  std::vector<char> streamed_had_observation_;
+  std::vector<char> streamed_observed_;
 };
 
 nlohmann::ordered_json SolveToJson(const BaSolveSummary& solve) {
@@ -690,7 +862,33 @@ BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) c
                                   std::to_string(observation.landmark_id) + " outside the map");
     }
   }
-  FullBaRun run(options_, config, map);
+  FullBaRun run(options_, config, map, nullptr, nullptr);
+  return run.Run();
+}
+
+BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map,
+                                ObservationSource* source, std::vector<char>* rejected) const {
+  if (source == nullptr || rejected == nullptr) {
+    throw std::invalid_argument("BundleAdjuster::Solve: the streamed variant needs a source");
+  }
+  const int num_frames = static_cast<int>(map->frames.size());
+  for (int frame_id : config.frames()) {
+    if (frame_id < 0 || frame_id >= num_frames) {
+      throw std::invalid_argument("BaProblemConfig names frame " + std::to_string(frame_id) +
+                                  ", but the map has " + std::to_string(num_frames) + " frames");
+    }
+  }
+  for (const StereoObservation& observation : map->observations) {
+    if (observation.frame_id < 0 || observation.frame_id >= num_frames ||
+        !config.HasFrame(observation.frame_id) || observation.landmark_id < 0 ||
+        observation.landmark_id >= static_cast<int>(map->landmarks.size())) {
+      throw std::invalid_argument("SparseMap observation of frame " +
+                                  std::to_string(observation.frame_id) + " / landmark " +
+                                  std::to_string(observation.landmark_id) +
+                                  ": the streamed BA's map holds the problem frames' only");
+    }
+  }
+  FullBaRun run(options_, config, map, source, rejected);
   return run.Run();
 }
 

@@ -19,8 +19,10 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "ba/ba_options.h"
 #include "ba/sparse_map.h"
@@ -126,6 +128,15 @@ struct BaSummary {
 
 nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary);
 
+// Streams a map's observations in the map's order, a chunk at a time, for maps whose
+// observations are too many to hold (see BundleAdjuster::Solve with a source, and RunBa).
+class ObservationSource {
+ public:
+  virtual ~ObservationSource() = default;
+  // Replaces *observations with the next chunk; false, with it empty, at the end.
+  virtual bool Next(std::vector<StereoObservation>* observations) = 0;
+};
+
 class BundleAdjuster {
  public:
   // Throws std::invalid_argument (from BaOptions::Check) for invalid options.
@@ -134,6 +145,18 @@ class BundleAdjuster {
   // Optimises `map` in place: keyframe poses, landmarks, n_w (if free), then the other
   // frames. Throws std::invalid_argument when the config names frames outside the map.
   BaSummary Solve(const BaProblemConfig& config, SparseMap* map) const;
+
+  // The same with the observations streamed, so that memory holds only the problem frames'
+  // observations, never the other frames' (most of a flight's): `map->observations` must be
+  // exactly the problem frames' observations, in `source`'s order; `source` streams every
+  // observation of the map in an order whose frame ids never decrease (as the VO writes
+  // map.bin), and is read once, after the keyframe solves. `*rejected` gets one flag per
+  // streamed observation (1: removed from the map). map->observations ends as in Solve (the
+  // problem frames' surviving observations); landmarks, poses, n_w and the summary are
+  // bit-identical to Solve on the whole map. Throws std::invalid_argument when the source
+  // breaks that contract.
+  BaSummary Solve(const BaProblemConfig& config, SparseMap* map, ObservationSource* source,
+                  std::vector<char>* rejected) const;
 
   const BaOptions& options() const { return options_; }
 

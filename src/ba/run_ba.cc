@@ -2,6 +2,7 @@
 
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -13,6 +14,47 @@
 #include "io/trajectory_io.h"
 
 namespace pavemap {
+namespace {
+
+// The input file's observations, a chunk at a time, for the streamed BA.
+class FileObservationSource : public ObservationSource {
+ public:
+  explicit FileObservationSource(const std::string& path) : reader_(path) {}
+  bool Next(std::vector<StereoObservation>* observations) override {
+    return reader_.Read(kChunkObservations, observations);
+  }
+  static constexpr size_t kChunkObservations = 1 << 16;  // 3 MiB in memory
+
+ private:
+  SparseMapObservationReader reader_;
+};
+
+// Solves over the keyframes with only their observations in memory, and writes the
+// optimised map by streaming the input's observations again, without the rejected ones.
+// Results and bytes are those of the in-memory Solve + WriteSparseMap (tested).
+BaSummary SolveStreamed(const BundleAdjuster& adjuster, const std::string& input,
+                        const std::string& output, SparseMap* map) {
+  std::vector<char> rejected;
+  BaSummary summary;
+  {
+    FileObservationSource source(input);
+    summary = adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, &source, &rejected);
+  }
+  const uint64_t kept = static_cast<uint64_t>(std::count(rejected.begin(), rejected.end(), 0));
+  SparseMapWriter writer(output, *map, kept);
+  SparseMapObservationReader reader(input);
+  std::vector<StereoObservation> chunk;
+  uint64_t index = 0;
+  while (reader.Read(FileObservationSource::kChunkObservations, &chunk)) {
+    for (const StereoObservation& observation : chunk) {
+      if (!rejected.at(index++)) writer.Add(observation);
+    }
+  }
+  writer.Commit();
+  return summary;
+}
+
+}  // namespace
 
 void BaRunOptions::Check() const {
   if (directory.empty()) throw std::invalid_argument("field 'directory': expected a directory");
@@ -36,20 +78,30 @@ BaSummary RunBa(const BaRunOptions& options) {
   if (!std::filesystem::exists(input)) {
     ThrowInputError(input, "no sparse map here (run `pavemap vo` first, or pass --map)");
   }
-  SparseMap map = ReadSparseMap(input);
+  // Only the keyframes' observations stay in memory (a few percent of a flight's); the other
+  // frames' are streamed from the file. A file whose observations are not in frame order
+  // (never written by pavemap's VO) is read whole instead.
+  SparseMapFileInfo info;
+  SparseMap map = ReadSparseMap(input, SparseMapParts::kKeyframeObservations, &info);
+  if (!info.observations_in_frame_order) map = ReadSparseMap(input);
   CreateDirectories(directory.string());
   WriteTumTrajectory((directory / "keyframes_vo.tum").string(), MapTrajectory(map, true));
   WriteTumTrajectory((directory / "trajectory_vo.tum").string(), MapTrajectory(map, false));
 
   if (options.verbose) {
     LOG(INFO) << "ba: " << map.frames.size() << " frames, " << map.landmarks.size()
-              << " landmarks, " << map.observations.size() << " observations from " << input
+              << " landmarks, " << info.num_observations << " observations from " << input
               << "; options " << BaOptionsToJson(options.ba).dump();
   }
   const BundleAdjuster adjuster(options.ba);
-  const BaSummary summary = adjuster.Solve(BaProblemConfig::AllKeyframes(map), &map);
-
-  WriteSparseMap((directory / kOptimisedSparseMapFileName).string(), map);
+  const std::string output = (directory / kOptimisedSparseMapFileName).string();
+  BaSummary summary;
+  if (info.observations_in_frame_order) {
+    summary = SolveStreamed(adjuster, input, output, &map);
+  } else {
+    summary = adjuster.Solve(BaProblemConfig::AllKeyframes(map), &map);
+    WriteSparseMap(output, map);
+  }
   WriteTumTrajectory((directory / "keyframes.tum").string(), MapTrajectory(map, true));
   WriteTumTrajectory((directory / "trajectory.tum").string(), MapTrajectory(map, false));
   nlohmann::ordered_json report;

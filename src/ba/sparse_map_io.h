@@ -21,8 +21,17 @@
 // f64 is an IEEE-754 double, all integers little-endian. Reading validates everything it can:
 // magic, version, sizes (a truncated or over-long file is an error naming the byte offset and
 // the record), observation ids in range, finite values, non-zero quaternions.
+//
+// Observations are a flight's largest part (millions on a long flight), so nothing here holds
+// the whole file in memory: writing streams through a small buffer (SparseMapWriter), reading
+// streams from the file and can skip parts (SparseMapParts), and SparseMapObservationReader
+// walks the observations a chunk at a time.
 
+#include <cstdint>
+#include <fstream>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "ba/sparse_map.h"
 
@@ -34,11 +43,73 @@ inline constexpr char kSparseMapFileName[] = "map.bin";
 // failure, std::invalid_argument when an observation's ids are out of range.
 void WriteSparseMap(const std::string& path, const SparseMap& map);
 
+// What ReadSparseMap loads. The file's size is always checked against its counts; the parts
+// that are read are validated record by record, skipped parts are not read at all.
+enum class SparseMapParts {
+  kAll,
+  // Landmarks and the observations made by keyframes (what the full BA's keyframe solve
+  // needs; the other frames' observations are streamed with SparseMapObservationReader).
+  kKeyframeObservations,
+  // Rig, n_w and frames only (poses for fusion): no landmarks, no observations.
+  kFramesOnly,
+};
+
+// What ReadSparseMap saw of the file beyond what it loaded.
+struct SparseMapFileInfo {
+  uint64_t num_observations = 0;  // in the file
+  // The observations' frame ids never decrease (as the VO writes them), so they can be
+  // streamed frame by frame. Only known when observations were read (not kFramesOnly).
+  bool observations_in_frame_order = true;
+};
+
 // Throws InputError naming the path, the byte offset and what was expected.
-SparseMap ReadSparseMap(const std::string& path);
+SparseMap ReadSparseMap(const std::string& path, SparseMapParts parts = SparseMapParts::kAll,
+                        SparseMapFileInfo* info = nullptr);
 
 // The same, on bytes in memory; `path` only names the source in error messages.
 std::string SerializeSparseMap(const SparseMap& map);
 SparseMap DeserializeSparseMap(const std::string& bytes, const std::string& path);
+
+// Writes a sparse-map file record by record: everything of `map` except its observations
+// (ignored) at construction, then exactly `num_observations` Add calls, then Commit. Memory is
+// a 1 MiB buffer whatever the map's size; the bytes equal WriteSparseMap's for the same map.
+class SparseMapWriter {
+ public:
+  SparseMapWriter(const std::string& path, const SparseMap& map, uint64_t num_observations);
+  ~SparseMapWriter();
+  SparseMapWriter(const SparseMapWriter&) = delete;
+  SparseMapWriter& operator=(const SparseMapWriter&) = delete;
+
+  // Throws std::invalid_argument when the ids are outside the map or there are more
+  // observations than announced.
+  void Add(const StereoObservation& observation);
+  // Writes the trailer and renames the file into place. Throws std::invalid_argument when
+  // fewer observations were added than announced, std::runtime_error on I/O failure.
+  void Commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Reads the observations of a sparse-map file in file order, a chunk at a time, validated as
+// ReadSparseMap validates them (the header and the file size are checked on opening).
+class SparseMapObservationReader {
+ public:
+  // Throws InputError as ReadSparseMap does.
+  explicit SparseMapObservationReader(const std::string& path);
+  ~SparseMapObservationReader();
+  SparseMapObservationReader(const SparseMapObservationReader&) = delete;
+  SparseMapObservationReader& operator=(const SparseMapObservationReader&) = delete;
+
+  uint64_t num_observations() const;
+  // Replaces *observations with the next (up to) max_count observations; false, with
+  // *observations empty, when none are left (the trailer is checked then).
+  bool Read(size_t max_count, std::vector<StereoObservation>* observations);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 }  // namespace pavemap

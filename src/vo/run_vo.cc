@@ -202,12 +202,13 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   }  // the prefetch threads are joined here, before the reader's warnings are read
   if (options.verbose) progress.Finish();
 
-  const SparseMap& map = odometry.map();
-  WriteSparseMap(options.output_dir + "/" + kSparseMapFileName, map);
+  // Streamed from the tracker's records: the map's observations are never all in memory.
+  const StereoOdometry::MapCounts map_counts =
+      odometry.WriteMap(options.output_dir + "/" + kSparseMapFileName);
   WriteTumTrajectory(options.output_dir + "/trajectory.tum", odometry.Trajectory());
   WriteTumTrajectory(options.output_dir + "/keyframes.tum", odometry.KeyframeTrajectory());
   const VoReport& report = odometry.report();
-  summary.num_tracked = static_cast<int>(map.frames.size());
+  summary.num_tracked = static_cast<int>(map_counts.frames);
   summary.num_keyframes = report.num_keyframes;
   summary.num_gaps = static_cast<int>(report.gaps.size());
   summary.seconds = timer.ElapsedSeconds();
@@ -220,8 +221,8 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   totals["num_loaded"] = summary.num_loaded;
   totals["num_tracked"] = summary.num_tracked;
   totals["num_keyframes"] = summary.num_keyframes;
-  totals["num_landmarks"] = map.landmarks.size();
-  totals["num_observations"] = map.observations.size();
+  totals["num_landmarks"] = map_counts.landmarks;
+  totals["num_observations"] = map_counts.observations;
   totals["num_gaps"] = summary.num_gaps;
   totals["seconds"] = summary.seconds;
   nlohmann::ordered_json warnings = nlohmann::ordered_json::array();
@@ -255,7 +256,7 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   WriteJsonFile(options.output_dir + "/" + kVoReportFileName, json);
   if (options.verbose) {
     LOG(INFO) << "vo: tracked " << summary.num_tracked << "/" << summary.num_frames << " frames, "
-              << summary.num_keyframes << " keyframes, " << map.landmarks.size()
+              << summary.num_keyframes << " keyframes, " << map_counts.landmarks
               << " landmarks, " << summary.num_gaps << " gaps, " << summary.seconds << " s";
   }
   return summary;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
@@ -18,6 +19,7 @@
 #include "ba/cost_functions.h"
 #include "ba/normal_weight.h"
 #include "ba/pose_parameterization.h"
+#include "ba/sparse_map_io.h"
 #include "core/timer.h"
 #include "features/orb_extractor.h"
 #include "features/stereo_matcher.h"
@@ -190,6 +192,11 @@ struct StereoOdometry::Impl {
   void UpdateMotion(const Rigid3d& cam_from_world, double timestamp_s);
 
   void RebuildMapCache() const;
+  // map() without its observations, and new_id[landmark] = its id there (-1: not exported).
+  SparseMap MapHead(std::vector<int>* new_id) const;
+  // map()'s observations in order (frame by frame), without building them all at once.
+  void ForEachObservation(const std::vector<int>& new_id,
+                          const std::function<void(const StereoObservation&)>& visit) const;
 
   const StereoRig rig;
   const VoOptions options;
@@ -244,6 +251,21 @@ bool StereoOdometry::Track(const VoFrameInput& input) { return impl_->Track(inpu
 const SparseMap& StereoOdometry::map() const {
   impl_->RebuildMapCache();
   return impl_->map_cache;
+}
+
+StereoOdometry::MapCounts StereoOdometry::WriteMap(const std::string& path) const {
+  std::vector<int> new_id;
+  const SparseMap head = impl_->MapHead(&new_id);
+  MapCounts counts;
+  counts.frames = head.frames.size();
+  counts.landmarks = head.landmarks.size();
+  // Two passes over the records (count, then write): the file's header comes first.
+  impl_->ForEachObservation(new_id, [&counts](const StereoObservation&) { ++counts.observations; });
+  SparseMapWriter writer(path, head, counts.observations);
+  impl_->ForEachObservation(new_id,
+                            [&writer](const StereoObservation& observation) { writer.Add(observation); });
+  writer.Commit();
+  return counts;
 }
 
 std::vector<StampedPose> StereoOdometry::Trajectory() const {
@@ -979,17 +1001,32 @@ void StereoOdometry::Impl::CloseGap(bool reinitialized) {
 
 void StereoOdometry::Impl::RebuildMapCache() const {
   if (!map_dirty) return;
-  map_cache = SparseMap();
-  map_cache.rig = map.rig;
-  map_cache.frames = map.frames;
-  map_cache.normal_in_world = map.normal_in_world;
+  std::vector<int> new_id;
+  map_cache = MapHead(&new_id);
+  ForEachObservation(new_id, [this](const StereoObservation& observation) {
+    map_cache.observations.push_back(observation);
+  });
+  map_dirty = false;
+}
+
+SparseMap StereoOdometry::Impl::MapHead(std::vector<int>* new_id) const {
+  SparseMap head;
+  head.rig = map.rig;
+  head.frames = map.frames;
+  head.normal_in_world = map.normal_in_world;
   // Compact the landmarks: only valid ones, renumbered.
-  std::vector<int> new_id(map.landmarks.size(), -1);
+  new_id->assign(map.landmarks.size(), -1);
   for (size_t id = 0; id < map.landmarks.size(); ++id) {
     if (!map.landmarks[id].valid) continue;
-    new_id[id] = static_cast<int>(map_cache.landmarks.size());
-    map_cache.landmarks.push_back(map.landmarks[id]);
+    (*new_id)[id] = static_cast<int>(head.landmarks.size());
+    head.landmarks.push_back(map.landmarks[id]);
   }
+  return head;
+}
+
+void StereoOdometry::Impl::ForEachObservation(
+    const std::vector<int>& new_id,
+    const std::function<void(const StereoObservation&)>& visit) const {
   std::vector<int> keyframe_of_frame(map.frames.size(), -1);
   for (size_t k = 0; k < keyframes.size(); ++k) keyframe_of_frame[keyframes[k].map_frame] = k;
   for (size_t frame = 0; frame < map.frames.size(); ++frame) {
@@ -1007,7 +1044,7 @@ void StereoOdometry::Impl::RebuildMapCache() const {
         observation.measurement = Eigen::Vector3d(data.keypoints[feature].pt.x,
                                                   data.keypoints[feature].pt.y,
                                                   observation.has_right ? data.u_right[feature] : -1.0);
-        map_cache.observations.push_back(observation);
+        visit(observation);
       }
     } else {
       for (const FrameObservation& recorded : frame_observations[frame]) {
@@ -1019,11 +1056,10 @@ void StereoOdometry::Impl::RebuildMapCache() const {
         observation.has_right = recorded.has_right;
         observation.measurement = recorded.Measurement();
         if (!recorded.has_right) observation.measurement.z() = -1.0;
-        map_cache.observations.push_back(observation);
+        visit(observation);
       }
     }
   }
-  map_dirty = false;
 }
 
 nlohmann::ordered_json VoReportToJson(const VoReport& report) {

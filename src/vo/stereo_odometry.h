@@ -122,6 +122,15 @@ class StereoOdometry {
   // landmarks, the observations (keyframes always; every tracked frame when
   // record_frame_observations), the frames' ground normals and n_w.
   const SparseMap& map() const;
+  // Writes map() to a sparse-map file (ba/sparse_map_io.h; the same bytes as
+  // WriteSparseMap(path, map())) straight from the tracker's records, without building the
+  // map's observations in memory (they are most of a long flight's memory otherwise).
+  struct MapCounts {
+    size_t frames = 0;
+    size_t landmarks = 0;
+    size_t observations = 0;
+  };
+  MapCounts WriteMap(const std::string& path) const;
   const VoReport& report() const { return report_; }
   const VoOptions& options() const { return options_; }
 

@@ -468,6 +468,138 @@ TEST(BundleAdjuster, ResultsDoNotDependOnThreadCount) {
   ASSERT_EQ(results[0].observations.size(), results[1].observations.size());
 }
 
+
+// Streams a vector's observations a few at a time (chunks need not end at frame boundaries).
+class VectorObservationSource : public ObservationSource {
+ public:
+  VectorObservationSource(std::vector<StereoObservation> observations, size_t chunk)
+      : observations_(std::move(observations)), chunk_(chunk) {}
+  bool Next(std::vector<StereoObservation>* observations) override {
+    observations->clear();
+    for (size_t i = 0; i < chunk_ && next_ < observations_.size(); ++i) {
+      observations->push_back(observations_[next_++]);
+    }
+    return !observations->empty();
+  }
+
+ private:
+  std::vector<StereoObservation> observations_;
+  size_t chunk_;
+  size_t next_ = 0;
+};
+
+bool SameBits(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::memcmp(a.data(), b.data(), 3 * sizeof(double)) == 0;
+}
+
+// A world with non-keyframes, keyframe outliers and non-keyframe outliers (some frames with
+// too few inliers), its observations in frame order as the VO writes them.
+SparseMap StreamingTestMap() {
+  SyntheticBaWorldOptions world_options;
+  world_options.frames_between_keyframes = 2;
+  world_options.num_keyframes = 12;
+  SparseMap map = MakeSyntheticBaWorld(world_options).map;
+  std::stable_sort(map.observations.begin(), map.observations.end(),
+                   [](const StereoObservation& a, const StereoObservation& b) {
+                     return a.frame_id < b.frame_id;
+                   });
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  for (StereoObservation& observation : map.observations) {
+    // Every match of frame 4 is wrong, so it keeps its interpolated pose.
+    const double rate = observation.frame_id == 4 ? 1.0 : 0.08;
+    if (uniform(rng) >= rate) continue;
+    // A wrong match: 10-40 px away in a random direction (no pose can explain them all).
+    const double angle = 2 * M_PI * uniform(rng);
+    const double radius = 10.0 + 30.0 * uniform(rng);
+    observation.measurement +=
+        Eigen::Vector3d(radius * std::cos(angle), radius * std::sin(angle), radius * std::cos(angle));
+  }
+  return map;
+}
+
+TEST(BundleAdjuster, StreamedObservationsGiveBitIdenticalResults) {
+  for (const int threads : {1, 3}) {
+    BaOptions options;
+    options.num_threads = threads;
+    SparseMap whole = StreamingTestMap();
+    const BaSummary expected =
+        BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(whole), &whole);
+    ASSERT_GT(expected.num_outliers_removed, 0);
+    ASSERT_GT(expected.num_frame_outliers_removed, 0);
+    ASSERT_GT(expected.num_frames_refined, 0);
+    ASSERT_GT(expected.num_frames_interpolated, 0);
+
+    const SparseMap input = StreamingTestMap();
+    SparseMap streamed = input;
+    streamed.observations.clear();
+    for (const StereoObservation& observation : input.observations) {
+      if (input.frames[observation.frame_id].is_keyframe) streamed.observations.push_back(observation);
+    }
+    VectorObservationSource source(input.observations, 37);
+    std::vector<char> rejected;
+    const BaSummary summary = BundleAdjuster(options).Solve(
+        BaProblemConfig::AllKeyframes(streamed), &streamed, &source, &rejected);
+
+    ASSERT_EQ(rejected.size(), input.observations.size());
+    std::vector<StereoObservation> kept;
+    for (size_t i = 0; i < rejected.size(); ++i) {
+      if (!rejected[i]) kept.push_back(input.observations[i]);
+    }
+    ASSERT_EQ(kept.size(), whole.observations.size());
+    for (size_t i = 0; i < kept.size(); ++i) {
+      EXPECT_EQ(kept[i].frame_id, whole.observations[i].frame_id);
+      EXPECT_EQ(kept[i].landmark_id, whole.observations[i].landmark_id);
+    }
+    for (size_t i = 0; i < whole.frames.size(); ++i) {
+      const Rigid3d& a = whole.frames[i].cam_from_world;
+      const Rigid3d& b = streamed.frames[i].cam_from_world;
+      EXPECT_EQ(std::memcmp(a.rotation.coeffs().data(), b.rotation.coeffs().data(),
+                            4 * sizeof(double)), 0) << "frame " << i;
+      EXPECT_TRUE(SameBits(a.translation, b.translation)) << "frame " << i;
+    }
+    for (size_t i = 0; i < whole.landmarks.size(); ++i) {
+      EXPECT_TRUE(SameBits(whole.landmarks[i].point_in_world, streamed.landmarks[i].point_in_world));
+      EXPECT_EQ(whole.landmarks[i].valid, streamed.landmarks[i].valid);
+    }
+    EXPECT_TRUE(SameBits(whole.normal_in_world, streamed.normal_in_world));
+    EXPECT_EQ(summary.final_cost, expected.final_cost);
+    EXPECT_EQ(summary.num_outliers_removed, expected.num_outliers_removed);
+    EXPECT_EQ(summary.num_frames_refined, expected.num_frames_refined);
+    EXPECT_EQ(summary.num_frames_interpolated, expected.num_frames_interpolated);
+    EXPECT_EQ(summary.num_frame_outliers_removed, expected.num_frame_outliers_removed);
+    EXPECT_EQ(summary.num_landmarks_invalidated, expected.num_landmarks_invalidated);
+  }
+}
+
+TEST(BundleAdjuster, StreamedSolveRejectsAStreamOutOfFrameOrderOrNotMatchingTheMap) {
+  const SparseMap input = StreamingTestMap();
+  SparseMap keyframes_only = input;
+  keyframes_only.observations.clear();
+  for (const StereoObservation& observation : input.observations) {
+    if (input.frames[observation.frame_id].is_keyframe) {
+      keyframes_only.observations.push_back(observation);
+    }
+  }
+  std::vector<char> rejected;
+  {
+    std::vector<StereoObservation> reversed(input.observations.rbegin(), input.observations.rend());
+    VectorObservationSource source(reversed, 50);
+    SparseMap map = keyframes_only;
+    EXPECT_THROW(BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(map), &map,
+                                                   &source, &rejected),
+                 std::invalid_argument);
+  }
+  {
+    // The map holds every observation, not just the problem frames'.
+    VectorObservationSource source(input.observations, 50);
+    SparseMap map = input;
+    EXPECT_THROW(BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(map), &map,
+                                                   &source, &rejected),
+                 std::invalid_argument);
+  }
+}
+
 TEST(BundleAdjuster, SummaryJsonHasTheReportFields) {
   SyntheticBaWorldOptions world_options;
   world_options.num_keyframes = 5;

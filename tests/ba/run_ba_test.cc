@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -109,6 +110,38 @@ TEST(BaCommand, RunsFromTheCliWithConfigOverrides) {
                                 &output),
             1);
   EXPECT_THAT(output, HasSubstr("normal_wieght"));
+}
+
+
+TEST(RunBa, StreamedMapIsByteIdenticalToTheInMemorySolve) {
+  // In frame order (as the VO writes map.bin) RunBa holds only the keyframes' observations and
+  // streams the rest; out of order it reads the whole map. Both write what the in-memory
+  // Solve + WriteSparseMap would.
+  for (const bool in_frame_order : {true, false}) {
+    testing::TempDir dir;
+    SparseMap input = SmallWorldMap();
+    std::stable_sort(input.observations.begin(), input.observations.end(),
+                     [&](const StereoObservation& a, const StereoObservation& b) {
+                       return in_frame_order ? a.frame_id < b.frame_id : a.frame_id > b.frame_id;
+                     });
+    // Some wrong matches, so that observations are rejected in keyframes and other frames.
+    for (size_t i = 0; i < input.observations.size(); i += 13) {
+      input.observations[i].measurement += Eigen::Vector3d(30.0, 20.0, 30.0);
+    }
+    WriteSparseMap(dir.File(kSparseMapFileName), input);
+    BaRunOptions options;
+    options.directory = dir.path();
+    options.verbose = false;
+    const BaSummary summary = RunBa(options);
+    EXPECT_GT(summary.num_outliers_removed, 0);
+    EXPECT_GT(summary.num_frame_outliers_removed, 0);
+
+    SparseMap expected = input;
+    BundleAdjuster(options.ba).Solve(BaProblemConfig::AllKeyframes(expected), &expected);
+    EXPECT_TRUE(testing::ReadTextFile(dir.File(kOptimisedSparseMapFileName)) ==
+                SerializeSparseMap(expected))
+        << (in_frame_order ? "streamed" : "whole-map fallback");
+  }
 }
 
 }  // namespace

@@ -3,11 +3,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <random>
 #include <stdexcept>
 
 #include "core/error.h"
+#include "io/atomic_write.h"
 #include "support/test_support.h"
 
 namespace pavemap {
@@ -204,5 +206,130 @@ TEST(SparseMapIo, WriterRejectsDanglingObservation) {
   EXPECT_THROW(SerializeSparseMap(map), std::invalid_argument);
 }
 
+
+// A map whose observations are in frame order, as the VO writes them.
+SparseMap SortedRandomMap(int num_frames, int num_landmarks, int num_observations, unsigned seed) {
+  SparseMap map = RandomMap(num_frames, num_landmarks, num_observations, seed);
+  std::stable_sort(map.observations.begin(), map.observations.end(),
+                   [](const StereoObservation& a, const StereoObservation& b) {
+                     return a.frame_id < b.frame_id;
+                   });
+  return map;
+}
+
+TEST(SparseMapIo, StreamedWriterWritesTheSameBytes) {
+  testing::TempDir dir;
+  // 60000 observations are 2.2 MB: the 1 MiB buffers fill and refill several times.
+  const SparseMap map = SortedRandomMap(300, 2000, 60000, 6);
+  const std::string path = dir.File("streamed.bin");
+  SparseMapWriter writer(path, map, map.observations.size());
+  for (const StereoObservation& observation : map.observations) writer.Add(observation);
+  writer.Commit();
+  EXPECT_TRUE(testing::ReadTextFile(path) == SerializeSparseMap(map));
+  WriteSparseMap(dir.File("whole.bin"), map);
+  EXPECT_TRUE(testing::ReadTextFile(dir.File("whole.bin")) == SerializeSparseMap(map));
+  ExpectMapsEqual(map, ReadSparseMap(path));
+}
+
+TEST(SparseMapIo, StreamedWriterChecksTheAnnouncedCount) {
+  testing::TempDir dir;
+  const SparseMap map = RandomMap(3, 4, 5, 7);
+  {
+    SparseMapWriter writer(dir.File("short.bin"), map, 5);
+    for (int i = 0; i < 4; ++i) writer.Add(map.observations[i]);
+    EXPECT_THROW(writer.Commit(), std::invalid_argument);
+  }
+  {
+    SparseMapWriter writer(dir.File("long.bin"), map, 1);
+    writer.Add(map.observations[0]);
+    EXPECT_THROW(writer.Add(map.observations[1]), std::invalid_argument);
+  }
+  // Nothing half-written is left under the final names.
+  EXPECT_FALSE(std::filesystem::exists(dir.File("short.bin")));
+  EXPECT_FALSE(std::filesystem::exists(dir.File("long.bin")));
+}
+
+TEST(SparseMapIo, PartialReadsLoadOnlyWhatTheyName) {
+  testing::TempDir dir;
+  const SparseMap map = SortedRandomMap(40, 100, 3000, 8);
+  const std::string path = dir.File(kSparseMapFileName);
+  WriteSparseMap(path, map);
+
+  SparseMapFileInfo info;
+  SparseMap frames_only = ReadSparseMap(path, SparseMapParts::kFramesOnly, &info);
+  EXPECT_EQ(info.num_observations, 3000u);
+  EXPECT_TRUE(frames_only.landmarks.empty());
+  EXPECT_TRUE(frames_only.observations.empty());
+  SparseMap expected = map;
+  expected.landmarks.clear();
+  expected.observations.clear();
+  ExpectMapsEqual(expected, frames_only);
+
+  const SparseMap keyframes = ReadSparseMap(path, SparseMapParts::kKeyframeObservations, &info);
+  EXPECT_TRUE(info.observations_in_frame_order);
+  expected = map;
+  expected.observations.clear();
+  for (const StereoObservation& observation : map.observations) {
+    if (map.frames[observation.frame_id].is_keyframe) expected.observations.push_back(observation);
+  }
+  ASSERT_GT(expected.observations.size(), 500u);
+  ASSERT_LT(expected.observations.size(), map.observations.size());
+  ExpectMapsEqual(expected, keyframes);
+
+  // The order flag: a map whose observations go back in frame id.
+  WriteSparseMap(path, RandomMap(40, 100, 3000, 8));
+  ReadSparseMap(path, SparseMapParts::kAll, &info);
+  EXPECT_FALSE(info.observations_in_frame_order);
+}
+
+TEST(SparseMapIo, FramesOnlyReadStillChecksTheFileSizeAndTrailer) {
+  testing::TempDir dir;
+  const std::string bytes = SerializeSparseMap(RandomMap(5, 10, 20, 9));
+  const std::string path = dir.File("m.bin");
+  WriteFileAtomically(path, bytes.substr(0, bytes.size() - 1));
+  EXPECT_THROW(ReadSparseMap(path, SparseMapParts::kFramesOnly), InputError);
+  std::string bad_trailer = bytes;
+  bad_trailer[bad_trailer.size() - 2] = 'Z';
+  WriteFileAtomically(path, bad_trailer);
+  EXPECT_THROW(ReadSparseMap(path, SparseMapParts::kFramesOnly), InputError);
+}
+
+TEST(SparseMapIo, ObservationReaderStreamsEveryObservationInChunks) {
+  testing::TempDir dir;
+  const SparseMap map = RandomMap(30, 80, 70000, 10);
+  const std::string path = dir.File(kSparseMapFileName);
+  WriteSparseMap(path, map);
+  SparseMapObservationReader reader(path);
+  EXPECT_EQ(reader.num_observations(), 70000u);
+  SparseMap streamed = map;
+  streamed.observations.clear();
+  std::vector<StereoObservation> chunk;
+  while (reader.Read(997, &chunk)) {
+    EXPECT_LE(chunk.size(), 997u);
+    streamed.observations.insert(streamed.observations.end(), chunk.begin(), chunk.end());
+  }
+  EXPECT_TRUE(chunk.empty());
+  ExpectMapsEqual(map, streamed);
+  EXPECT_FALSE(reader.Read(10, &chunk));
+}
+
+TEST(SparseMapIo, ObservationReaderValidatesEachRecord) {
+  testing::TempDir dir;
+  std::string bytes = SerializeSparseMap(RandomMap(5, 10, 20, 4));
+  const size_t third_observation = 36 + 72 + 24 + 5 * 102 + 10 * 25 + 2 * 37;
+  bytes[third_observation] = 9;  // frame id 9 of 5 frames
+  const std::string path = dir.File("m.bin");
+  WriteFileAtomically(path, bytes);
+  SparseMapObservationReader reader(path);
+  std::vector<StereoObservation> chunk;
+  EXPECT_TRUE(reader.Read(2, &chunk));
+  try {
+    reader.Read(2, &chunk);
+    ADD_FAILURE() << "accepted an observation of frame 9";
+  } catch (const InputError& error) {
+    EXPECT_THAT(error.what(), HasSubstr("m.bin"));
+    EXPECT_THAT(error.what(), HasSubstr("observation 2 refers to frame 9"));
+  }
+}
 }  // namespace
 }  // namespace pavemap

@@ -6,8 +6,10 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include "ba/sparse_map_io.h"
 #include "core/error.h"
 #include "features/textured_plane_world.h"
+#include "support/test_support.h"
 
 namespace pavemap {
 namespace {
@@ -209,6 +211,27 @@ TEST(VoOptionsTest, JsonRoundTripAndErrors) {
   EXPECT_THROW(VoOptionsFromJson({{"features", {{"levels", 3}}}}, "cfg", &read), InputError);
   options.normal_weight = -1.0;
   EXPECT_THROW(options.Check(), std::invalid_argument);
+}
+
+
+// map.bin is streamed from the tracker's records (WriteMap); it must be the file that the
+// built map would give, keyframe and tracked-frame observations alike.
+TEST(StereoOdometryTest, StreamedMapFileEqualsTheBuiltMap) {
+  SyntheticFlight flight(12, 4);
+  StereoOdometry vo(flight.rig(), VoOptions{});
+  for (int k = 0; k < 12; ++k) vo.Track(flight.Frame(k));
+  testing::TempDir dir;
+  const StereoOdometry::MapCounts counts = vo.WriteMap(dir.File("map.bin"));
+  const SparseMap& map = vo.map();
+  EXPECT_EQ(counts.frames, map.frames.size());
+  EXPECT_EQ(counts.landmarks, map.landmarks.size());
+  EXPECT_EQ(counts.observations, map.observations.size());
+  int tracked_frame_observations = 0;
+  for (const StereoObservation& observation : map.observations) {
+    if (!map.frames[observation.frame_id].is_keyframe) ++tracked_frame_observations;
+  }
+  EXPECT_GT(tracked_frame_observations, 100);
+  EXPECT_TRUE(testing::ReadTextFile(dir.File("map.bin")) == SerializeSparseMap(map));
 }
 
 }  // namespace
