@@ -39,6 +39,13 @@ int main(int argc, char** argv) {
   // the OS only beyond 256 MiB (peak RSS is unchanged: it is the same memory, kept).
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  // The trim threshold holds only for the main arena: a worker thread's arena lives in 64 MiB
+  // heaps that glibc unmaps as soon as they empty, so the map stage's stereo thread (keyframe
+  // and motion stereo) refaulted ~30 MiB of transient buffers every
+  // keyframe: 444k vs 46k page faults and 15.3 vs 10.4 s CPU on 50 keyframes. One arena for
+  // all threads (small blocks still come from each thread's cache); the vo stage's CPU and
+  // output are unchanged (results/speed_map.md).
+  mallopt(M_ARENA_MAX, 1);
   google::InitGoogleLogging(argv[0]);
   FLAGS_logtostderr = true;
   FLAGS_colorlogtostderr = false;

@@ -68,7 +68,10 @@ struct BaOptions {
   int iterative_schur_min_keyframes = 2000;
   // Levenberg–Marquardt iterations of each of the two solves.
   int max_num_iterations = 50;
-  double function_tolerance = 1e-7;
+  // 1e-6: the VO output is already near the optimum (60 s benchmark flight: cost 14839.6 ->
+  // 14836.9); 1e-7 took 18 iterations instead of 15 for ATE changes of -3 to +2 % on three
+  // flights, i.e. within the run-to-run noise of the convergence point (results/speed_map.md).
+  double function_tolerance = 1e-6;
   double gradient_tolerance = 1e-10;
   double parameter_tolerance = 1e-8;
   // Threads of the non-keyframe re-estimation (frames are independent problems, so the
