@@ -204,6 +204,15 @@ if "map" in st:
              "stereo thread), %.1f ms/keyframe fusion (integration + tile finishing, partly on the tile "
              "thread); the two overlap." % (m.get("num_keyframes", "?"), n / max(1, m.get("num_keyframes", 1)),
                                            m.get("stereo_ms_per_keyframe", 0), m.get("fusion_ms_per_keyframe", 0)))
+    fuse_path = os.path.join(work, "out_benchmark", "fuse_report.json")
+    if os.path.exists(fuse_path):
+        fr = json.load(open(fuse_path))
+        ms, fu = fr.get("motion_stereo", {}), fr.get("fusion", {})
+        nk = max(1, fr.get("summary", {}).get("num_keyframes", 1))
+        L.append("Of the dense stereo, motion stereo took %.1f ms/keyframe (%s of %d keyframes); of the "
+                 "fusion, integration %.1f and tile finishing %.1f ms/keyframe (thread time, summed)."
+                 % (ms.get("ms_per_keyframe", 0), ms.get("keyframes", 0), nk,
+                    fu.get("integrate_ms", 0) / nk, fu.get("finish_tiles_ms", 0) / nk))
 if "plots" in st and "plot_wall_s" in st["plots"]:
     L.append("Plots: the Python process took %.2f s beside the map stage; the table's plots row is "
              "the wait after it." % st["plots"]["plot_wall_s"])
