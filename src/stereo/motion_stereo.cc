@@ -70,6 +70,7 @@ void MotionStereoOptions::Check() const {
   if (downsample != 1 && downsample != 2) Invalid("downsample", "1 or 2, got " + std::to_string(downsample));
   RequireRange("disparity_sigma_px", disparity_sigma_px, 1e-3, 10.0);
   RequireRange("agreement_sigmas", agreement_sigmas, 0.1, 100.0);
+  RequireRange("min_confidence", min_confidence, 0.0, 1.0);
 }
 
 nlohmann::ordered_json MotionStereoOptionsToJson(const MotionStereoOptions& o) {
@@ -85,6 +86,7 @@ nlohmann::ordered_json MotionStereoOptionsToJson(const MotionStereoOptions& o) {
   j["depth_margin"] = o.depth_margin;
   j["downsample"] = o.downsample;
   j["disparity_sigma_px"] = o.disparity_sigma_px;
+  j["min_confidence"] = o.min_confidence;
   j["agreement_sigmas"] = o.agreement_sigmas;
   j["conflict"] = ToString(o.conflict);
   j["keep_rig_only"] = o.keep_rig_only;
@@ -105,6 +107,7 @@ void MotionStereoOptionsFromJson(const nlohmann::json& json, const std::string& 
   reader.Read("depth_margin", &o->depth_margin);
   reader.Read("downsample", &o->downsample);
   reader.Read("disparity_sigma_px", &o->disparity_sigma_px);
+  reader.Read("min_confidence", &o->min_confidence);
   reader.Read("agreement_sigmas", &o->agreement_sigmas);
   std::string text;
   if (reader.Read("conflict", &text)) o->conflict = ParseDepthConflictPolicy(text, reader.context());
@@ -246,6 +249,11 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
   cv::initUndistortRectifyMap(camera, no_distortion, r1, rect_camera, rect_size, CV_32FC1, map_x,
                               map_y);
   cv::remap(image, rect1, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  // Where the rectified keyframe has image content: a matching block that reaches into the
+  // black border beside it is biased (measured: too-deep blobs at the map's rim).
+  cv::Mat image_valid;
+  cv::remap(cv::Mat(size, CV_8UC1, cv::Scalar(255)), image_valid, map_x, map_y,
+            cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   cv::initUndistortRectifyMap(camera, no_distortion, r2, rect_camera, rect_size, CV_32FC1, map_x,
                               map_y);
   cv::remap(partner_image, rect2, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
@@ -261,6 +269,7 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
     cv::resize(rect1, rect1, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
     cv::resize(rect2, rect2, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
     cv::resize(partner_valid, partner_valid, rect2.size(), 0, 0, cv::INTER_NEAREST);
+    cv::resize(image_valid, image_valid, rect1.size(), 0, 0, cv::INTER_NEAREST);
     const cv::Mat scale = (cv::Mat_<double>(3, 3) << 1.0 / factor, 0, 0.5 / factor - 0.5, 0,
                            1.0 / factor, 0.5 / factor - 0.5, 0, 0, 1);
     rect_camera = scale * rect_camera;
@@ -292,6 +301,7 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
   const cv::Mat left = orient(rect1);
   cv::Mat right = orient(rect2);
   partner_valid = orient(partner_valid);
+  image_valid = orient(image_valid);
 
   StereoRig matched_rig;
   matched_rig.width = left.cols;
@@ -333,17 +343,23 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
   if (!stereo.ok) return Failed(stereo.failure);
   // A match must land inside the partner's content, a matching block away from its border.
   const int border = matcher.block_size / 2 + 2;
-  cv::erode(partner_valid, partner_valid,
-            cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * border + 1, 2 * border + 1)),
-            cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const cv::Mat block =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * border + 1, 2 * border + 1));
+  cv::erode(partner_valid, partner_valid, block, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+  cv::erode(image_valid, image_valid, block, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+  const float min_confidence = static_cast<float>(options.min_confidence);
   for (int y = 0; y < stereo.disparity.rows; ++y) {
     float* d_row = stereo.disparity.ptr<float>(y);
     float* c_row = stereo.confidence.ptr<float>(y);
     const uint8_t* p_row = partner_valid.ptr<uint8_t>(y);
+    const uint8_t* i_row = image_valid.ptr<uint8_t>(y);
     for (int x = 0; x < stereo.disparity.cols; ++x) {
       if (!(d_row[x] > 0.f)) continue;
       const int xr = static_cast<int>(std::lround(x - d_row[x] - d_low));
-      if (xr < 0 || xr >= partner_valid.cols || p_row[xr] == 0) {
+      if (xr < 0 || xr >= partner_valid.cols || p_row[xr] == 0 || i_row[x] == 0 ||
+          c_row[x] < min_confidence) {
         d_row[x] = -1.f;
         c_row[x] = 0.f;
       }

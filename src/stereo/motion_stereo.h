@@ -55,10 +55,13 @@ struct MotionStereoOptions {
   // Largest share of the baseline along the optical axis (|T_z| / |T|): forward motion puts
   // the epipole inside the image, where rectification degenerates.
   double max_axial_fraction = 0.5;
-  // Motion stereo only where the rig's depth sigma at the keyframe's median depth is at least
-  // this (metres); 0 = always. The rig alone suffices where its noise is far below what the
-  // damage threshold needs.
-  double min_rig_sigma_m = 0.0;
+  // Motion stereo only where the rig's per-pixel depth sigma at the keyframe's median depth
+  // is at least this (metres); 0 = always. A 3 cm pothole needs a fused height noise of
+  // <= 0.6 cm (mean depth >= 3.5 sigma, docs/mapping.md), and fusing the keyframes divides the
+  // per-pixel sigma by only ~6-10 (the rig's 7.4 cm at 2.5 m fused to 0.5-1 cm,
+  // results/mapping.md), so the rig alone is enough below ~4 cm per pixel, i.e. below
+  // z = sqrt(0.04 f b / sigma_d) = 1.8 m for the benchmark rig: above it motion stereo runs.
+  double min_rig_sigma_m = 0.04;
   // Disparity search range: the [depth_quantile, 1 - depth_quantile] quantiles of the rig's
   // depth (averaged over 17 x 17 pixels, so its noise does not widen them), widened by
   // depth_margin on each side (fraction of the depth).
@@ -70,12 +73,21 @@ struct MotionStereoOptions {
   // Disparity error (pixels of the matched pair) behind the motion-stereo depth sigma
   // sigma_z = z^2 disparity_sigma_px / (f B).
   double disparity_sigma_px = 0.25;
+  // Motion-stereo pixels whose matcher confidence (valid fraction x exp(-var / 2 sigma^2) of
+  // the disparity over 5 x 5 px) is below this are dropped. The rig cannot veto them at 5-7 m
+  // (its 3 sigma is over 1 m there), and a few mismatched views of the rim or of grass became
+  // 5-20 cm deep false damage candidates.
+  double min_confidence = 0.5;
   // Rig and motion depth agree when |z_rig - z_motion| <= agreement_sigmas * sqrt(s_rig^2 +
   // s_motion^2); then the pixel gets their inverse-variance mean.
   double agreement_sigmas = 3.0;
   DepthConflictPolicy conflict = DepthConflictPolicy::kDrop;
-  // Keep the rig depth where motion stereo has none (outside the overlap, occlusions).
-  bool keep_rig_only = true;
+  // Keep the rig depth where motion stereo has none (outside the overlap, occlusions). Off:
+  // every ground point passes through the overlap of some keyframe pair, and mixing the rig's
+  // sigma (36 cm at 5.5 m) into cells with few precise views made 33 of 40 false damage
+  // candidates on the first 30 s of the 5.5 m flight (RMS 1.07 -> 0.18 cm without them,
+  // completeness unchanged; results/mapping_motion_stereo.md).
+  bool keep_rig_only = false;
 
   // Throws std::invalid_argument naming the field.
   void Check() const;

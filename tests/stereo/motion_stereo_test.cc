@@ -4,7 +4,6 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
-#include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -164,6 +163,7 @@ TEST(CombineRigAndMotionDepth, InverseVarianceWhereTheyAgreeAndThePolicyWhereNot
   motion.depth_sigma_m = (cv::Mat_<float>(1, 5) << 0.02f, 0.02f, 0.02f, 0.f, 0.f);
   motion.confidence = (cv::Mat_<float>(1, 5) << 0.9f, 0.9f, 0.7f, 0.f, 0.f);
   MotionStereoOptions options;
+  options.keep_rig_only = true;
   CombinedDepth out = CombineRigAndMotionDepth(rig, rig_confidence, rig_scale, motion, options);
   const double w_rig = 1.0 / (0.1 * 0.1), w_motion = 1.0 / (0.02 * 0.02);
   EXPECT_NEAR(out.depth_m.at<float>(0), (w_rig * 4.0 + w_motion * 4.1) / (w_rig + w_motion), 1e-5);
@@ -278,7 +278,6 @@ TEST_F(MotionStereoWorld, WideBaselineBeatsTheRigAtFiveMetresInEveryDirection) {
     // search range's width on top.
     EXPECT_GT(m.valid_ratio, i < 2 ? 0.6 : 0.7);
     const DepthErrors errors = Errors(m.depth_m, true_depth, cv::Mat());
-    std::printf("move %zu valid %.3f rms %.4f mean %.4f (rig rms %.4f mean %.4f valid %.3f) range %d+%d\n", i, m.valid_ratio, errors.rms_m, errors.mean_m, rig_errors.rms_m, rig_errors.mean_m, rig_stereo.valid_ratio, m.min_disparity, m.num_disparities);
     // sigma_z = z^2 sigma_d / (f B): 15x smaller than the rig's for B = 0.75 m vs 5 cm.
     EXPECT_LT(errors.rms_m, rig_errors.rms_m / 4.0)
         << "motion " << errors.rms_m << " rig " << rig_errors.rms_m;
