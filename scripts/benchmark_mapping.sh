@@ -16,7 +16,8 @@
 #   default flights: the h2.5, h3, h4, h5.5 and h7 flights of $MAPPING_BENCH_DIR
 #   (/work/flights/bench). MAPPING_GT_ONLY=1: ground-truth poses only (no VO + BA).
 # Long CPU job: run it under nice; one at a time. MAPPING_RESCORE=1 with MAPPING_WORK_DIR of an
-# earlier run only re-scores its maps and rewrites results/mapping.md. MAPPING_RESULTS: another
+# earlier run only re-scores its maps and rewrites results/mapping.md (2: only rewrites the tables);
+# MAPPING_NOTE: a paragraph printed under the header. MAPPING_RESULTS: another
 # output file (e.g. results/mapping_high.md for a second set of flights).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -66,6 +67,8 @@ for flight in "${flights[@]}"; do
   name="$(basename "$flight")"
   echo "== $name" >&2
   view="$work/$name/flight"
+  # MAPPING_RESCORE=2: only rebuild the tables from the existing scores.
+  [ "${MAPPING_RESCORE:-0}" = 2 ] && continue
   if [ "${MAPPING_RESCORE:-0}" = 1 ]; then
     for m in "${motion_settings[@]}"; do
       score "$work/$name/gt_$m" "$view"
@@ -99,7 +102,7 @@ for flight in "${flights[@]}"; do
     score "$vb" "$view"
   done
 done
-if [ "${MAPPING_RESCORE:-0}" != 1 ] || [ ! -f "$work/real.txt" ]; then
+if [ "${MAPPING_RESCORE:-0}" = 0 ] || [ ! -f "$work/real.txt" ]; then
   ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
 fi
 
@@ -185,6 +188,7 @@ EOF
   echo "load average at the start: $start_load, at the end: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "(the machine is shared: timings are only indicative above 2)."
   echo
+  [ -n "${MAPPING_NOTE:-}" ] && { echo "$MAPPING_NOTE"; echo; }
   echo "Flights: the first $seconds s of each (frames with t < $seconds s), run under nice:"
   for flight in "${flights[@]}"; do
     echo "- \`$flight\` ($(($(wc -l < "$work/$(basename "$flight")/flight/frames.csv") - 1)) frames)"
