@@ -1,6 +1,7 @@
 // `pavemap vo FLIGHT -o OUT`: the stereo VO as a stage of its own. Streams the flight through
 // StereoOdometry (src/vo/run_vo.h) with, per frame, the ground normal n_k from the stereo
-// stage (SGBM on the downsampled pair + plane fit, src/stereo) and, with --dense-prior, the
+// stage (sparse row matches + plane fit + photometric refinement, SGBM only as the fallback;
+// src/stereo) and, with --dense-prior, the
 // full-resolution disparity as the stereo-matching prior. Writes OUT/map.bin,
 // trajectory.tum, keyframes.tum, vo_report.json and config_used.json.
 
