@@ -17,7 +17,9 @@
 #   (/work/flights/bench). MAPPING_GT_ONLY=1: ground-truth poses only (no VO + BA).
 # Long CPU job: run it under nice; one at a time. MAPPING_RESCORE=1 with MAPPING_WORK_DIR of an
 # earlier run only re-scores its maps and rewrites results/mapping.md (2: only rewrites the tables);
-# MAPPING_NOTE: a paragraph printed under the header. MAPPING_RESULTS: another
+# MAPPING_NOTE: a paragraph printed under the header. MAPPING_SETS: extra `--set K=V` words
+# for every `pavemap fuse` (space-separated, e.g. "mapping.surface.smoothing_radius_m=0.04").
+# MAPPING_RESULTS: another
 # output file (e.g. results/mapping_high.md for a second set of flights).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -27,6 +29,8 @@ shift $(( $# > 2 ? 2 : $# ))
 bench="${MAPPING_BENCH_DIR:-/work/flights/bench}"
 motion_settings=(${MAPPING_MOTION:-on off})
 gt_only="${MAPPING_GT_ONLY:-0}"
+extra_sets=()
+for kv in ${MAPPING_SETS:-}; do extra_sets+=(--set "$kv"); done
 if [ $# -gt 0 ]; then
   flights=("$@")
 else
@@ -82,7 +86,7 @@ for flight in "${flights[@]}"; do
     enabled=$([ "$m" = on ] && echo true || echo false)
     gt="$work/$name/gt_$m"
     /usr/bin/time -v "$pavemap" fuse "$gt" --flight "$view" --poses "$view/groundtruth/poses.tum" \
-      --poses-frame enu --set "motion_stereo.enabled=$enabled" \
+      --poses-frame enu --set "motion_stereo.enabled=$enabled" "${extra_sets[@]}" \
       > "$work/$name/gt_${m}_fuse.json" 2> "$work/$name/gt_${m}_fuse.log"
     score "$gt" "$view"
   done
@@ -97,7 +101,7 @@ for flight in "${flights[@]}"; do
     enabled=$([ "$m" = on ] && echo true || echo false)
     vb="$work/$name/vo_ba_$m"
     /usr/bin/time -v "$pavemap" fuse "$vb" --flight "$view" --map "$rec/map_ba.bin" \
-      --enu-from-world "$rec/truth_from_world.json" --set "motion_stereo.enabled=$enabled" \
+      --enu-from-world "$rec/truth_from_world.json" --set "motion_stereo.enabled=$enabled" "${extra_sets[@]}" \
       > "$work/$name/vo_ba_${m}_fuse.json" 2> "$work/$name/vo_ba_${m}_fuse.log"
     score "$vb" "$view"
   done
@@ -199,6 +203,7 @@ EOF
   echo "\`pavemap fuse OUT --flight F --map R/map_ba.bin --enu-from-world R/truth_from_world.json\` (the BA"
   echo "keyframes, SE(3)-aligned to the truth by tests/mapping/align_to_truth.py; KF ATE = their residual)."
   echo "Default options throughout except \`--set motion_stereo.enabled=true|false\` (the *motion stereo* column;"
+  [ ${#extra_sets[@]} -gt 0 ] && echo "and, for every fuse, \`${extra_sets[*]}\`;"
   echo "stereo ms/KF includes the motion stereo's own ms in brackets). Scores: \`benchmarks/mapping/evaluate_map.py OUT F\` (cloud-to-surface"
   echo "vertical distance, completeness within 2 cm, points per m² of mapped road) and"
   echo "\`tests/mapping/score_damage.py OUT F\` (a candidate is on a pothole when its centre is in the"
