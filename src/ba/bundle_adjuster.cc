@@ -843,16 +843,25 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   return j;
 }
 
-BundleAdjuster::BundleAdjuster(const BaOptions& options) : options_(options) { options_.Check(); }
+namespace {
 
-BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) const {
-  const int num_frames = static_cast<int>(map->frames.size());
+// Throws std::invalid_argument when the problem names a frame the map does not have.
+void CheckConfigFrames(const BaProblemConfig& config, int num_frames) {
   for (int frame_id : config.frames()) {
     if (frame_id < 0 || frame_id >= num_frames) {
       throw std::invalid_argument("BaProblemConfig names frame " + std::to_string(frame_id) +
                                   ", but the map has " + std::to_string(num_frames) + " frames");
     }
   }
+}
+
+}  // namespace
+
+BundleAdjuster::BundleAdjuster(const BaOptions& options) : options_(options) { options_.Check(); }
+
+BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) const {
+  const int num_frames = static_cast<int>(map->frames.size());
+  CheckConfigFrames(config, num_frames);
   for (const StereoObservation& observation : map->observations) {
     if (observation.frame_id < 0 || observation.frame_id >= num_frames ||
         observation.landmark_id < 0 ||
@@ -872,12 +881,7 @@ BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map,
     throw std::invalid_argument("BundleAdjuster::Solve: the streamed variant needs a source");
   }
   const int num_frames = static_cast<int>(map->frames.size());
-  for (int frame_id : config.frames()) {
-    if (frame_id < 0 || frame_id >= num_frames) {
-      throw std::invalid_argument("BaProblemConfig names frame " + std::to_string(frame_id) +
-                                  ", but the map has " + std::to_string(num_frames) + " frames");
-    }
-  }
+  CheckConfigFrames(config, num_frames);
   for (const StereoObservation& observation : map->observations) {
     if (observation.frame_id < 0 || observation.frame_id >= num_frames ||
         !config.HasFrame(observation.frame_id) || observation.landmark_id < 0 ||
