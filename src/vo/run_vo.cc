@@ -11,6 +11,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
+#include <pthread.h>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -33,11 +34,13 @@ struct PreparedFrame {
 };
 
 // Frame i as the VO receives it, from the result of FlightReader::LoadFrame: the preprocessor
-// has run on it. The same function serves the sequential and the prefetching paths, so both
-// feed the VO the same inputs.
+// has run on it and, with a `front_end` (the prefetching path), so have the feature
+// extraction and stereo matching, which depend on the frame's images and disparity alone.
+// The same function serves the sequential and the prefetching paths, so both feed the VO the
+// same inputs.
 PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
                           const StereoFrame& frame, const VoFramePreprocessor& preprocess,
-                          const cv::Mat& black) {
+                          const cv::Mat& black, const VoFrontEnd* front_end) {
   PreparedFrame prepared;
   prepared.loaded = loaded;
   VoFrameInput& input = prepared.input;
@@ -53,11 +56,17 @@ PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
     input.left_gray = black;
     input.right_gray = black;
   }
+  if (front_end) {
+    // On this worker thread alone (the other workers and the tracking thread use the cores).
+    input.features =
+        std::make_shared<const VoFrameFeatures>(front_end->Compute(input, /*parallel=*/false));
+  }
   return prepared;
 }
 
-// Loads and preprocesses frames 0 .. num_frames-1 on worker threads, at most `window` frames
-// ahead of the consumer, which takes them strictly in order. LoadFrame is called in frame
+// Loads and preprocesses frames 0 .. num_frames-1 and computes their front end (features and
+// stereo matches) on worker threads, at most `window` frames ahead of the consumer, which
+// takes them strictly in order. LoadFrame is called in frame
 // order (one at a time: FlightReader records warnings), so its warnings come out in the same
 // order as in a sequential run; the preprocessing of several frames overlaps. An exception is
 // handed to the consumer with the frame that raised it, so the frames before it are tracked
@@ -65,11 +74,12 @@ PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
 class FramePrefetcher {
  public:
   FramePrefetcher(FlightReader* reader, int num_frames, const VoFramePreprocessor& preprocess,
-                  const cv::Mat& black, int num_threads)
+                  const cv::Mat& black, const VoFrontEnd& front_end, int num_threads)
       : reader_(reader),
         num_frames_(num_frames),
         preprocess_(preprocess),
         black_(black),
+        front_end_(front_end),
         window_(2 * num_threads + 2) {
     for (int t = 0; t < num_threads; ++t) threads_.emplace_back([this] { Work(); });
   }
@@ -100,6 +110,7 @@ class FramePrefetcher {
 
  private:
   void Work() {
+    pthread_setname_np(pthread_self(), "vo-prefetch");  // for profilers and top -H
     for (;;) {
       // Claiming and loading happen under load_mutex_, so frames are loaded in order.
       std::unique_lock<std::mutex> load(load_mutex_);
@@ -117,7 +128,7 @@ class FramePrefetcher {
         StereoFrame loaded_frame;
         const bool loaded = reader_->LoadFrame(i, &loaded_frame);
         load.unlock();
-        frame = FinishFrame(*reader_, i, loaded, loaded_frame, preprocess_, black_);
+        frame = FinishFrame(*reader_, i, loaded, loaded_frame, preprocess_, black_, &front_end_);
       } catch (...) {
         frame.error = std::current_exception();
       }
@@ -133,6 +144,7 @@ class FramePrefetcher {
   const int num_frames_;
   const VoFramePreprocessor& preprocess_;
   const cv::Mat black_;
+  const VoFrontEnd& front_end_;
   const int window_;
   std::mutex load_mutex_;
   std::mutex mutex_;  // guards the members below
@@ -175,6 +187,7 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   }
 
   StereoOdometry odometry(reader.rig(), options.vo);
+  const VoFrontEnd front_end(reader.rig(), options.vo);
   ProgressReporter progress("vo", summary.num_frames);
   const cv::Mat black(reader.rig().height, reader.rig().width, CV_8UC1, cv::Scalar(0));
   int num_prefetch = options.prefetch_threads;
@@ -183,7 +196,7 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
     std::unique_ptr<FramePrefetcher> prefetcher;
     if (num_prefetch > 0 && summary.num_frames > 1) {
       prefetcher = std::make_unique<FramePrefetcher>(&reader, summary.num_frames, preprocess,
-                                                     black, num_prefetch);
+                                                     black, front_end, num_prefetch);
     }
     for (int i = 0; i < summary.num_frames; ++i) {
       PreparedFrame frame;
@@ -192,7 +205,8 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
       } else {
         StereoFrame loaded_frame;
         const bool loaded = reader.LoadFrame(i, &loaded_frame);
-        frame = FinishFrame(reader, i, loaded, loaded_frame, preprocess, black);
+        // Track extracts the features itself, both images side by side.
+        frame = FinishFrame(reader, i, loaded, loaded_frame, preprocess, black, nullptr);
       }
       if (frame.error) std::rethrow_exception(frame.error);  // ~FramePrefetcher joins first
       if (frame.loaded) ++summary.num_loaded;

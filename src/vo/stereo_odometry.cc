@@ -48,7 +48,6 @@ constexpr double kGridCellPx = 20.0;
 // The current frame's features, stereo matches and search grid.
 struct Frame {
   FeatureSet left;
-  FeatureSet right;
   std::vector<float> u_right;
   int stereo_points = 0;
   int grid_cols = 0;
@@ -124,16 +123,44 @@ double ProcessCpuMs() {
   return now.tv_sec * 1e3 + now.tv_nsec * 1e-6;
 }
 
-// Wall and CPU stopwatch of one step.
+// CPU time of the calling thread in ms (a prefetch thread's step, beside the tracking thread).
+double ThreadCpuMs() {
+  timespec now;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &now);
+  return now.tv_sec * 1e3 + now.tv_nsec * 1e-6;
+}
+
+// Throws std::invalid_argument unless the images are CV_8UC1 of the rig's size and the
+// disparity prior is empty or CV_32FC1 of that size.
+void CheckFrameInput(const StereoRig& rig, const VoFrameInput& input) {
+  if (input.left_gray.type() != CV_8UC1 || input.right_gray.type() != CV_8UC1 ||
+      input.left_gray.cols != rig.width || input.left_gray.rows != rig.height ||
+      input.right_gray.size() != input.left_gray.size()) {
+    throw std::invalid_argument("StereoOdometry::Track: frame " +
+                                std::to_string(input.frame_index) +
+                                ": expected two CV_8UC1 images of the calibrated size " +
+                                std::to_string(rig.width) + "x" + std::to_string(rig.height));
+  }
+  if (!input.disparity.empty() &&
+      (input.disparity.type() != CV_32FC1 || input.disparity.size() != input.left_gray.size())) {
+    throw std::invalid_argument("StereoOdometry::Track: frame " +
+                                std::to_string(input.frame_index) +
+                                ": the disparity prior must be CV_32FC1 of the image size");
+  }
+}
+
+// Wall and CPU stopwatch of one step of the tracking thread. Its CPU is the thread's own:
+// tracking and local mapping are single-threaded, and the process CPU would also count the
+// prefetch threads working beside it.
 class StepTimer {
  public:
   StepTimer() { Restart(); }
   void Restart() {
     wall_.Restart();
-    cpu_start_ms_ = ProcessCpuMs();
+    cpu_start_ms_ = ThreadCpuMs();
   }
   double WallMs() const { return wall_.ElapsedMs(); }
-  double CpuMs() const { return ProcessCpuMs() - cpu_start_ms_; }
+  double CpuMs() const { return ThreadCpuMs() - cpu_start_ms_; }
 
  private:
   Timer wall_;
@@ -153,7 +180,7 @@ double Percentile(std::vector<double> values, double fraction) {
 
 struct StereoOdometry::Impl {
   Impl(const StereoRig& rig_in, const VoOptions& options_in, VoReport* report_in)
-      : rig(rig_in), options(options_in), report(report_in), extractor(options_in.features) {
+      : rig(rig_in), options(options_in), report(report_in), front_end(rig_in, options_in) {
     map.rig = rig;
     pose_options.rounds = options.pose_rounds;
     pose_options.iterations_per_round = options.pose_iterations;
@@ -169,7 +196,6 @@ struct StereoOdometry::Impl {
   bool Track(const VoFrameInput& input);
 
   // Steps of Track.
-  void ExtractFrame(const VoFrameInput& input, Frame* frame) const;
   std::vector<int> LocalMapLandmarks();
   std::vector<Match> MatchByProjection(const Frame& frame, const std::vector<int>& landmarks,
                                        const Rigid3d& cam_from_world, double radius_px,
@@ -201,7 +227,7 @@ struct StereoOdometry::Impl {
   const StereoRig rig;
   const VoOptions options;
   VoReport* report;
-  OrbExtractor extractor;
+  VoFrontEnd front_end;
   PoseOptimizerOptions pose_options;
 
   SparseMap map;  // frames, landmark positions, n_w (observations built on demand)
@@ -284,52 +310,69 @@ std::vector<StampedPose> StereoOdometry::KeyframeTrajectory() const {
   return poses;
 }
 
-void StereoOdometry::Impl::ExtractFrame(const VoFrameInput& input, Frame* frame) const {
-  // The two images are independent: extract them side by side (same result as in turn).
-  cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& range) {
-    for (int view = range.start; view < range.end; ++view) {
-      if (view == 0) {
-        extractor.Extract(input.left_gray, &frame->left);
-      } else {
-        extractor.Extract(input.right_gray, &frame->right);
+VoFrontEnd::VoFrontEnd(const StereoRig& rig, const VoOptions& options)
+    : rig_(rig), stereo_options_(options.stereo), extractor_(options.features) {
+  rig.Check();
+  options.Check();
+}
+
+VoFrameFeatures VoFrontEnd::Compute(const VoFrameInput& input, bool parallel) const {
+  CheckFrameInput(rig_, input);
+  const Timer wall;
+  const double cpu_start_ms = parallel ? ProcessCpuMs() : ThreadCpuMs();
+  VoFrameFeatures features;
+  FeatureSet right;
+  if (parallel) {
+    // The two images are independent: extract them side by side (same result as in turn).
+    cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& range) {
+      for (int view = range.start; view < range.end; ++view) {
+        extractor_.Extract(view == 0 ? input.left_gray : input.right_gray,
+                           view == 0 ? &features.left : &right);
       }
-    }
-  });
-  const StereoMatchStats stats =
-      MatchStereo(frame->left, frame->right, input.disparity, rig, options.stereo, &frame->u_right);
-  frame->stereo_points = stats.accepted;
-  frame->BuildGrid(rig.width, rig.height);
+    });
+  } else {
+    extractor_.Extract(input.left_gray, &features.left);
+    extractor_.Extract(input.right_gray, &right);
+  }
+  features.stereo_points = MatchStereo(features.left, right, input.disparity, rig_,
+                                       stereo_options_, &features.u_right)
+                               .accepted;
+  // A prefetched frame waits in a queue: keep only what tracking reads.
+  features.left.pyramid.clear();
+  features.wall_ms = wall.ElapsedMs();
+  features.cpu_ms = (parallel ? ProcessCpuMs() : ThreadCpuMs()) - cpu_start_ms;
+  return features;
 }
 
 bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
-  if (input.left_gray.type() != CV_8UC1 || input.right_gray.type() != CV_8UC1 ||
-      input.left_gray.cols != rig.width || input.left_gray.rows != rig.height ||
-      input.right_gray.size() != input.left_gray.size()) {
-    throw std::invalid_argument("StereoOdometry::Track: frame " +
-                                std::to_string(input.frame_index) +
-                                ": expected two CV_8UC1 images of the calibrated size " +
-                                std::to_string(rig.width) + "x" + std::to_string(rig.height));
-  }
-  if (!input.disparity.empty() &&
-      (input.disparity.type() != CV_32FC1 || input.disparity.size() != input.left_gray.size())) {
-    throw std::invalid_argument("StereoOdometry::Track: frame " +
-                                std::to_string(input.frame_index) +
-                                ": the disparity prior must be CV_32FC1 of the image size");
-  }
+  CheckFrameInput(rig, input);
   ++frame_counter;
   map_dirty = true;
   VoFrameStats stats;
   stats.frame_index = input.frame_index;
   stats.timestamp_s = input.timestamp_s;
 
-  StepTimer timer;
   Frame frame;
-  ExtractFrame(input, &frame);
+  if (input.features) {
+    // Prefetched by RunVo from the same input: the same features as computing them here.
+    frame.left.keypoints = input.features->left.keypoints;
+    frame.left.descriptors = input.features->left.descriptors;
+    frame.u_right = input.features->u_right;
+    frame.stereo_points = input.features->stereo_points;
+    stats.features_ms = input.features->wall_ms;
+    stats.features_cpu_ms = input.features->cpu_ms;
+  } else {
+    VoFrameFeatures features = front_end.Compute(input, /*parallel=*/true);
+    frame.left = std::move(features.left);
+    frame.u_right = std::move(features.u_right);
+    frame.stereo_points = features.stereo_points;
+    stats.features_ms = features.wall_ms;
+    stats.features_cpu_ms = features.cpu_ms;
+  }
+  StepTimer timer;
+  frame.BuildGrid(rig.width, rig.height);
   stats.features = frame.left.size();
   stats.stereo_points = frame.stereo_points;
-  stats.features_ms = timer.WallMs();
-  stats.features_cpu_ms = timer.CpuMs();
-  timer.Restart();
 
   if (!has_map) {
     if (frame.stereo_points >= options.min_init_stereo_points) {

@@ -26,9 +26,24 @@
 #include "ba/sparse_map.h"
 #include "core/rigid3d.h"
 #include "core/stereo_rig.h"
+#include "features/orb_extractor.h"
 #include "vo/vo_options.h"
 
 namespace pavemap {
+
+// The front end of one frame: the left image's features, their stereo matches in the right
+// image, and what that cost. A function of the frame's images and disparity prior alone (not
+// of the tracking state), so RunVo computes it on its prefetch threads, ahead of Track.
+struct VoFrameFeatures {
+  // Keypoints and descriptors; the pyramid is released once the stereo matching has used it
+  // (the tracker needs neither it nor the right image's features).
+  FeatureSet left;
+  std::vector<float> u_right;  // per left feature: its right-image u, -1 when unmatched
+  int stereo_points = 0;       // features with a right-image u
+  // Wall and CPU ms of the extraction and matching (CPU of the threads that ran it).
+  double wall_ms = 0.0;
+  double cpu_ms = 0.0;
+};
 
 // What the VO receives per frame (the pipeline computes the disparity and the ground normal).
 struct VoFrameInput {
@@ -40,6 +55,30 @@ struct VoFrameInput {
   cv::Mat disparity;
   // The frame's measured ground normal n_k (invalid: no normal factor for this frame).
   FrameGroundNormal ground;
+  // Optional: this frame's front end, computed ahead by VoFrontEnd from the same images,
+  // disparity and options (then Track does not extract). Empty: Track computes it.
+  std::shared_ptr<const VoFrameFeatures> features;
+};
+
+// Computes VoFrameFeatures: ORB features of both images (`vo.features`) and their stereo
+// matches (`vo.stereo`), exactly as Track does when the input has none. Thread-safe: Compute
+// is const and each call makes its own cv::ORB, so several threads may share one instance.
+class VoFrontEnd {
+ public:
+  // Throws std::invalid_argument when the options or the rig are invalid.
+  VoFrontEnd(const StereoRig& rig, const VoOptions& options);
+
+  // Throws std::invalid_argument for images that are not CV_8UC1 of the rig's size or a
+  // disparity prior that is not CV_32FC1 of that size (the same message as Track). With
+  // `parallel` the two images are extracted side by side through cv::parallel_for_ (cpu_ms
+  // is then the process CPU of the step); without, on the calling thread only (cpu_ms is
+  // that thread's CPU). The result is the same either way.
+  VoFrameFeatures Compute(const VoFrameInput& input, bool parallel) const;
+
+ private:
+  StereoRig rig_;
+  StereoMatchOptions stereo_options_;
+  OrbExtractor extractor_;
 };
 
 enum class TrackingLossReason {
@@ -72,8 +111,11 @@ struct VoFrameStats {
   int matches = 0;
   int inliers = 0;
   // Feature extraction + stereo matching, tracking (matching + pose), local mapping; wall
-  // clock ms. The *_cpu_ms are the process CPU time of the same steps, which a loaded
-  // machine inflates much less than the wall clock (both are reported).
+  // clock ms. The *_cpu_ms are the CPU time of the same steps, which a loaded machine
+  // inflates much less than the wall clock (both are reported): the thread's own CPU for
+  // tracking and mapping (the tracking thread) and for prefetched features (a RunVo prefetch
+  // thread); the process CPU for features that Track extracted itself, both images side by
+  // side. With prefetching the features' wall time is spent beside the tracking thread.
   double features_ms = 0.0;
   double tracking_ms = 0.0;
   double mapping_ms = 0.0;

@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <memory>
 #include <random>
+#include <thread>
 
 #include "ba/sparse_map_io.h"
 #include "core/error.h"
@@ -193,6 +195,69 @@ TEST(StereoOdometryTest, RejectsWrongImageType) {
   input.left_gray = cv::Mat(rig.height, rig.width, CV_8UC3);
   input.right_gray = cv::Mat(rig.height, rig.width, CV_8UC3);
   EXPECT_THROW(vo.Track(input), std::invalid_argument);
+}
+
+void ExpectSameFeatures(const VoFrameFeatures& a, const VoFrameFeatures& b, int k) {
+  ASSERT_EQ(a.left.keypoints.size(), b.left.keypoints.size()) << k;
+  for (size_t i = 0; i < a.left.keypoints.size(); ++i) {
+    EXPECT_EQ(a.left.keypoints[i].pt, b.left.keypoints[i].pt) << k << " " << i;
+    EXPECT_EQ(a.left.keypoints[i].octave, b.left.keypoints[i].octave) << k << " " << i;
+    EXPECT_EQ(a.left.keypoints[i].angle, b.left.keypoints[i].angle) << k << " " << i;
+  }
+  ASSERT_EQ(a.left.descriptors.size(), b.left.descriptors.size()) << k;
+  EXPECT_EQ(cv::norm(a.left.descriptors, b.left.descriptors, cv::NORM_HAMMING), 0.0) << k;
+  EXPECT_EQ(a.u_right, b.u_right) << k;
+  EXPECT_EQ(a.stereo_points, b.stereo_points) << k;
+}
+
+// RunVo computes the front end on its prefetch threads, several frames at once, and hands it
+// to Track with the frame: the features must not depend on the thread or on extracting the
+// two images side by side, and Track must give the same map as when it extracts them itself.
+TEST(StereoOdometryTest, PrecomputedFrontEndOnOtherThreadsGivesTheSameMap) {
+  constexpr int kFrames = 12;
+  SyntheticFlight flight(kFrames, 4);
+  const VoOptions options;
+  const VoFrontEnd front_end(flight.rig(), options);
+  std::vector<VoFrameInput> inputs;
+  for (int k = 0; k < kFrames; ++k) inputs.push_back(flight.Frame(k));
+
+  // Three threads share the one front end, each taking every third frame.
+  std::vector<VoFrameFeatures> threaded(kFrames);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 3; ++t) {
+    threads.emplace_back([&, t] {
+      for (int k = t; k < kFrames; k += 3) threaded[k] = front_end.Compute(inputs[k], false);
+    });
+  }
+  for (std::thread& thread : threads) thread.join();
+  for (int k = 0; k < kFrames; ++k) {
+    const VoFrameFeatures parallel = front_end.Compute(inputs[k], true);
+    EXPECT_GT(parallel.stereo_points, 300) << k;
+    EXPECT_TRUE(parallel.left.pyramid.empty()) << k;  // released: frames wait in a queue
+    ExpectSameFeatures(parallel, threaded[k], k);
+  }
+
+  StereoOdometry inline_vo(flight.rig(), options);
+  StereoOdometry prefetched_vo(flight.rig(), options);
+  for (int k = 0; k < kFrames; ++k) {
+    VoFrameInput with_features = inputs[k];
+    with_features.features = std::make_shared<const VoFrameFeatures>(threaded[k]);
+    EXPECT_EQ(inline_vo.Track(inputs[k]), prefetched_vo.Track(with_features)) << k;
+    EXPECT_EQ(prefetched_vo.report().frames[k].features, threaded[k].left.size()) << k;
+  }
+  testing::TempDir dir;
+  inline_vo.WriteMap(dir.File("inline.bin"));
+  prefetched_vo.WriteMap(dir.File("prefetched.bin"));
+  const std::string inline_map = testing::ReadTextFile(dir.File("inline.bin"));
+  EXPECT_GT(inline_map.size(), 1000u);
+  EXPECT_TRUE(inline_map == testing::ReadTextFile(dir.File("prefetched.bin")));
+  ASSERT_EQ(inline_vo.Trajectory().size(), static_cast<size_t>(kFrames));
+  EXPECT_EQ(inline_vo.KeyframeTrajectory().size(), prefetched_vo.KeyframeTrajectory().size());
+
+  // The front end rejects what Track rejects, with the same exception type.
+  VoFrameInput wrong = inputs[0];
+  wrong.disparity = cv::Mat(3, 3, CV_32FC1, cv::Scalar(1.0f));
+  EXPECT_THROW(front_end.Compute(wrong, false), std::invalid_argument);
 }
 
 TEST(VoOptionsTest, JsonRoundTripAndErrors) {
