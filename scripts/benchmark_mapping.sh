@@ -20,11 +20,14 @@
 # MAPPING_NOTE: a paragraph printed under the header. MAPPING_SETS: extra `--set K=V` words
 # for every `pavemap fuse` (space-separated, e.g. "mapping.surface.smoothing_radius_m=0.04").
 # MAPPING_RESULTS: another
-# output file (e.g. results/mapping_high.md for a second set of flights).
+# output file (e.g. results/mapping_high.md for a second set of flights). MAPPING_START_S: the
+# segment starts there instead of at 0 s (frames with START <= t < START + SECONDS), to check a
+# setting on stretches of road it was not chosen on.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build-mapping}"
 seconds="${2:-30}"
+start_s="${MAPPING_START_S:-0}"
 shift $(( $# > 2 ? 2 : $# ))
 bench="${MAPPING_BENCH_DIR:-/work/flights/bench}"
 motion_settings=(${MAPPING_MOTION:-on off})
@@ -44,7 +47,7 @@ python=/usr/bin/python3
 cd "$root"
 start_load="$(cut -d' ' -f1-3 /proc/loadavg)"
 
-# A flight limited to its first $seconds seconds: symlinks to the images and ground truth,
+# A flight limited to $seconds seconds from $start_s: symlinks to the images and ground truth,
 # truncated frames.csv and gps.csv (the bench flights are read-only).
 make_view() {
   local flight="$1" view="$2"
@@ -54,9 +57,10 @@ make_view() {
   ln -s "$(realpath "$flight/right")" "$view/right"
   cp "$flight/calibration.json" "$view/"
   for f in "$flight"/groundtruth/*; do ln -s "$(realpath "$f")" "$view/groundtruth/"; done
-  awk -F, -v t="$seconds" 'NR == 1 || $1 + 0 < t' "$flight/frames.csv" > "$view/frames.csv"
+  local keep='NR == 1 || ($1 + 0 >= s && $1 + 0 < s + t)'
+  awk -F, -v s="$start_s" -v t="$seconds" "$keep" "$flight/frames.csv" > "$view/frames.csv"
   if [ -f "$flight/gps.csv" ]; then
-    awk -F, -v t="$seconds" 'NR == 1 || $1 + 0 < t' "$flight/gps.csv" > "$view/gps.csv"
+    awk -F, -v s="$start_s" -v t="$seconds" "$keep" "$flight/gps.csv" > "$view/gps.csv"
   fi
 }
 
@@ -186,14 +190,20 @@ EOF
 {
   echo "# mapping — measured"
   echo
-  echo "Produced by \`scripts/benchmark_mapping.sh $build $seconds\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
+  prefix=""
+  [ "$start_s" = 0 ] || prefix="MAPPING_START_S=$start_s "
+  echo "Produced by \`${prefix}scripts/benchmark_mapping.sh $build $seconds\` on $(date -u '+%Y-%m-%d %H:%M UTC'),"
   echo "binary \`$("$pavemap" --version)\` (built $(date -u -r "$pavemap" '+%H:%M UTC'); HEAD at the end: $(git rev-parse --short=12 HEAD)),"
   echo "$(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)),"
   echo "load average at the start: $start_load, at the end: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "(the machine is shared: timings are only indicative above 2)."
   echo
   [ -n "${MAPPING_NOTE:-}" ] && { echo "$MAPPING_NOTE"; echo; }
-  echo "Flights: the first $seconds s of each (frames with t < $seconds s), run under nice:"
+  if [ "$start_s" = 0 ]; then
+    echo "Flights: the first $seconds s of each (frames with t < $seconds s), run under nice:"
+  else
+    echo "Flights: $seconds s of each from $start_s s (frames with $start_s s <= t < $start_s + $seconds s), run under nice:"
+  fi
   for flight in "${flights[@]}"; do
     echo "- \`$flight\` ($(($(wc -l < "$work/$(basename "$flight")/flight/frames.csv") - 1)) frames)"
   done
