@@ -10,10 +10,12 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 #include <thread>
+#include <vector>
 
 #include "ba/run_ba.h"
 #include "ba/sparse_map_io.h"
@@ -138,15 +140,21 @@ struct PreparedKeyframe {
   FusionFrame frame;
 };
 
-// Prepares keyframes 0..n-1 in order, ahead of the consumer by at most kDepth keyframes
-// (bounded memory: a prepared keyframe is ~6 MB of images), on a thread of its own when
-// `parallel`, else inline in Next. An exception of `prepare` is rethrown by Next.
+// Prepares keyframes 0..n-1 and hands them out in order. With `workers` > 0 that many
+// threads prepare keyframes side by side (each claims the next unclaimed keyframe), at most
+// kAhead keyframes ahead of the consumer (bounded memory: a prepared keyframe is ~10 MB of
+// images); with 0 everything runs inline in Next. A keyframe's result depends only on its
+// index, so the sequence Next returns is the same either way. An exception of `prepare`
+// is rethrown by Next at that keyframe (after the keyframes before it), as inline.
 class KeyframePipeline {
  public:
   using Prepare = std::function<void(size_t, PreparedKeyframe*)>;
-  KeyframePipeline(size_t count, Prepare prepare, bool parallel)
+  KeyframePipeline(size_t count, Prepare prepare, int workers)
       : count_(count), prepare_(std::move(prepare)) {
-    if (parallel && count_ > 1) producer_ = std::thread([this] { Produce(); });
+    const int n = static_cast<int>(std::min<size_t>(static_cast<size_t>(std::max(0, workers)),
+                                                    count_ > 1 ? count_ : 0));
+    ahead_ = static_cast<size_t>(n) + 1;
+    for (int i = 0; i < n; ++i) workers_.emplace_back([this] { Work(); });
   }
   ~KeyframePipeline() {
     {
@@ -154,7 +162,7 @@ class KeyframePipeline {
       stop_ = true;
     }
     changed_.notify_all();
-    if (producer_.joinable()) producer_.join();
+    for (std::thread& worker : workers_) worker.join();
   }
   KeyframePipeline(const KeyframePipeline&) = delete;
   KeyframePipeline& operator=(const KeyframePipeline&) = delete;
@@ -162,52 +170,123 @@ class KeyframePipeline {
   // The next keyframe in order; false after the last one.
   bool Next(PreparedKeyframe* out) {
     if (next_ >= count_) return false;
-    if (!producer_.joinable()) {
+    if (workers_.empty()) {
       *out = PreparedKeyframe();
       prepare_(next_++, out);
       return true;
     }
     std::unique_lock<std::mutex> lock(mutex_);
-    changed_.wait(lock, [this] { return !ready_.empty() || error_; });
-    if (ready_.empty()) std::rethrow_exception(error_);
-    *out = std::move(ready_.front());
-    ready_.pop_front();
+    changed_.wait(lock, [this] { return ready_.count(next_) > 0; });
+    Result result = std::move(ready_.at(next_));
+    ready_.erase(next_);
     ++next_;
     changed_.notify_all();
+    if (result.error) std::rethrow_exception(result.error);
+    *out = std::move(result.prepared);
     return true;
   }
 
  private:
-  static constexpr size_t kDepth = 2;
+  struct Result {
+    PreparedKeyframe prepared;
+    std::exception_ptr error;
+  };
 
-  void Produce() {
-    for (size_t k = 0; k < count_; ++k) {
-      PreparedKeyframe prepared;
-      try {
-        prepare_(k, &prepared);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex_);
-        error_ = std::current_exception();
-        changed_.notify_all();
-        return;
+  void Work() {
+    for (;;) {
+      size_t k = 0;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        changed_.wait(lock, [this] {
+          return stop_ || failed_ || claimed_ >= count_ || claimed_ < next_ + ahead_;
+        });
+        // After a failure no later keyframe is started: Next stops at the failed one.
+        if (stop_ || failed_ || claimed_ >= count_) return;
+        k = claimed_++;
       }
-      std::unique_lock<std::mutex> lock(mutex_);
-      changed_.wait(lock, [this] { return ready_.size() < kDepth || stop_; });
-      if (stop_) return;
-      ready_.push_back(std::move(prepared));
+      Result result;
+      try {
+        prepare_(k, &result.prepared);
+      } catch (...) {
+        result.error = std::current_exception();
+      }
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (result.error) failed_ = true;
+      ready_.emplace(k, std::move(result));
       changed_.notify_all();
     }
   }
 
   const size_t count_;
   Prepare prepare_;
-  size_t next_ = 0;
+  size_t ahead_ = 1;
+  size_t next_ = 0;     // the consumer's next keyframe
+  size_t claimed_ = 0;  // keyframes below this are being or have been prepared
+  bool failed_ = false;
+  bool stop_ = false;
   std::mutex mutex_;
   std::condition_variable changed_;
-  std::deque<PreparedKeyframe> ready_;
-  std::exception_ptr error_;
-  bool stop_ = false;
-  std::thread producer_;
+  std::map<size_t, Result> ready_;
+  std::vector<std::thread> workers_;
+};
+
+// The keyframes' images, loaded once and shared by the threads that need them: a keyframe's
+// own stereo, and the motion stereo of keyframes that take it as their partner. Frames are
+// read one at a time (FlightReader is not thread-safe); a frame being read by one thread is
+// waited for by the others.
+class KeyframeImages {
+ public:
+  using Load = std::function<bool(size_t, StereoFrame*)>;
+  explicit KeyframeImages(Load load) : load_(std::move(load)) {}
+
+  // Keyframe k's images; null when they could not be read (the reader warned).
+  std::shared_ptr<const StereoFrame> Get(size_t k) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (;;) {
+      const auto it = entries_.find(k);
+      if (it == entries_.end()) break;
+      if (!it->second.loading) return it->second.frame;
+      loaded_.wait(lock);
+    }
+    entries_[k].loading = true;
+    lock.unlock();
+    auto frame = std::make_shared<StereoFrame>();
+    bool ok = false;
+    try {
+      std::lock_guard<std::mutex> read_lock(read_mutex_);
+      ok = load_(k, frame.get());
+    } catch (...) {
+      lock.lock();
+      entries_.erase(k);
+      loaded_.notify_all();
+      throw;
+    }
+    lock.lock();
+    Entry& entry = entries_[k];
+    entry.loading = false;
+    if (ok) entry.frame = std::move(frame);
+    loaded_.notify_all();
+    return entry.frame;
+  }
+
+  // Forgets the frames below `first` (those being read stay until they are done).
+  void ReleaseBelow(size_t first) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto it = entries_.begin(); it != entries_.end() && it->first < first;) {
+      it = it->second.loading ? std::next(it) : entries_.erase(it);
+    }
+  }
+
+ private:
+  struct Entry {
+    bool loading = false;
+    std::shared_ptr<const StereoFrame> frame;  // null: unreadable (or still loading)
+  };
+  Load load_;
+  std::mutex mutex_;
+  std::mutex read_mutex_;
+  std::condition_variable loaded_;
+  std::map<size_t, Entry> entries_;
 };
 
 }  // namespace
@@ -343,16 +422,11 @@ FuseSummary RunFuse(const FuseOptions& options) {
   const MotionStereoOptions& motion = options.config.motion_stereo;
   std::vector<Rigid3d> world_from_cams;
   for (const Keyframe& keyframe : keyframes) world_from_cams.push_back(keyframe.world_from_cam);
-  std::map<size_t, StereoFrame> frame_cache;
-  const auto load_keyframe = [&](size_t k) -> const StereoFrame* {
-    auto it = frame_cache.find(k);
-    if (it == frame_cache.end()) {
-      StereoFrame frame;
-      if (!reader.LoadFrame(keyframes[k].frame_index, &frame)) return nullptr;
-      it = frame_cache.emplace(k, std::move(frame)).first;
-    }
-    return &it->second;
-  };
+  KeyframeImages images([&](size_t k, StereoFrame* frame) {
+    return reader.LoadFrame(keyframes[k].frame_index, frame);
+  });
+  // Frames further back than any partner can reach are no longer needed.
+  const size_t reach = motion.enabled ? static_cast<size_t>(motion.max_partner_offset) : 0;
   // sigma_z = z^2 * scale of the rig's depth (as the fusion weighs it).
   const double rig_sigma_scale = mapping.fusion.disparity_sigma_px / (rig.fx * rig.baseline_m);
 
@@ -365,12 +439,7 @@ FuseSummary RunFuse(const FuseOptions& options) {
   // sees the keyframes in the same order either way, so the map does not depend on it.
   const auto prepare = [&](size_t k, PreparedKeyframe* prepared) {
     prepared->keyframe = k;
-    // Frames further back than any partner can reach are no longer needed.
-    const size_t reach = motion.enabled ? static_cast<size_t>(motion.max_partner_offset) : 0;
-    while (!frame_cache.empty() && frame_cache.begin()->first + reach < k) {
-      frame_cache.erase(frame_cache.begin());
-    }
-    const StereoFrame* loaded = load_keyframe(k);
+    const std::shared_ptr<const StereoFrame> loaded = images.Get(k);
     if (loaded == nullptr) return;
     const StereoFrame& frame = *loaded;
     prepared->loaded = true;
@@ -401,7 +470,8 @@ FuseSummary RunFuse(const FuseOptions& options) {
       const Timer motion_timer;
       const int partner =
           ChooseMotionStereoPartner(world_from_cams, static_cast<int>(k), z_median, motion);
-      const StereoFrame* partner_frame = partner >= 0 ? load_keyframe(partner) : nullptr;
+      const std::shared_ptr<const StereoFrame> partner_frame =
+          partner >= 0 ? images.Get(static_cast<size_t>(partner)) : nullptr;
       if (partner_frame != nullptr) {
         const Rigid3d partner_from_cam =
             world_from_cams[partner].Inverse() * world_from_cams[k];
@@ -442,13 +512,23 @@ FuseSummary RunFuse(const FuseOptions& options) {
     prepared->stereo_ms = stereo_timer.ElapsedMs();
     prepared->ok = true;
   };
-  KeyframePipeline pipeline(keyframes.size(), prepare, /*parallel=*/cv::getNumThreads() > 1);
+  // With more than one OpenCV thread, keyframes are prepared by stereo workers (one per
+  // OpenCV thread, at most kMaxStereoWorkers) while this thread fuses: the stereo of one
+  // keyframe (rig + motion stereo, ~110 ms on one core) is most of the stage's work, and
+  // OpenCV runs only one parallel_for_ at a time across threads, so two keyframes side by
+  // side keep both cores busy where one keyframe's own parallel loops would not.
+  constexpr int kMaxStereoWorkers = 4;
+  const int threads = cv::getNumThreads();
+  const int workers = threads > 1 ? std::min(threads, kMaxStereoWorkers) : 0;
+  KeyframePipeline pipeline(keyframes.size(), prepare, workers);
   PreparedKeyframe prepared;
   DepthCombineStats combine_totals;
   int motion_keyframes = 0;
   double motion_ms = 0.0, baseline_sum = 0.0;
   std::map<std::string, int> motion_failures;
   while (pipeline.Next(&prepared)) {
+    // Keyframes after this one need no frame before prepared.keyframe + 1 - reach.
+    if (prepared.keyframe + 1 > reach) images.ReleaseBelow(prepared.keyframe + 1 - reach);
     if (!prepared.loaded) continue;
     stereo_ms += prepared.stereo_ms;
     motion_ms += prepared.motion_ms;

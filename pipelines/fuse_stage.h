@@ -61,8 +61,9 @@ struct FuseSummary {
 nlohmann::ordered_json FuseSummaryToJson(const FuseSummary& summary);
 
 // Throws InputError for missing or malformed inputs (naming the file). With more than one
-// OpenCV thread the keyframes' dense stereo runs one keyframe ahead of the fusion, on a
-// thread of its own; the outputs are the same whatever the thread count.
+// OpenCV thread the keyframes' dense stereo runs ahead of the fusion on stereo worker threads
+// (one per OpenCV thread, at most 4, each on its own keyframe); the outputs are the same
+// whatever the thread count.
 FuseSummary RunFuse(const FuseOptions& options);
 
 }  // namespace pavemap
