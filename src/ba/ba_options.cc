@@ -73,6 +73,18 @@ void BaOptions::Check() const {
   RequirePositive("chi2_mono", chi2_mono);
   if (min_landmark_keyframes < 1) Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
   RequirePositive("iterative_schur_min_keyframes", iterative_schur_min_keyframes);
+  if (segment_min_keyframes < 0) {
+    Invalid("segment_min_keyframes", "an integer >= 0 (0 = never segment)", segment_min_keyframes);
+  }
+  if (segment_keyframes < 2) Invalid("segment_keyframes", "an integer >= 2", segment_keyframes);
+  if (segment_overlap_keyframes < 1 || segment_overlap_keyframes >= segment_keyframes) {
+    Invalid("segment_overlap_keyframes", "an integer in [1, segment_keyframes)",
+            segment_overlap_keyframes);
+  }
+  if (segment_fixed_keyframes < 1 || segment_fixed_keyframes > segment_overlap_keyframes) {
+    Invalid("segment_fixed_keyframes", "an integer in [1, segment_overlap_keyframes]",
+            segment_fixed_keyframes);
+  }
   RequirePositive("max_num_iterations", max_num_iterations);
   RequirePositive("function_tolerance", function_tolerance);
   RequireNonNegative("gradient_tolerance", gradient_tolerance);
@@ -97,6 +109,10 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["min_landmark_keyframes"] = options.min_landmark_keyframes;
   j["linear_solver"] = ToString(options.linear_solver);
   j["iterative_schur_min_keyframes"] = options.iterative_schur_min_keyframes;
+  j["segment_min_keyframes"] = options.segment_min_keyframes;
+  j["segment_keyframes"] = options.segment_keyframes;
+  j["segment_overlap_keyframes"] = options.segment_overlap_keyframes;
+  j["segment_fixed_keyframes"] = options.segment_fixed_keyframes;
   j["max_num_iterations"] = options.max_num_iterations;
   j["function_tolerance"] = options.function_tolerance;
   j["gradient_tolerance"] = options.gradient_tolerance;
@@ -131,6 +147,10 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
     options->linear_solver = ParseBaLinearSolver(name, context + ": field 'linear_solver'");
   }
   reader.Read("iterative_schur_min_keyframes", &options->iterative_schur_min_keyframes);
+  reader.Read("segment_min_keyframes", &options->segment_min_keyframes);
+  reader.Read("segment_keyframes", &options->segment_keyframes);
+  reader.Read("segment_overlap_keyframes", &options->segment_overlap_keyframes);
+  reader.Read("segment_fixed_keyframes", &options->segment_fixed_keyframes);
   reader.Read("max_num_iterations", &options->max_num_iterations);
   reader.Read("function_tolerance", &options->function_tolerance);
   reader.Read("gradient_tolerance", &options->gradient_tolerance);

@@ -66,6 +66,22 @@ struct BaOptions {
   // kAuto switches to ITERATIVE_SCHUR from this many free keyframes on (the dense reduced
   // camera system of SPARSE_SCHUR grows with the covisibility, CG's memory does not).
   int iterative_schur_min_keyframes = 2000;
+  // Segmented keyframe solve for long flights. Without loop closure the problem is banded
+  // (keyframes far apart share no landmarks), but one solve of it grows faster than linearly
+  // in time and linearly in memory (~1 KB per residual in Ceres). From
+  // `segment_min_keyframes` problem keyframes on (0 = never), the keyframes are solved in
+  // time-ordered segments of `segment_keyframes`, consecutive segments sharing
+  // `segment_overlap_keyframes`, of which the first `segment_fixed_keyframes` are held at the
+  // previous segment's solution (the rest of the overlap is re-optimised). Each segment
+  // does the two solves and χ² tests; a landmark is optimised in every segment that has a
+  // free keyframe seeing it (its last such segment has the final word); n_w is held at the
+  // problem keyframes' mean world normal (when it would be free) so that every segment and
+  // the frame re-estimation use one n_w; λ is estimated once over all keyframes. The default
+  // is above every benchmark flight (at most 1009 keyframes), whose results are unchanged.
+  int segment_min_keyframes = 1500;
+  int segment_keyframes = 500;
+  int segment_overlap_keyframes = 100;
+  int segment_fixed_keyframes = 20;
   // Levenberg–Marquardt iterations of each of the two solves.
   int max_num_iterations = 50;
   // 1e-6: the VO output is already near the optimum (60 s benchmark flight: cost 14839.6 ->

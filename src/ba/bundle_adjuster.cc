@@ -113,21 +113,12 @@ class FullBaRun {
     summary.normal_in_world_before = map_->normal_in_world.normalized();
     ChooseNormalWeight(&summary);
     RejectBehindCamera(&summary);
-    Solve(&summary.first_solve, &summary);
-    if (options_.reject_outliers) {
-      const int rejected = RejectOutliers();
-      summary.num_outliers_removed = rejected;
-      if (rejected > 0) {
-        Solve(&summary.second_solve, nullptr);
-        // As ORB-SLAM2's local BA: test again after the second solve and drop what still
-        // fails (mostly observations of landmarks that had absorbed an outlier) without a
-        // third solve.
-        summary.num_outliers_removed += RejectOutliers();
-      }
+    const int segment_min = options_.segment_min_keyframes;
+    if (segment_min > 0 && static_cast<int>(config_.frames().size()) >= segment_min) {
+      SolveSegments(&summary);
+    } else {
+      SolveKeyframes(config_, nullptr, &summary);
     }
-    summary.initial_cost = summary.first_solve.initial_cost;
-    summary.final_cost = summary.num_outliers_removed > 0 ? summary.second_solve.final_cost
-                                                          : summary.first_solve.final_cost;
     summary.num_iterations = summary.first_solve.num_iterations + summary.second_solve.num_iterations;
     map_->normal_in_world.normalize();
     summary.normal_in_world_after = map_->normal_in_world;
@@ -170,14 +161,134 @@ class FullBaRun {
     }
   }
 
-  // Marks which landmarks have enough distinct problem frames among the live observations.
-  std::vector<char> LandmarksInProblem() const {
+  // The two solves and χ² tests of one keyframe problem (the whole problem, or a segment
+  // with `anchor` flagging its frames held at the previous segment's solution): fills the
+  // problem counts, the two solves, the outliers and the final cost of `part`.
+  void SolveKeyframes(const BaProblemConfig& problem, const std::vector<char>* anchor,
+                      BaSummary* part) {
+    Solve(problem, anchor, &part->first_solve, part);
+    if (options_.reject_outliers) {
+      const int rejected = RejectOutliers(problem);
+      part->num_outliers_removed = rejected;
+      if (rejected > 0) {
+        Solve(problem, anchor, &part->second_solve, nullptr);
+        // As ORB-SLAM2's local BA: test again after the second solve and drop what still
+        // fails (mostly observations of landmarks that had absorbed an outlier) without a
+        // third solve.
+        part->num_outliers_removed += RejectOutliers(problem);
+      }
+    }
+    part->initial_cost = part->first_solve.initial_cost;
+    part->final_cost = part->num_outliers_removed > 0 ? part->second_solve.final_cost
+                                                      : part->first_solve.final_cost;
+  }
+
+  // Long flights (BaOptions::segment_min_keyframes): the keyframes in time order, solved in
+  // overlapping segments, each segment's first segment_fixed_keyframes held at the previous
+  // segment's solution; n_w held at the keyframes' mean world normal. The summary's costs,
+  // iterations and times are sums over the segments, its residual counts sums over the
+  // segments' problems (the overlaps counted in each), its keyframes and landmarks distinct.
+  void SolveSegments(BaSummary* summary) {
+    if (config_.normal_in_world_free()) {
+      Eigen::Vector3d normal_in_world;
+      if (MeanWorldNormal(&normal_in_world)) map_->normal_in_world = normal_in_world;
+    }
+    const std::vector<int> frames(config_.frames().begin(), config_.frames().end());
+    const int num = static_cast<int>(frames.size());
+    const int length = options_.segment_keyframes;
+    const int overlap = options_.segment_overlap_keyframes;
+    const int fixed = options_.segment_fixed_keyframes;
+    std::vector<char> anchor(map_->frames.size(), 0);
+    solved_frame_.assign(map_->frames.size(), 0);
+    summary->num_segments = 0;
+    for (int start = 0;; start += length - overlap) {
+      const int end = std::min(num, start + length);
+      BaProblemConfig segment;
+      segment.SetAutomaticGauge(config_.automatic_gauge());
+      segment.SetNormalInWorldFree(false);
+      std::fill(anchor.begin(), anchor.end(), 0);
+      for (int i = start; i < end; ++i) {
+        const int frame_id = frames[i];
+        segment.AddFrame(frame_id);
+        if (config_.HasNormalTerm(frame_id)) segment.AddNormalTerm(frame_id);
+        if (config_.IsConstantPose(frame_id)) segment.SetConstantPose(frame_id);
+        if (start > 0 && i < start + fixed) {
+          segment.SetConstantPose(frame_id);
+          anchor[frame_id] = 1;
+        }
+      }
+      BaSummary part;
+      SolveKeyframes(segment, &anchor, &part);
+      AddSolve(part.first_solve, &summary->first_solve);
+      AddSolve(part.second_solve, &summary->second_solve);
+      summary->initial_cost += part.initial_cost;
+      summary->final_cost += part.final_cost;
+      summary->num_outliers_removed += part.num_outliers_removed;
+      summary->num_constant_keyframes += part.num_constant_keyframes;
+      summary->num_stereo_residuals += part.num_stereo_residuals;
+      summary->num_mono_residuals += part.num_mono_residuals;
+      summary->num_normal_residuals += part.num_normal_residuals;
+      if (summary->linear_solver.empty()) summary->linear_solver = part.linear_solver;
+      summary->ceres_threads = part.ceres_threads;
+      ++summary->num_segments;
+      if (end == num) break;
+    }
+    summary->num_keyframes =
+        static_cast<int>(std::count(solved_frame_.begin(), solved_frame_.end(), 1));
+    summary->num_landmarks = 0;
+    for (size_t i = 0; i < optimised_landmark_.size(); ++i) {
+      if (optimised_landmark_[i] && map_->landmarks[i].valid) ++summary->num_landmarks;
+    }
+  }
+
+  // Sums a segment's solve into the total (a solve that did not run is skipped).
+  static void AddSolve(const BaSolveSummary& part, BaSolveSummary* total) {
+    if (part.termination.empty()) return;
+    if (total->termination.empty()) {
+      *total = part;
+      return;
+    }
+    total->initial_cost += part.initial_cost;
+    total->final_cost += part.final_cost;
+    total->num_iterations += part.num_iterations;
+    total->time_s += part.time_s;
+    if (part.termination != "CONVERGENCE" && part.termination != "EMPTY_PROBLEM") {
+      total->termination = part.termination;
+    }
+    total->usable = total->usable && part.usable;
+  }
+
+  // The mean over the problem keyframes with a normal term of R_kᵀ n_k: the least-squares
+  // n_w for the current attitudes. False when there is none.
+  bool MeanWorldNormal(Eigen::Vector3d* normal_in_world) const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int frame_id : config_.frames()) {
+      const MapFrame& frame = map_->frames[frame_id];
+      if (!frame.ground.valid || !config_.HasNormalTerm(frame_id)) continue;
+      sum += frame.cam_from_world.rotation.toRotationMatrix().transpose() *
+             frame.ground.normal_in_cam.normalized();
+    }
+    if (sum.norm() == 0.0) return false;
+    *normal_in_world = sum.normalized();
+    return true;
+  }
+
+  // Marks which landmarks have enough distinct problem frames among the live observations
+  // (and, with `anchor`, at least one observation from a frame that is not an anchor: a
+  // landmark seen only by held frames constrains nothing and keeps its earlier solution).
+  std::vector<char> LandmarksInProblem(const BaProblemConfig& problem,
+                                       const std::vector<char>* anchor) const {
     std::vector<std::pair<int, int>> landmark_frames;
+    std::vector<char> seen_by_free;
+    if (anchor != nullptr) seen_by_free.assign(map_->landmarks.size(), 0);
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
       if (!map_->landmarks[observation.landmark_id].valid) continue;
       landmark_frames.emplace_back(observation.landmark_id, observation.frame_id);
+      if (anchor != nullptr && !(*anchor)[observation.frame_id]) {
+        seen_by_free[observation.landmark_id] = 1;
+      }
     }
     std::sort(landmark_frames.begin(), landmark_frames.end());
     landmark_frames.erase(std::unique(landmark_frames.begin(), landmark_frames.end()),
@@ -187,6 +298,7 @@ class FullBaRun {
     std::vector<char> in_problem(map_->landmarks.size(), 0);
     for (size_t i = 0; i < count.size(); ++i) {
       in_problem[i] = count[i] >= options_.min_landmark_keyframes ? 1 : 0;
+      if (anchor != nullptr && !seen_by_free[i]) in_problem[i] = 0;
     }
     return in_problem;
   }
@@ -228,18 +340,20 @@ class FullBaRun {
     if (config_.normal_in_world_free()) map_->normal_in_world = normal_in_world;
   }
 
-  // Builds the problem over the live observations and solves it in place.
-  void Solve(BaSolveSummary* solve_summary, BaSummary* summary) {
-    const std::vector<char> landmark_in_problem = LandmarksInProblem();
+  // Builds the problem over the live observations of `problem`'s frames and solves it in
+  // place; with `summary`, fills its problem counts.
+  void Solve(const BaProblemConfig& problem_config, const std::vector<char>* anchor,
+             BaSolveSummary* solve_summary, BaSummary* summary) {
+    const std::vector<char> landmark_in_problem = LandmarksInProblem(problem_config, anchor);
     const StereoRig& rig = map_->rig;
 
     // The cost functions are owned here, not by the problem: a problem that owns them keeps
     // a hash map entry per residual block to count references (~40 bytes per residual, the
     // full BA has a million). Declared before the problem, so they outlive it.
     std::vector<std::unique_ptr<ceres::CostFunction>> cost_functions;
-    size_t max_residuals = config_.frames().size();
+    size_t max_residuals = problem_config.frames().size();
     for (size_t i = 0; i < map_->observations.size(); ++i) {
-      if (!rejected_[i] && InProblemFrames(map_->observations[i].frame_id)) ++max_residuals;
+      if (!rejected_[i] && problem_config.HasFrame(map_->observations[i].frame_id)) ++max_residuals;
     }
     cost_functions.reserve(max_residuals);
     const auto own = [&cost_functions](ceres::CostFunction* cost) {
@@ -264,7 +378,7 @@ class FullBaRun {
     std::vector<int> landmark_first_frame(map_->landmarks.size(), -1);
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      if (rejected_[i] || !problem_config.HasFrame(observation.frame_id)) continue;
       if (!landmark_in_problem[observation.landmark_id]) continue;
       MapFrame& frame = map_->frames[observation.frame_id];
       MapLandmark& landmark = map_->landmarks[observation.landmark_id];
@@ -298,10 +412,10 @@ class FullBaRun {
     int num_normal = 0;
     const bool use_normals = options_.normal_weight > 0.0;
     if (use_normals) {
-      for (int frame_id : config_.frames()) {
+      for (int frame_id : problem_config.frames()) {
         MapFrame& frame = map_->frames[frame_id];
         if (frame_residuals[frame_id] == 0 || !frame.ground.valid ||
-            !config_.HasNormalTerm(frame_id)) {
+            !problem_config.HasNormalTerm(frame_id)) {
           continue;
         }
         if (num_normal == 0) AddUnitVectorParameterBlock(&problem, &map_->normal_in_world);
@@ -310,7 +424,7 @@ class FullBaRun {
                                  map_->normal_in_world.data());
         ++num_normal;
       }
-      if (num_normal > 0 && !config_.normal_in_world_free()) {
+      if (num_normal > 0 && !problem_config.normal_in_world_free()) {
         problem.SetParameterBlockConstant(map_->normal_in_world.data());
       }
     }
@@ -319,24 +433,26 @@ class FullBaRun {
     std::vector<char> group_has_constant(map_->frames.size(), 0);
     int num_frames = 0;
     int num_constant = 0;
-    for (int frame_id : config_.frames()) {
+    for (int frame_id : problem_config.frames()) {
       if (frame_residuals[frame_id] == 0) continue;
       ++num_frames;
-      if (config_.IsConstantPose(frame_id)) {
+      if (!solved_frame_.empty()) solved_frame_[frame_id] = 1;
+      if (problem_config.IsConstantPose(frame_id)) {
         group_has_constant[groups.Find(frame_id)] = 1;
       }
     }
-    for (int frame_id : config_.frames()) {  // ascending: each group's earliest frame first
+    for (int frame_id : problem_config.frames()) {  // ascending: each group's earliest first
       if (frame_residuals[frame_id] == 0) continue;
       const int group = groups.Find(frame_id);
-      bool constant = config_.IsConstantPose(frame_id);
-      if (!constant && config_.automatic_gauge() && !group_has_constant[group]) {
+      bool constant = problem_config.IsConstantPose(frame_id);
+      if (!constant && problem_config.automatic_gauge() && !group_has_constant[group]) {
         constant = true;
         group_has_constant[group] = 1;
       }
       if (constant) {
         SetPoseConstant(&problem, &map_->frames[frame_id].cam_from_world);
-        ++num_constant;
+        // A segment's anchors are not counted: they were free in the previous segment.
+        if (anchor == nullptr || !(*anchor)[frame_id]) ++num_constant;
       }
     }
 
@@ -404,11 +520,11 @@ class FullBaRun {
   }
 
   // χ² test of every live observation in the problem frames; returns how many it rejected.
-  int RejectOutliers() {
+  int RejectOutliers(const BaProblemConfig& problem) {
     int rejected = 0;
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || !InProblemFrames(observation.frame_id)) continue;
+      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
       // A landmark outside the problem was placed by this very observation: no test.
       if (!optimised_landmark_[observation.landmark_id]) continue;
       const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
@@ -773,6 +889,7 @@ class FullBaRun {
   std::vector<Rigid3d> old_cam_from_world_;
   std::vector<char> rejected_;  // per map observation
   std::vector<char> optimised_landmark_;
+  std::vector<char> solved_frame_;  // segmented: frames that were in a segment's problem
   // With source_: landmarks the streamed (non-problem-frame) observations saw / kept.
   std::vector<char> streamed_had_observation_;
   std::vector<char> streamed_observed_;
@@ -820,6 +937,7 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
                     {"ground_normal", summary.num_normal_residuals}};
   j["linear_solver"] = summary.linear_solver;
   j["ceres_threads"] = summary.ceres_threads;
+  j["segments"] = summary.num_segments;
   j["initial_cost"] = summary.initial_cost;
   j["final_cost"] = summary.final_cost;
   j["iterations"] = summary.num_iterations;

@@ -91,6 +91,9 @@ struct BaSummary {
   int num_normal_residuals = 0;
   std::string linear_solver;  // the Ceres solver actually used
   int ceres_threads = 1;
+  // Keyframe problems solved: 1, or the segments of a long flight (BaOptions::
+  // segment_min_keyframes; costs, iterations and times below are then sums over them).
+  int num_segments = 1;
 
   // The two solves (second_solve.num_iterations == 0 when nothing was rejected).
   BaSolveSummary first_solve;

@@ -519,9 +519,16 @@ SparseMap StreamingTestMap() {
 }
 
 TEST(BundleAdjuster, StreamedObservationsGiveBitIdenticalResults) {
-  for (const int threads : {1, 3}) {
+  for (const int run : {0, 1, 2}) {
+    const int threads = run == 1 ? 3 : 1;
     BaOptions options;
     options.num_threads = threads;
+    if (run == 2) {  // segmented: 12 keyframes in [0,5) [3,8) [6,11) [9,12)
+      options.segment_min_keyframes = 10;
+      options.segment_keyframes = 5;
+      options.segment_overlap_keyframes = 2;
+      options.segment_fixed_keyframes = 1;
+    }
     SparseMap whole = StreamingTestMap();
     const BaSummary expected =
         BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(whole), &whole);
@@ -569,6 +576,96 @@ TEST(BundleAdjuster, StreamedObservationsGiveBitIdenticalResults) {
     EXPECT_EQ(summary.num_frames_interpolated, expected.num_frames_interpolated);
     EXPECT_EQ(summary.num_frame_outliers_removed, expected.num_frame_outliers_removed);
     EXPECT_EQ(summary.num_landmarks_invalidated, expected.num_landmarks_invalidated);
+    EXPECT_EQ(summary.num_segments, run == 2 ? 4 : 1);
+  }
+}
+
+BaOptions SegmentedOptions() {
+  BaOptions options;
+  options.segment_min_keyframes = 40;
+  options.segment_keyframes = 20;
+  options.segment_overlap_keyframes = 6;
+  options.segment_fixed_keyframes = 2;
+  return options;
+}
+
+// A long flight solved in overlapping segments ([0,20) [14,34) [28,48) [42,60)) is as good
+// as the one solve: each segment's anchors carry the previous solution on, so there is no
+// jump at the joins, and the errors stay those of the noise.
+TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
+  SyntheticBaWorldOptions world_options;
+  world_options.num_keyframes = 60;
+  world_options.frames_between_keyframes = 1;
+  world_options.seed = 7;
+  SyntheticBaWorld whole = MakeSyntheticBaWorld(world_options);
+  const BaSummary whole_summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(whole.map), &whole.map);
+  SyntheticBaWorld segmented = MakeSyntheticBaWorld(world_options);
+  const PoseErrors before = ErrorsOf(segmented.map, segmented, true);
+  const BaSummary summary = BundleAdjuster(SegmentedOptions())
+                                .Solve(BaProblemConfig::AllKeyframes(segmented.map), &segmented.map);
+  EXPECT_EQ(whole_summary.num_segments, 1);
+  EXPECT_EQ(summary.num_segments, 4);
+  EXPECT_TRUE(summary.IsSolutionUsable());
+  EXPECT_EQ(summary.num_keyframes, 60);
+  EXPECT_EQ(summary.num_constant_keyframes, 1);  // the gauge; anchors are not counted
+  EXPECT_EQ(summary.num_landmarks, whole_summary.num_landmarks);
+  // The overlaps' residuals are in two problems.
+  EXPECT_GT(summary.num_stereo_residuals, whole_summary.num_stereo_residuals);
+  EXPECT_EQ(summary.num_normal_residuals, 60 + 3 * 6);
+
+  // An open chain with one gauge drifts with the noise (here ~9 cm over 35 m, the whole
+  // solve too); the segments must follow the whole solve, not the truth.
+  const PoseErrors whole_keyframes = ErrorsOf(whole.map, whole, true);
+  const PoseErrors keyframes = ErrorsOf(segmented.map, segmented, true);
+  const PoseErrors whole_frames = ErrorsOf(whole.map, whole, false);
+  const PoseErrors frames = ErrorsOf(segmented.map, segmented, false);
+  ASSERT_GT(before.max_center_m, 0.03);
+  EXPECT_LT(keyframes.max_center_m, 1.1 * whole_keyframes.max_center_m + 0.002);
+  EXPECT_LT(keyframes.max_rotation_rad, 1.1 * whole_keyframes.max_rotation_rad + 0.01 * kDeg);
+  EXPECT_LT(keyframes.mean_tilt_rad, 1.1 * whole_keyframes.mean_tilt_rad + 0.01 * kDeg);
+  EXPECT_LT(frames.max_center_m, 1.1 * whole_frames.max_center_m + 0.002);
+  double max_difference_m = 0.0;
+  for (size_t i = 0; i < segmented.map.frames.size(); ++i) {
+    max_difference_m = std::max(max_difference_m, CenterError(segmented.map.frames[i].cam_from_world,
+                                                               whole.map.frames[i].cam_from_world));
+  }
+  EXPECT_LT(max_difference_m, 0.2 * whole_keyframes.max_center_m);  // measured 1.3 of 9.4 cm
+  // No jump at the joins: consecutive keyframes' relative poses are as accurate as in the
+  // whole solve.
+  auto max_step_error = [](const SyntheticBaWorld& world) {
+    double error = 0.0;
+    for (int k = 2; k < static_cast<int>(world.map.frames.size()); k += 2) {
+      const Rigid3d estimated =
+          world.map.frames[k].cam_from_world * world.map.frames[k - 2].cam_from_world.Inverse();
+      const Rigid3d truth =
+          world.truth.frames[k].cam_from_world * world.truth.frames[k - 2].cam_from_world.Inverse();
+      error = std::max(error, (estimated.translation - truth.translation).norm());
+    }
+    return error;
+  };
+  EXPECT_LT(max_step_error(segmented), 1.2 * max_step_error(whole) + 0.001);
+}
+
+TEST(BundleAdjuster, SegmentedSolveDoesNotDependOnThreadCount) {
+  SyntheticBaWorldOptions world_options;
+  world_options.num_keyframes = 45;
+  world_options.frames_between_keyframes = 1;
+  SparseMap results[2];
+  for (int run = 0; run < 2; ++run) {
+    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+    BaOptions options = SegmentedOptions();
+    options.num_threads = run == 0 ? 1 : 3;
+    const BaSummary summary =
+        BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    EXPECT_EQ(summary.num_segments, 3);
+    results[run] = world.map;
+  }
+  for (size_t i = 0; i < results[0].frames.size(); ++i) {
+    const Rigid3d& a = results[0].frames[i].cam_from_world;
+    const Rigid3d& b = results[1].frames[i].cam_from_world;
+    EXPECT_EQ(std::memcmp(a.rotation.coeffs().data(), b.rotation.coeffs().data(), 4 * sizeof(double)), 0);
+    EXPECT_TRUE(SameBits(a.translation, b.translation));
   }
 }
 
@@ -650,6 +747,12 @@ TEST(BaOptions, JsonRoundTripAndStrictKeys) {
   EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"normal_weight", -1.0}}, "c", &target),
                InputError);
   EXPECT_EQ(ParseBaLoss(ToString(BaLoss::kHuber), "c"), BaLoss::kHuber);
+  EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"segment_overlap_keyframes", 500}}, "c", &target),
+               InputError);
+  EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"segment_fixed_keyframes", 0}}, "c", &target),
+               InputError);
+  EXPECT_THROW(BaOptionsFromJson(nlohmann::json{{"segment_min_keyframes", -1}}, "c", &target),
+               InputError);
 }
 
 }  // namespace
