@@ -23,6 +23,7 @@
 #include "core/timer.h"
 #include "features/orb_extractor.h"
 #include "features/stereo_matcher.h"
+#include "vo/frame_record_store.h"
 #include "vo/pose_optimizer.h"
 
 namespace pavemap {
@@ -233,7 +234,8 @@ struct StereoOdometry::Impl {
   SparseMap map;  // frames, landmark positions, n_w (observations built on demand)
   std::vector<Keyframe> keyframes;
   std::vector<Landmark> landmarks;
-  std::vector<std::vector<FrameObservation>> frame_observations;  // per map frame
+  // Per map frame, spilled to a temporary file (they are most of a long flight's memory).
+  FrameRecordStore<FrameObservation> frame_observations;
   std::vector<int> recent_landmarks;
 
   bool has_map = false;
@@ -463,11 +465,6 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   const int map_frame = AddMapFrame(input, cam_from_world);
   std::vector<int> feature_landmark(frame.left.size(), -1);
   last_frame_landmarks.clear();
-  std::vector<FrameObservation>& recorded = frame_observations[map_frame];
-  if (options.record_frame_observations) {
-    // Exact size: a growing vector would keep up to twice the capacity for the whole flight.
-    recorded.reserve(std::count(inliers.begin(), inliers.end(), true));
-  }
   for (size_t i = 0; i < matches.size(); ++i) {
     if (!inliers[i]) continue;
     feature_landmark[matches[i].feature] = matches[i].landmark;
@@ -475,9 +472,11 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
     last_frame_landmarks.push_back(matches[i].landmark);
     if (options.record_frame_observations) {
       const Eigen::Vector3d& measurement = observations[i].measurement;
-      recorded.push_back({matches[i].landmark, static_cast<float>(measurement.x()),
-                          static_cast<float>(measurement.y()), static_cast<float>(measurement.z()),
-                          static_cast<int8_t>(observations[i].octave), observations[i].has_right});
+      frame_observations.Append({matches[i].landmark, static_cast<float>(measurement.x()),
+                                 static_cast<float>(measurement.y()),
+                                 static_cast<float>(measurement.z()),
+                                 static_cast<int8_t>(observations[i].octave),
+                                 observations[i].has_right});
     }
   }
   UpdateMotion(cam_from_world, input.timestamp_s);
@@ -522,7 +521,7 @@ int StereoOdometry::Impl::AddMapFrame(const VoFrameInput& input, const Rigid3d& 
   map_frame.ground = input.ground;
   if (map_frame.ground.valid) map_frame.ground.normal_in_cam.normalize();
   map.frames.push_back(map_frame);
-  frame_observations.emplace_back();
+  frame_observations.AddFrame();
   return static_cast<int>(map.frames.size()) - 1;
 }
 
@@ -1090,8 +1089,8 @@ void StereoOdometry::Impl::ForEachObservation(
         visit(observation);
       }
     } else {
-      for (const FrameObservation& recorded : frame_observations[frame]) {
-        if (new_id[recorded.landmark] < 0) continue;
+      frame_observations.ForEach(frame, [&](const FrameObservation& recorded) {
+        if (new_id[recorded.landmark] < 0) return;
         StereoObservation observation;
         observation.frame_id = static_cast<int>(frame);
         observation.landmark_id = new_id[recorded.landmark];
@@ -1100,7 +1099,7 @@ void StereoOdometry::Impl::ForEachObservation(
         observation.measurement = recorded.Measurement();
         if (!recorded.has_right) observation.measurement.z() = -1.0;
         visit(observation);
-      }
+      });
     }
   }
 }
