@@ -78,8 +78,10 @@ struct BaOptions {
   // problem keyframes' mean world normal (when it would be free) so that every segment and
   // the frame re-estimation use one n_w; λ is estimated once over all keyframes. The default
   // is above every benchmark flight (at most 1009 keyframes), whose results are unchanged.
+  // 300 / 100 / 20: on the 5401-frame flight (1009 keyframes) the same ATE as one solve
+  // (3-D RMSE 0.230 vs 0.234 m) at 314 instead of 1071 MiB (results/memory.md).
   int segment_min_keyframes = 1500;
-  int segment_keyframes = 500;
+  int segment_keyframes = 300;
   int segment_overlap_keyframes = 100;
   int segment_fixed_keyframes = 20;
   // Levenberg–Marquardt iterations of each of the two solves.
