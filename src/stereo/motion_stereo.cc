@@ -9,6 +9,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <vector>
 
 #include "core/error.h"
 #include "core/json_fields.h"
@@ -368,20 +369,21 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
 
   // Back on the rectified grid of camera 1, then sampled at each keyframe pixel's rectified
   // position H (u, v, 1) with H = K_rect R1 K^-1. Validity is warped beside the disparity so
-  // that no interpolated value mixes in an invalid neighbour.
+  // that no interpolated value mixes in an invalid neighbour. Disparity, validity and
+  // confidence travel as the channels of one image: one transpose/flip and one warp, with
+  // per channel the arithmetic of a 1-channel warp.
   cv::Mat valid;
   cv::compare(stereo.disparity, 0.f, valid, cv::CMP_GT);
-  cv::Mat disparity = stereo.disparity + static_cast<float>(d_low);
-  disparity = unorient(disparity);
-  valid = unorient(valid);
   valid.convertTo(valid, CV_32F, 1.0 / 255.0);
-  cv::Mat confidence = unorient(stereo.confidence);
+  cv::Mat channels;
+  cv::merge(std::vector<cv::Mat>{stereo.disparity + static_cast<float>(d_low), valid,
+                                 stereo.confidence},
+            channels);
+  channels = unorient(channels);
   const cv::Mat homography = rect_camera * r1_camera_inverse;
-  cv::Mat disparity_cam, valid_cam, confidence_cam;
+  cv::Mat channels_cam;
   const int flags = cv::INTER_LINEAR | cv::WARP_INVERSE_MAP;
-  cv::warpPerspective(disparity, disparity_cam, homography, size, flags, cv::BORDER_CONSTANT, 0);
-  cv::warpPerspective(valid, valid_cam, homography, size, flags, cv::BORDER_CONSTANT, 0);
-  cv::warpPerspective(confidence, confidence_cam, homography, size, flags, cv::BORDER_CONSTANT, 0);
+  cv::warpPerspective(channels, channels_cam, homography, size, flags, cv::BORDER_CONSTANT, 0);
 
   MotionStereoDepth result;
   result.ok = true;
@@ -400,21 +402,20 @@ MotionStereoDepth ComputeMotionStereo(const cv::Mat& image, const cv::Mat& partn
   const double sigma_scale = options.disparity_sigma_px / focal_baseline;
   long num_valid = 0;
   for (int v = 0; v < size.height; ++v) {
-    const float* d_row = disparity_cam.ptr<float>(v);
-    const float* ok_row = valid_cam.ptr<float>(v);
-    const float* c_row = confidence_cam.ptr<float>(v);
+    const cv::Vec3f* in = channels_cam.ptr<cv::Vec3f>(v);  // disparity, valid, confidence
     float* z_row = result.depth_m.ptr<float>(v);
     float* s_row = result.depth_sigma_m.ptr<float>(v);
     float* conf_row = result.confidence.ptr<float>(v);
     for (int u = 0; u < size.width; ++u) {
-      if (!(ok_row[u] > 0.999f) || !(d_row[u] > 0.f)) continue;
+      const float d = in[u][0];
+      if (!(in[u][1] > 0.999f) || !(d > 0.f)) continue;
       const double ray_z = a * u + b * v + c;
       if (!(ray_z > 1e-3)) continue;
-      const double z = focal_baseline / d_row[u] / ray_z;
+      const double z = focal_baseline / d / ray_z;
       if (!(z >= min_depth_m * 0.5 && z <= max_depth_m * 2.0)) continue;
       z_row[u] = static_cast<float>(z);
       s_row[u] = static_cast<float>(sigma_scale * z * z);
-      conf_row[u] = std::clamp(c_row[u], 0.f, 1.f);
+      conf_row[u] = std::clamp(in[u][2], 0.f, 1.f);
       ++num_valid;
     }
   }

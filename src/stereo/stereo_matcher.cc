@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <utility>
+#include <vector>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
@@ -275,6 +276,10 @@ void RefineDisparitySubpixel(const cv::Mat& left_gray, const cv::Mat& right_gray
   cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
   cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
   cv::Scharr(right, gradient, CV_32F, 1, 0, 1.0 / 32.0);
+  // The right image and its gradient as one 2-channel image: one remap per iteration warps
+  // both with the same interpolation weights (per channel the same arithmetic as two remaps).
+  cv::Mat right_and_gradient;
+  cv::merge(std::vector<cv::Mat>{right, gradient}, right_and_gradient);
   const cv::Mat start = disparity->clone();
   const cv::Size window(2 * radius + 1, 2 * radius + 1);
   const auto box = [&](const cv::Mat& image) {
@@ -285,38 +290,50 @@ void RefineDisparitySubpixel(const cv::Mat& left_gray, const cv::Mat& right_gray
   // Texture below this (sum of squared gradients per window pixel) keeps the SGBM value.
   const float min_texture = 1.0f * window.area();
   cv::Mat map_x(rows, cols, CV_32F), map_y(rows, cols, CV_32F), mask(rows, cols, CV_32F);
+  for (int v = 0; v < rows; ++v) map_y.row(v).setTo(static_cast<float>(v));
+  // Per pixel: masked gradient g, masked residual r, g^2 and g r; their window sums come from
+  // one 4-channel box filter (each channel summed exactly as a 1-channel one).
+  cv::Mat terms(rows, cols, CV_32FC4);
   for (int iteration = 0; iteration < iterations; ++iteration) {
     for (int v = 0; v < rows; ++v) {
       const float* d = disparity->ptr<float>(v);
       float* mx = map_x.ptr<float>(v);
-      float* my = map_y.ptr<float>(v);
       float* m = mask.ptr<float>(v);
       for (int u = 0; u < cols; ++u) {
         const bool valid = d[u] > 0.0f && u - d[u] >= 0.0f && u - d[u] <= cols - 1;
         mx[u] = valid ? u - d[u] : -10.0f;
-        my[u] = static_cast<float>(v);
         m[u] = valid ? 1.0f : 0.0f;
       }
     }
-    cv::Mat warped, warped_gradient;
-    cv::remap(right, warped, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    cv::remap(gradient, warped_gradient, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    const cv::Mat residual = (warped - left).mul(mask);
-    const cv::Mat g = warped_gradient.mul(mask);
-    const cv::Mat s1 = box(mask), sg = box(g), sr = box(residual), sgg = box(g.mul(g)),
-                  sgr = box(g.mul(residual));
+    cv::Mat warped;
+    cv::remap(right_and_gradient, warped, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    for (int v = 0; v < rows; ++v) {
+      const cv::Vec2f* w = warped.ptr<cv::Vec2f>(v);
+      const float* l = left.ptr<float>(v);
+      const float* m = mask.ptr<float>(v);
+      cv::Vec4f* t = terms.ptr<cv::Vec4f>(v);
+      for (int u = 0; u < cols; ++u) {
+        const float residual = (w[u][0] - l[u]) * m[u];
+        const float g = w[u][1] * m[u];
+        t[u] = cv::Vec4f(g, residual, g * g, g * residual);
+      }
+    }
+    const cv::Mat s1 = box(mask), sums = box(terms);
     cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
       for (int v = range.start; v < range.end; ++v) {
         float* d = disparity->ptr<float>(v);
         const float* d0 = start.ptr<float>(v);
+        const float* count = s1.ptr<float>(v);
+        const cv::Vec4f* sum = sums.ptr<cv::Vec4f>(v);
         for (int u = 0; u < cols; ++u) {
-          const float n = s1.at<float>(v, u);
+          const float n = count[u];
           if (!(d[u] > 0.0f) || n < 0.5f * window.area()) continue;
           // Offset-compensated normal equation: r = I_r(u - d) - I_l, dr/dd = -g.
-          const float mean_g = sg.at<float>(v, u) / n;
-          const float hessian = sgg.at<float>(v, u) - mean_g * sg.at<float>(v, u);
+          const float sg = sum[u][0], sr = sum[u][1], sgg = sum[u][2], sgr = sum[u][3];
+          const float mean_g = sg / n;
+          const float hessian = sgg - mean_g * sg;
           if (hessian < min_texture) continue;
-          const float rhs = sgr.at<float>(v, u) - mean_g * sr.at<float>(v, u);
+          const float rhs = sgr - mean_g * sr;
           const float step = std::max(-0.5f, std::min(0.5f, rhs / hessian));
           const float refined = d[u] + step;
           if (std::abs(refined - d0[u]) <= 1.0f && refined > 0.0f) d[u] = refined;
@@ -333,30 +350,33 @@ double ValidRatio(const cv::Mat& disparity) {
 
 cv::Mat DisparityConfidence(const cv::Mat& disparity, int radius, double sigma_px) {
   CV_Assert(disparity.type() == CV_32FC1);
-  cv::Mat valid, value, square;
-  const cv::Mat mask = disparity > 0.0f;
-  mask.convertTo(valid, CV_64F, 1.0 / 255.0);
-  disparity.convertTo(value, CV_64F);
-  value = value.mul(valid);
-  square = value.mul(value);
-  const cv::Mat count = BoxSum(valid, radius);
-  const cv::Mat sum = BoxSum(value, radius);
-  const cv::Mat sum_square = BoxSum(square, radius);
+  // Per pixel (valid, d, d^2) with d = 0 where invalid, summed by one 3-channel box filter
+  // (each channel exactly as a 1-channel one).
+  cv::Mat moments(disparity.size(), CV_64FC3);
+  for (int v = 0; v < disparity.rows; ++v) {
+    const float* d = disparity.ptr<float>(v);
+    cv::Vec3d* out = moments.ptr<cv::Vec3d>(v);
+    for (int u = 0; u < disparity.cols; ++u) {
+      const double valid = d[u] > 0.0f ? 1.0 : 0.0;
+      const double value = static_cast<double>(d[u]) * valid;
+      out[u] = cv::Vec3d(valid, value, value * value);
+    }
+  }
+  const cv::Mat sums = BoxSum(moments, radius);
   const double window = (2.0 * radius + 1) * (2.0 * radius + 1);
   const double inverse_two_sigma2 = 1.0 / (2.0 * sigma_px * sigma_px);
   cv::Mat confidence(disparity.size(), CV_32F, cv::Scalar(0));
   cv::parallel_for_(cv::Range(0, disparity.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
       const float* d = disparity.ptr<float>(v);
-      const double* n = count.ptr<double>(v);
-      const double* s = sum.ptr<double>(v);
-      const double* s2 = sum_square.ptr<double>(v);
+      const cv::Vec3d* sum = sums.ptr<cv::Vec3d>(v);
       float* out = confidence.ptr<float>(v);
       for (int u = 0; u < disparity.cols; ++u) {
-        if (!(d[u] > 0.0f) || n[u] < 2.0) continue;
-        const double mean = s[u] / n[u];
-        const double variance = std::max(0.0, s2[u] / n[u] - mean * mean);
-        out[u] = static_cast<float>(n[u] / window * std::exp(-variance * inverse_two_sigma2));
+        const double n = sum[u][0];
+        if (!(d[u] > 0.0f) || n < 2.0) continue;
+        const double mean = sum[u][1] / n;
+        const double variance = std::max(0.0, sum[u][2] / n - mean * mean);
+        out[u] = static_cast<float>(n / window * std::exp(-variance * inverse_two_sigma2));
       }
     }
   });
