@@ -70,9 +70,8 @@ struct Frame {
 
 struct Keyframe {
   int map_frame = -1;  // index into SparseMap::frames
-  // No descriptors: matching uses the landmarks' (Landmark::descriptor); the keyframe's
-  // were never read, yet kept 38 KB per keyframe for the whole flight.
   std::vector<cv::KeyPoint> keypoints;
+  cv::Mat descriptors;
   std::vector<float> u_right;
   std::vector<int> landmark;    // per feature, -1 when none
   std::vector<int> covisible;   // other keyframes, most shared landmarks first
@@ -707,6 +706,7 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
   Keyframe& keyframe = keyframes.back();
   keyframe.map_frame = map_frame;
   keyframe.keypoints = frame.left.keypoints;
+  keyframe.descriptors = frame.left.descriptors.clone();
   keyframe.u_right = frame.u_right;
   keyframe.landmark = feature_landmark;
   map.frames[map_frame].is_keyframe = true;
@@ -862,8 +862,18 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
     int keyframe;
     int feature;
   };
+  // One loss object per kind, shared by all residual blocks (the problem does not own them),
+  // and no per-block safety checks (the blocks are distinct by construction): thousands of
+  // allocations and set insertions fewer per local BA, the same problem and solution.
+  ceres::HuberLoss stereo_loss(huber_stereo);
+  ceres::HuberLoss mono_loss(huber_mono);
+  ceres::ScaledLoss normal_loss(new ceres::HuberLoss(options.normal_huber), normal_weight,
+                                ceres::TAKE_OWNERSHIP);
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.disable_all_safety_checks = true;
   auto build_and_solve = [&](bool robust, int iterations, std::vector<Residual>* used) {
-    ceres::Problem problem;
+    ceres::Problem problem(problem_options);
     used->clear();
     for (int id : local_landmarks) {
       if (!map.landmarks[id].valid) continue;
@@ -881,13 +891,13 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
           problem.AddResidualBlock(
               StereoReprojectionCost::Create(
                   rig, Eigen::Vector3d(keypoint.pt.x, keypoint.pt.y, u_right), sqrt_weight),
-              robust ? new ceres::HuberLoss(huber_stereo) : nullptr, Rotation(pose),
+              robust ? &stereo_loss : nullptr, Rotation(pose),
               Translation(pose), point);
         } else {
           problem.AddResidualBlock(
               MonoReprojectionCost::Create(rig, Eigen::Vector2d(keypoint.pt.x, keypoint.pt.y),
                                            sqrt_weight),
-              robust ? new ceres::HuberLoss(huber_mono) : nullptr, Rotation(pose),
+              robust ? &mono_loss : nullptr, Rotation(pose),
               Translation(pose), point);
         }
         used->push_back({id, keyframe, observation.feature});
@@ -904,11 +914,8 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
         if (!problem.HasParameterBlock(Rotation(pose))) continue;
         const FrameGroundNormal& ground = map.frames[keyframes[keyframe].map_frame].ground;
         if (!ground.valid) continue;
-        problem.AddResidualBlock(
-            GroundNormalCost::Create(ground.normal_in_cam),
-            new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber), normal_weight,
-                                  ceres::TAKE_OWNERSHIP),
-            Rotation(pose), map.normal_in_world.data());
+        problem.AddResidualBlock(GroundNormalCost::Create(ground.normal_in_cam), &normal_loss,
+                                 Rotation(pose), map.normal_in_world.data());
         ++normal_terms;
       }
       if (!normal_free || normal_terms == 0) {
