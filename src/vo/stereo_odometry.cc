@@ -70,8 +70,9 @@ struct Frame {
 
 struct Keyframe {
   int map_frame = -1;  // index into SparseMap::frames
+  // No descriptors: matching uses the landmarks' (Landmark::descriptor); the keyframe's
+  // were never read, yet kept 38 KB per keyframe for the whole flight.
   std::vector<cv::KeyPoint> keypoints;
-  cv::Mat descriptors;
   std::vector<float> u_right;
   std::vector<int> landmark;    // per feature, -1 when none
   std::vector<int> covisible;   // other keyframes, most shared landmarks first
@@ -706,7 +707,6 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
   Keyframe& keyframe = keyframes.back();
   keyframe.map_frame = map_frame;
   keyframe.keypoints = frame.left.keypoints;
-  keyframe.descriptors = frame.left.descriptors.clone();
   keyframe.u_right = frame.u_right;
   keyframe.landmark = feature_landmark;
   map.frames[map_frame].is_keyframe = true;
