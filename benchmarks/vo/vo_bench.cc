@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
@@ -68,6 +69,52 @@ void BM_TrackFlight(benchmark::State& state) {
                                       benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_TrackFlight)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// The front end of one frame (ORB on both images + stereo matching), as RunVo's prefetch
+// threads compute it (0: on the calling thread alone) and as Track computes it when the input
+// has none (1: the two images side by side via cv::parallel_for_). Same result either way.
+void BM_FrontEnd(benchmark::State& state) {
+  const Flight& flight = RenderedFlight();
+  const VoFrontEnd front_end(flight.rig, VoOptions{});
+  const bool parallel = state.range(0) != 0;
+  int k = 0;
+  VoFrameFeatures features;
+  for (auto _ : state) {
+    features = front_end.Compute(flight.frames[k], parallel);
+    k = (k + 1) % kFrames;
+    benchmark::DoNotOptimize(features.u_right.data());
+  }
+  features = front_end.Compute(flight.frames[0], parallel);  // the counters: of frame 0
+  state.counters["features"] = features.left.size();
+  state.counters["stereo_points"] = features.stereo_points;
+}
+// Process CPU, so that /1 counts the OpenCV thread that extracts the second image.
+BENCHMARK(BM_FrontEnd)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
+
+// What is left on RunVo's tracking thread once the prefetch threads have computed the front
+// end: tracking + local mapping of the 60 frames (λ = the argument), features precomputed
+// outside the timed loop. ms_per_frame is that thread's cost per frame.
+void BM_TrackPrefetched(benchmark::State& state) {
+  const Flight& flight = RenderedFlight();
+  VoOptions options;
+  options.normal_weight = static_cast<double>(state.range(0));
+  const VoFrontEnd front_end(flight.rig, options);
+  std::vector<VoFrameInput> inputs = flight.frames;
+  for (VoFrameInput& input : inputs) {
+    input.features = std::make_shared<const VoFrameFeatures>(front_end.Compute(input, false));
+  }
+  int keyframes = 0;
+  for (auto _ : state) {
+    StereoOdometry vo(flight.rig, options);
+    for (const VoFrameInput& input : inputs) vo.Track(input);
+    keyframes = vo.report().num_keyframes;
+  }
+  state.counters["keyframes"] = keyframes;
+  state.counters["ms_per_frame"] =
+      benchmark::Counter(kFrames, benchmark::Counter::kIsIterationInvariantRate |
+                                      benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_TrackPrefetched)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // Decoding one left frame of the rendered flight, written as the renderer writes it (8-bit
 // gray PNG, OpenCV's default compression): 0 = cv::imread, 1 = ReadFlightImage (what the
