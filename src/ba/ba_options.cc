@@ -93,6 +93,7 @@ void BaOptions::Check() const {
   RequirePositive("frame_rounds", frame_rounds);
   RequirePositive("frame_iterations", frame_iterations);
   RequireNonNegative("min_frame_observations", min_frame_observations);
+  if (frame_threads < 0) Invalid("frame_threads", "an integer >= 0 (0 = num_threads)", frame_threads);
 }
 
 nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
@@ -123,6 +124,7 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["frame_rounds"] = options.frame_rounds;
   j["frame_iterations"] = options.frame_iterations;
   j["min_frame_observations"] = options.min_frame_observations;
+  j["frame_threads"] = options.frame_threads;
   return j;
 }
 
@@ -161,6 +163,7 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
   reader.Read("frame_rounds", &options->frame_rounds);
   reader.Read("frame_iterations", &options->frame_iterations);
   reader.Read("min_frame_observations", &options->min_frame_observations);
+  reader.Read("frame_threads", &options->frame_threads);
   reader.Finish();
   try {
     options->Check();

@@ -660,8 +660,9 @@ class FullBaRun {
     std::vector<char> refined(frames.size(), 0);
     outliers->assign(frames.size(), {});
     if (frames.empty()) return refined;
-    const int num_threads =
-        std::min<int>(EffectiveThreads(options_.num_threads), static_cast<int>(frames.size()));
+    const int requested =
+        options_.frame_threads > 0 ? options_.frame_threads : EffectiveThreads(options_.num_threads);
+    const int num_threads = std::min<int>(requested, static_cast<int>(frames.size()));
     auto work = [&](int thread) {
       for (size_t k = thread; k < frames.size(); k += num_threads) {
         refined[k] = RefineFrame(frames[k], observations[k], &(*outliers)[k]);
@@ -792,32 +793,43 @@ class FullBaRun {
         new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
         ceres::TAKE_OWNERSHIP);
     int inliers = 0;
+    // The cost functions are made once and shared by the rounds (each round's problem holds
+    // the inliers of the previous one): half the allocations of this, the BA's most
+    // allocation-heavy loop, which runs on several threads sharing one malloc arena.
+    std::vector<std::unique_ptr<ceres::CostFunction>> costs(observations.size());
+    std::unique_ptr<ceres::CostFunction> normal_cost;
     for (int round = 0; round < options_.frame_rounds; ++round) {
       ceres::Problem::Options problem_options;
       problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+      problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
       ceres::Problem problem(problem_options);
       AddPoseParameterBlocks(&problem, &frame.cam_from_world);
       int num_residuals = 0;
       for (size_t k = 0; k < observations.size(); ++k) {
         if (outlier[k]) continue;
-        const StereoObservation& observation = *observations[k];
-        const Eigen::Vector3d& point = map_->landmarks[observation.landmark_id].point_in_world;
-        const double sqrt_weight = SqrtWeight(observation);
-        ceres::CostFunction* cost =
-            observation.has_right
-                ? StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement, point,
-                                                         sqrt_weight)
-                : MonoReprojectionPoseOnlyCost::Create(rig, observation.measurement.head<2>(),
-                                                       point, sqrt_weight);
-        problem.AddResidualBlock(cost, reprojection_loss.get(), Rotation(&frame.cam_from_world),
+        if (costs[k] == nullptr) {
+          const StereoObservation& observation = *observations[k];
+          const Eigen::Vector3d& point = map_->landmarks[observation.landmark_id].point_in_world;
+          const double sqrt_weight = SqrtWeight(observation);
+          costs[k].reset(observation.has_right
+                             ? StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement,
+                                                                      point, sqrt_weight)
+                             : MonoReprojectionPoseOnlyCost::Create(
+                                   rig, observation.measurement.head<2>(), point, sqrt_weight));
+        }
+        problem.AddResidualBlock(costs[k].get(), reprojection_loss.get(),
+                                 Rotation(&frame.cam_from_world),
                                  Translation(&frame.cam_from_world));
         ++num_residuals;
       }
       if (num_residuals < options_.min_frame_observations) break;
       if (options_.normal_weight > 0.0 && frame.ground.valid) {
-        problem.AddResidualBlock(
-            GroundNormalFixedWorldCost::Create(frame.ground.normal_in_cam, map_->normal_in_world),
-            normal_loss.get(), Rotation(&frame.cam_from_world));
+        if (normal_cost == nullptr) {
+          normal_cost.reset(GroundNormalFixedWorldCost::Create(frame.ground.normal_in_cam,
+                                                               map_->normal_in_world));
+        }
+        problem.AddResidualBlock(normal_cost.get(), normal_loss.get(),
+                                 Rotation(&frame.cam_from_world));
       }
       ceres::Solver::Options solver_options;
       solver_options.linear_solver_type = ceres::DENSE_QR;
