@@ -3,7 +3,10 @@
 # its BA output) and prints CPU, wall, load and the fuse report's per-keyframe figures.
 #   benchmarks/mapping/time_fuse.sh WORK_DIR [pavemap fuse options, e.g. --set motion_stereo.enabled=false]
 # Env: PAVEMAP (binary; default build-mapping's), FUSE_FLIGHT, FUSE_OUT (reconstruct output
-# with ba/map_ba.bin and enu_from_world.json), REF (a map.ply to compare with byte for byte).
+# with ba/map_ba.bin and enu_from_world.json), REF (a map.ply to compare with byte for byte),
+# FUSE_RT=1: run under real-time priority (`chrt -f 1`, root only) so that wall times on a
+# loaded shared machine are those of an idle one (the kernel's RT throttling still leaves 5 %
+# of the CPU to the other processes; keep such runs short).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 work="$1"; shift
@@ -12,7 +15,9 @@ flight="${FUSE_FLIGHT:-/tmp/pavemap-speed-final/flight_60s}"
 out="${FUSE_OUT:-/tmp/pavemap-speed-final/out_benchmark}"
 rm -rf "$work"; mkdir -p "$work"
 before="$(cut -d' ' -f1-3 /proc/loadavg)"
-/usr/bin/time -f "%e %U %S %R" -o "$work/time" "$pavemap" fuse "$work" --flight "$flight" \
+prefix=()
+[ "${FUSE_RT:-0}" = 1 ] && prefix=(chrt -f 1)
+/usr/bin/time -f "%e %U %S %R" -o "$work/time" "${prefix[@]}" "$pavemap" fuse "$work" --flight "$flight" \
   --map "$out/ba/map_ba.bin" --enu-from-world "$out/enu_from_world.json" "$@" > "$work/log" 2>&1
 after="$(cut -d' ' -f1-3 /proc/loadavg)"
 read -r wall user sys faults < "$work/time"
