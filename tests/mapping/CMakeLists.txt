@@ -5,6 +5,8 @@ pavemap_add_test(NAME damage_test SRCS damage_test.cc LINK_LIBS pavemap_mapping 
 pavemap_add_test(NAME mapping_options_test SRCS mapping_options_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
 pavemap_add_test(NAME normal_map_test SRCS normal_map_test.cc LINK_LIBS pavemap_stereo GTest::gtest_main)
 pavemap_add_test(NAME disparity_refinement_test SRCS disparity_refinement_test.cc LINK_LIBS pavemap_mapping GTest::gtest_main)
+pavemap_add_test(NAME fuse_stage_test SRCS fuse_stage_test.cc ../pipelines/pipeline_test_util.cc
+  LINK_LIBS pavemap_pipelines GTest::gtest_main LABELS slow)
 pavemap_add_test(NAME real_pavement_map_test SRCS real_pavement_map_test.cc LINK_LIBS pavemap_mapping pavemap_stereo opencv_imgcodecs GTest::gtest_main)
 # The PLY test loads map.ply with PCL's own reader. find_package(PCL COMPONENTS io) drags in
 # VTK, whose Debian CMake config is broken without MPI, so pcl_io is linked by name (its
