@@ -200,6 +200,12 @@ class FullBaRun {
     const int fixed = options_.segment_fixed_keyframes;
     std::vector<char> anchor(map_->frames.size(), 0);
     solved_frame_.assign(map_->frames.size(), 0);
+    old_point_in_world_.reserve(map_->landmarks.size());
+    for (const MapLandmark& landmark : map_->landmarks) {
+      old_point_in_world_.push_back(landmark.point_in_world);
+    }
+    std::vector<int> position(map_->frames.size(), -1);  // of each problem frame in `frames`
+    for (int i = 0; i < num; ++i) position[frames[i]] = i;
     summary->num_segments = 0;
     for (int start = 0;; start += length - overlap) {
       const int end = std::min(num, start + length);
@@ -232,12 +238,43 @@ class FullBaRun {
       summary->ceres_threads = part.ceres_threads;
       ++summary->num_segments;
       if (end == num) break;
+      PropagateCorrection(frames, position, end);
     }
     summary->num_keyframes =
         static_cast<int>(std::count(solved_frame_.begin(), solved_frame_.end(), 1));
     summary->num_landmarks = 0;
     for (size_t i = 0; i < optimised_landmark_.size(); ++i) {
       if (optimised_landmark_[i] && map_->landmarks[i].valid) ++summary->num_landmarks;
+    }
+  }
+
+  // Before the next segment: the keyframes from frames[end] on, and the landmarks not yet
+  // optimised that they see, take the correction of the segment's last keyframe, so the next
+  // segment starts where this one left the trajectory (otherwise its first solve starts from
+  // a step between moved landmarks and unmoved keyframes, and its χ² test rejects good
+  // observations). Rigid, from the VO's poses: the later keyframes stay as consistent with
+  // each other and their landmarks as the VO left them.
+  void PropagateCorrection(const std::vector<int>& frames, const std::vector<int>& position,
+                           int end) {
+    const int last = frames[end - 1];
+    const Rigid3d world_new_from_world_old =
+        Correction(map_->frames[last].cam_from_world, old_cam_from_world_[last]);
+    const Rigid3d world_old_from_world_new = world_new_from_world_old.Inverse();
+    for (size_t i = end; i < frames.size(); ++i) {
+      map_->frames[frames[i]].cam_from_world =
+          old_cam_from_world_[frames[i]] * world_old_from_world_new;
+    }
+    std::vector<char> moved(map_->landmarks.size(), 0);
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      const int landmark_id = observation.landmark_id;
+      if (position[observation.frame_id] < end || optimised_landmark_[landmark_id] ||
+          moved[landmark_id]) {
+        continue;
+      }
+      map_->landmarks[landmark_id].point_in_world =
+          world_new_from_world_old * old_point_in_world_[landmark_id];
+      moved[landmark_id] = 1;
     }
   }
 
@@ -556,7 +593,12 @@ class FullBaRun {
       const Rigid3d world_new_from_world_old =
           Correction(map_->frames[observation.frame_id].cam_from_world,
                      old_cam_from_world_[observation.frame_id]);
-      landmark.point_in_world = world_new_from_world_old * landmark.point_in_world;
+      // Segmented, the point may have been moved ahead of a segment (PropagateCorrection):
+      // start from the VO's, as without segments.
+      const Eigen::Vector3d& old_point = old_point_in_world_.empty()
+                                             ? landmark.point_in_world
+                                             : old_point_in_world_[landmark_id];
+      landmark.point_in_world = world_new_from_world_old * old_point;
       moved[landmark_id] = 1;
     }
   }
@@ -902,6 +944,7 @@ class FullBaRun {
   std::vector<char> rejected_;  // per map observation
   std::vector<char> optimised_landmark_;
   std::vector<char> solved_frame_;  // segmented: frames that were in a segment's problem
+  std::vector<Eigen::Vector3d> old_point_in_world_;  // segmented: the landmarks before the BA
   // With source_: landmarks the streamed (non-problem-frame) observations saw / kept.
   std::vector<char> streamed_had_observation_;
   std::vector<char> streamed_observed_;

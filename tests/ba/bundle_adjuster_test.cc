@@ -613,6 +613,10 @@ TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
   // The overlaps' residuals are in two problems.
   EXPECT_GT(summary.num_stereo_residuals, whole_summary.num_stereo_residuals);
   EXPECT_EQ(summary.num_normal_residuals, 60 + 3 * 6);
+  // Each segment starts where the previous one left the trajectory (the later keyframes
+  // carried along): its first solve starts near the whole solve's cost (here 1.03 times,
+  // overlaps included; 1.09 with the later keyframes left at the VO's poses).
+  EXPECT_LT(summary.initial_cost, 1.05 * whole_summary.initial_cost);
 
   // An open chain with one gauge drifts with the noise (here ~9 cm over 35 m, the whole
   // solve too); the segments must follow the whole solve, not the truth.
