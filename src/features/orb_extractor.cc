@@ -145,14 +145,20 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
     const cv::Mat& image = features->pyramid[level];
     const int wanted = features_per_level_[level];
     if (wanted <= 0 || image.cols <= 2 * kBorder || image.rows <= 2 * kBorder) continue;
-    std::vector<cv::KeyPoint> corners;
+    // Per-thread buffers kept from call to call (several threads extract at once): the corner
+    // list and the cells' member lists are refilled, not reallocated, for every level and frame.
+    thread_local std::vector<cv::KeyPoint> corners;
+    thread_local std::vector<std::vector<int>> cell_pool;
     cv::FAST(image, corners, options_.fast_threshold, true);
 
     // Bucket the corners by grid cell, strongest first within each cell.
     const int cell = options_.cell_size_px;
     const int grid_cols = (image.cols - 2 * kBorder + cell - 1) / cell;
     const int grid_rows = (image.rows - 2 * kBorder + cell - 1) / cell;
-    std::vector<std::vector<int>> cells(grid_cols * grid_rows);
+    const size_t num_cells = static_cast<size_t>(grid_cols) * grid_rows;
+    if (cell_pool.size() < num_cells) cell_pool.resize(num_cells);
+    std::vector<int>* const cells = cell_pool.data();
+    for (size_t c = 0; c < num_cells; ++c) cells[c].clear();
     for (int i = 0; i < static_cast<int>(corners.size()); ++i) {
       const cv::Point2f& p = corners[i].pt;
       if (p.x < kBorder || p.y < kBorder || p.x >= image.cols - kBorder ||
@@ -164,7 +170,7 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
       cells[gy * grid_cols + gx].push_back(i);
     }
     // Only the first few ranks of a cell can ever be taken.
-    const size_t max_rank = static_cast<size_t>(wanted / std::max<size_t>(1, cells.size())) * 3 + 3;
+    const size_t max_rank = static_cast<size_t>(wanted / std::max<size_t>(1, num_cells)) * 3 + 3;
     // Cells without a corner at the main threshold try again at the minimum one (shadows,
     // smooth patches), so that coverage holds in weak texture too.
     if (options_.min_fast_threshold < options_.fast_threshold) {
@@ -193,7 +199,8 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
         }
       }
     }
-    for (std::vector<int>& members : cells) {
+    for (size_t c = 0; c < num_cells; ++c) {
+      std::vector<int>& members = cells[c];
       const size_t keep = std::min(max_rank, members.size());
       std::partial_sort(members.begin(), members.begin() + keep, members.end(), [&](int a, int b) {
         if (corners[a].response != corners[b].response) {
@@ -209,8 +216,8 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
     selected.reserve(wanted);
     for (size_t rank = 0; static_cast<int>(selected.size()) < wanted; ++rank) {
       std::vector<int> candidates;
-      for (const std::vector<int>& members : cells) {
-        if (rank < members.size()) candidates.push_back(members[rank]);
+      for (size_t c = 0; c < num_cells; ++c) {
+        if (rank < cells[c].size()) candidates.push_back(cells[c][rank]);
       }
       if (candidates.empty()) break;
       const int room = wanted - static_cast<int>(selected.size());
