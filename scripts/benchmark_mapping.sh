@@ -22,7 +22,8 @@
 # MAPPING_RESULTS: another
 # output file (e.g. results/mapping_high.md for a second set of flights). MAPPING_START_S: the
 # segment starts there instead of at 0 s (frames with START <= t < START + SECONDS), to check a
-# setting on stretches of road it was not chosen on.
+# setting on stretches of road it was not chosen on. MAPPING_VO_FROM: the work dir of an earlier
+# run of the same binary and segment; its VO + BA outputs are reused (only fuse options differ).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build-mapping}"
@@ -97,8 +98,13 @@ for flight in "${flights[@]}"; do
   [ "$gt_only" = 1 ] && continue
   # 2. VO + full BA poses
   rec="$work/$name/rec"
-  "$pavemap" vo "$view" -o "$rec" > /dev/null 2> "$work/$name/vo.log"
-  "$pavemap" ba "$rec" > /dev/null 2> "$work/$name/ba.log"
+  if [ -n "${MAPPING_VO_FROM:-}" ]; then
+    # The VO + BA of an earlier run (same binary and segment): only the fuse options differ.
+    rm -rf "$rec" && cp -r "$MAPPING_VO_FROM/$name/rec" "$rec"
+  else
+    "$pavemap" vo "$view" -o "$rec" > /dev/null 2> "$work/$name/vo.log"
+    "$pavemap" ba "$rec" > /dev/null 2> "$work/$name/ba.log"
+  fi
   $python tests/mapping/align_to_truth.py "$rec/keyframes.tum" "$view/groundtruth/poses.tum" \
     "$view/groundtruth/origin.json" "$rec/truth_from_world.json" > "$work/$name/align.json"
   for m in "${motion_settings[@]}"; do

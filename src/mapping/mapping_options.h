@@ -89,8 +89,11 @@ struct SurfaceFitOptions {
   // Heights (and the points with them) are averaged over this radius (metres, 0 = off),
   // weighted by each point's fused precision: stereo errors are correlated over a matching
   // block, so neighbouring cells of one view are not independent and per-cell fusion alone
-  // leaves cm-level noise. Trades horizontal resolution (~ the radius) for vertical.
-  double smoothing_radius_m = 0.08;
+  // leaves cm-level noise. Trades horizontal resolution (~ the radius) for vertical: 4 cm
+  // keeps a small pothole's floor (15-20 cm across) from being averaged with its rim; 8 cm
+  // underestimated such depths by up to 1.4 cm at 5.5 m (results/mapping_smoothing.md, 11
+  // flight stretches).
+  double smoothing_radius_m = 0.04;
 
   void Check() const;
 };
