@@ -254,9 +254,13 @@ StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
               disparity_prior.cols == left.pyramid[0].cols);
   }
 
-  // Right features indexed by every image row their tolerance band covers.
+  // Right features indexed by every image row their tolerance band covers. The row lists are
+  // kept per thread from call to call (refilled, not reallocated: the prefetch threads match
+  // at once, and their allocations contend for the process's one malloc arena).
   const int rows = left.pyramid[0].rows;
-  std::vector<std::vector<int>> right_by_row(rows);
+  thread_local std::vector<std::vector<int>> right_by_row;
+  if (static_cast<int>(right_by_row.size()) < rows) right_by_row.resize(rows);
+  for (int row = 0; row < rows; ++row) right_by_row[row].clear();
   for (int j = 0; j < right.size(); ++j) {
     const cv::KeyPoint& keypoint = right.keypoints[j];
     const double tolerance = options.row_tolerance_px * right.level_scale[keypoint.octave];

@@ -46,6 +46,14 @@ using Descriptor = std::array<unsigned char, 32>;
 
 constexpr double kGridCellPx = 20.0;
 
+// The search grid's cell lists, kept per thread from frame to frame (refilled, not
+// reallocated: ~1000 allocations per frame fewer, which contend for the one malloc arena with
+// the prefetch threads').
+std::vector<std::vector<int>>& GridCells() {
+  thread_local std::vector<std::vector<int>> cells;
+  return cells;
+}
+
 // The current frame's features, stereo matches and search grid.
 struct Frame {
   FeatureSet left;
@@ -53,12 +61,13 @@ struct Frame {
   int stereo_points = 0;
   int grid_cols = 0;
   int grid_rows = 0;
-  std::vector<std::vector<int>> grid;
+  std::vector<std::vector<int>>& grid = GridCells();
 
   void BuildGrid(int width, int height) {
     grid_cols = static_cast<int>(std::ceil(width / kGridCellPx));
     grid_rows = static_cast<int>(std::ceil(height / kGridCellPx));
-    grid.assign(grid_cols * grid_rows, {});
+    grid.resize(grid_cols * grid_rows);
+    for (std::vector<int>& cell : grid) cell.clear();
     for (int i = 0; i < left.size(); ++i) {
       const cv::Point2f& p = left.keypoints[i].pt;
       const int gx = std::min(grid_cols - 1, std::max(0, static_cast<int>(p.x / kGridCellPx)));
