@@ -206,6 +206,7 @@ class FullBaRun {
     }
     std::vector<int> position(map_->frames.size(), -1);  // of each problem frame in `frames`
     for (int i = 0; i < num; ++i) position[frames[i]] = i;
+    std::vector<char> held(map_->landmarks.size(), 0);
     summary->num_segments = 0;
     for (int start = 0;; start += length - overlap) {
       const int end = std::min(num, start + length);
@@ -223,8 +224,24 @@ class FullBaRun {
           anchor[frame_id] = 1;
         }
       }
+      // A landmark that an earlier segment optimised and that keyframes before this segment
+      // see is held there: this segment lacks those observations, and re-fitting it to its
+      // own keyframes alone would pull it away from them (a flight that passes the same road
+      // twice, whose VO re-associates landmarks across the passes, is not banded: without
+      // this, the 5400-frame back-and-forth replay's ATE doubled).
+      std::fill(held.begin(), held.end(), 0);
+      if (start > 0) {
+        for (size_t i = 0; i < map_->observations.size(); ++i) {
+          const StereoObservation& observation = map_->observations[i];
+          const int at = position[observation.frame_id];
+          if (rejected_[i] || at < 0 || at >= start) continue;
+          if (optimised_landmark_[observation.landmark_id]) held[observation.landmark_id] = 1;
+        }
+      }
+      held_landmark_ = &held;
       BaSummary part;
       SolveKeyframes(segment, &anchor, &part);
+      held_landmark_ = nullptr;
       AddSolve(part.first_solve, &summary->first_solve);
       AddSolve(part.second_solve, &summary->second_solve);
       summary->initial_cost += part.initial_cost;
@@ -463,6 +480,16 @@ class FullBaRun {
       }
       if (num_normal > 0 && !problem_config.normal_in_world_free()) {
         problem.SetParameterBlockConstant(map_->normal_in_world.data());
+      }
+    }
+    // Segmented: landmarks an earlier segment optimised that keyframes before this segment
+    // also see stay where that segment put them (see SolveSegments).
+    if (held_landmark_ != nullptr) {
+      for (size_t l = 0; l < held_landmark_->size(); ++l) {
+        if ((*held_landmark_)[l] && landmark_in_problem[l] &&
+            problem.HasParameterBlock(map_->landmarks[l].point_in_world.data())) {
+          problem.SetParameterBlockConstant(map_->landmarks[l].point_in_world.data());
+        }
       }
     }
 
@@ -945,6 +972,7 @@ class FullBaRun {
   std::vector<char> optimised_landmark_;
   std::vector<char> solved_frame_;  // segmented: frames that were in a segment's problem
   std::vector<Eigen::Vector3d> old_point_in_world_;  // segmented: the landmarks before the BA
+  const std::vector<char>* held_landmark_ = nullptr;  // segmented: held in this segment
   // With source_: landmarks the streamed (non-problem-frame) observations saw / kept.
   std::vector<char> streamed_had_observation_;
   std::vector<char> streamed_observed_;
