@@ -448,13 +448,14 @@ TEST(BundleAdjuster, DisconnectedSegmentsEachGetAGauge) {
 
 TEST(BundleAdjuster, ResultsDoNotDependOnThreadCount) {
   SyntheticBaWorldOptions world_options;
-  world_options.frames_between_keyframes = 1;
+  world_options.frames_between_keyframes = 2;  // non-keyframes: the re-estimation runs too
   world_options.num_keyframes = 10;
   SparseMap results[2];
   for (int run = 0; run < 2; ++run) {
     SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
     BaOptions options;
     options.num_threads = run == 0 ? 1 : 3;
+    options.frame_threads = 0;  // the frame re-estimation on num_threads threads too
     BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
     results[run] = world.map;
   }
@@ -523,6 +524,7 @@ TEST(BundleAdjuster, StreamedObservationsGiveBitIdenticalResults) {
     const int threads = run == 1 ? 3 : 1;
     BaOptions options;
     options.num_threads = threads;
+    options.frame_threads = 0;  // the frame re-estimation on num_threads threads too
     if (run == 2) {  // segmented: 12 keyframes in [0,5) [3,8) [6,11) [9,12)
       options.segment_min_keyframes = 10;
       options.segment_keyframes = 5;
@@ -660,6 +662,7 @@ TEST(BundleAdjuster, SegmentedSolveDoesNotDependOnThreadCount) {
     SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
     BaOptions options = SegmentedOptions();
     options.num_threads = run == 0 ? 1 : 3;
+    options.frame_threads = 0;  // the frame re-estimation on num_threads threads too
     const BaSummary summary =
         BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
     EXPECT_EQ(summary.num_segments, 3);
