@@ -48,22 +48,9 @@ python=/usr/bin/python3
 cd "$root"
 start_load="$(cut -d' ' -f1-3 /proc/loadavg)"
 
-# A flight limited to $seconds seconds from $start_s: symlinks to the images and ground truth,
-# truncated frames.csv and gps.csv (the bench flights are read-only).
-make_view() {
-  local flight="$1" view="$2"
-  rm -rf "$view"
-  mkdir -p "$view/groundtruth"
-  ln -s "$(realpath "$flight/left")" "$view/left"
-  ln -s "$(realpath "$flight/right")" "$view/right"
-  cp "$flight/calibration.json" "$view/"
-  for f in "$flight"/groundtruth/*; do ln -s "$(realpath "$f")" "$view/groundtruth/"; done
-  local keep='NR == 1 || ($1 + 0 >= s && $1 + 0 < s + t)'
-  awk -F, -v s="$start_s" -v t="$seconds" "$keep" "$flight/frames.csv" > "$view/frames.csv"
-  if [ -f "$flight/gps.csv" ]; then
-    awk -F, -v s="$start_s" -v t="$seconds" "$keep" "$flight/gps.csv" > "$view/gps.csv"
-  fi
-}
+# shellcheck source=lib/flight_view.sh
+. "$root/scripts/lib/flight_view.sh"
+make_view() { make_flight_view "$1" "$2" "$seconds" "$start_s"; }
 
 score() {
   local out="$1" view="$2"

@@ -18,6 +18,8 @@ pavemap="$build/pipelines/pavemap"
 python=/usr/bin/python3
 work="${MOTION_WORK_DIR:-$(mktemp -d /tmp/pavemap_motion_bench.XXXXXX)}"
 variants="${MOTION_VARIANTS:-motion_stereo.enabled=false;motion_stereo.enabled=true;motion_stereo.downsample=2;motion_stereo.conflict=rig;motion_stereo.conflict=motion;motion_stereo.target_baseline_ratio=0.1;motion_stereo.target_baseline_ratio=0.25}"
+# shellcheck source=lib/flight_view.sh
+. "$root/scripts/lib/flight_view.sh"
 cd "$root"
 start_load="$(cut -d' ' -f1-3 /proc/loadavg)"
 IFS=';' read -r -a variant_list <<< "$variants"
@@ -25,13 +27,7 @@ IFS=';' read -r -a variant_list <<< "$variants"
 for flight in "${flights[@]}"; do
   name="$(basename "$flight")"
   view="$work/$name/flight"
-  rm -rf "$view"
-  mkdir -p "$view/groundtruth"
-  ln -s "$(realpath "$flight/left")" "$view/left"
-  ln -s "$(realpath "$flight/right")" "$view/right"
-  cp "$flight/calibration.json" "$view/"
-  for f in "$flight"/groundtruth/*; do ln -s "$(realpath "$f")" "$view/groundtruth/"; done
-  awk -F, -v t="$seconds" 'NR == 1 || $1 + 0 < t' "$flight/frames.csv" > "$view/frames.csv"
+  make_flight_view "$flight" "$view" "$seconds"
   for i in "${!variant_list[@]}"; do
     out="$work/$name/v$i"
     sets=()
