@@ -39,13 +39,15 @@ int main(int argc, char** argv) {
   // the OS only beyond 256 MiB (peak RSS is unchanged: it is the same memory, kept).
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
-  // The trim threshold holds only for the main arena: a worker thread's arena lives in 64 MiB
-  // heaps that glibc unmaps as soon as they empty, so the map stage's stereo thread (keyframe
-  // and motion stereo) refaulted ~30 MiB of transient buffers every
-  // keyframe: 444k vs 46k page faults and 15.3 vs 10.4 s CPU on 50 keyframes. One arena for
-  // all threads (small blocks still come from each thread's cache); the vo stage's CPU and
-  // output are unchanged (results/speed_map.md).
-  mallopt(M_ARENA_MAX, 1);
+  // A worker thread's arena lives in 64 MiB heaps, and glibc unmaps a heap as soon as it
+  // empties unless more than the top pad would remain: without a pad the map stage's stereo
+  // threads refaulted ~30 MiB of transient buffers every keyframe (444k vs 46k page faults,
+  // 15.3 vs 10.4 s CPU on 50 keyframes, results/speed_map.md). A 64 MiB pad keeps each
+  // thread's heap. (The earlier fix, one arena for all threads, made the vo stage's three
+  // threads and the BA's frame re-estimation queue for its lock: the whole pipeline on the
+  // 60 s flight 64-66 s with it, 60 s with the pad, outputs identical; peak RSS +150 MiB,
+  // the pads, independent of flight length.)
+  mallopt(M_TOP_PAD, 64 << 20);
   google::InitGoogleLogging(argv[0]);
   FLAGS_logtostderr = true;
   FLAGS_colorlogtostderr = false;

@@ -110,13 +110,12 @@ struct BaOptions {
   // A non-keyframe is re-optimised only with this many inlier observations; otherwise it
   // keeps its pose relative to the neighbouring keyframes.
   int min_frame_observations = 15;
-  // Threads of that re-estimation (0 = num_threads; the result does not depend on it). 1:
-  // each frame's problem is some thousand small Ceres allocations, and with the single malloc
-  // arena of the pavemap binary (pipelines/main.cc) two threads queue for its lock: 3.2 s
-  // with 2 threads, 2.15 s with 1 on the 1569 frames of the 60 s benchmark flight
-  // (real-time priority, i.e. as on an idle machine; results/speed_map.md). With per-thread
-  // arenas (a program that does not set M_ARENA_MAX) 0 is faster: 1.2 s on 2 threads.
-  int frame_threads = 1;
+  // Threads of that re-estimation (0 = num_threads; the result does not depend on it). Each
+  // frame's problem is some thousand small Ceres allocations, so this needs per-thread malloc
+  // arenas (pipelines/main.cc keeps them): 1.2 s on 2 threads vs 2.15 s on 1 for the 1569
+  // frames of the 60 s benchmark flight; with one arena for all threads two were slower
+  // than one (3.2 s; results/speed_map.md).
+  int frame_threads = 0;
 
   // Throws std::invalid_argument naming the field.
   void Check() const;

@@ -864,7 +864,7 @@ class FullBaRun {
     int inliers = 0;
     // The cost functions are made once and shared by the rounds (each round's problem holds
     // the inliers of the previous one): half the allocations of this, the BA's most
-    // allocation-heavy loop, which runs on several threads sharing one malloc arena.
+    // allocation-heavy loop.
     std::vector<std::unique_ptr<ceres::CostFunction>> costs(observations.size());
     std::unique_ptr<ceres::CostFunction> normal_cost;
     for (int round = 0; round < options_.frame_rounds; ++round) {

@@ -255,8 +255,8 @@ StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
   }
 
   // Right features indexed by every image row their tolerance band covers. The row lists are
-  // kept per thread from call to call (refilled, not reallocated: the prefetch threads match
-  // at once, and their allocations contend for the process's one malloc arena).
+  // kept per thread from call to call (refilled, not reallocated: fewer allocations on the
+  // prefetch threads, which match at once; results/vo_speed.md).
   const int rows = left.pyramid[0].rows;
   thread_local std::vector<std::vector<int>> right_by_row;
   if (static_cast<int>(right_by_row.size()) < rows) right_by_row.resize(rows);

@@ -47,8 +47,8 @@ using Descriptor = std::array<unsigned char, 32>;
 constexpr double kGridCellPx = 20.0;
 
 // The search grid's cell lists, kept per thread from frame to frame (refilled, not
-// reallocated: ~1000 allocations per frame fewer, which contend for the one malloc arena with
-// the prefetch threads').
+// reallocated: ~1000 allocations per frame fewer, measured when all threads shared one malloc
+// arena; results/vo_speed.md).
 std::vector<std::vector<int>>& GridCells() {
   thread_local std::vector<std::vector<int>> cells;
   return cells;
