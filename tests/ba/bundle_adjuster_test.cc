@@ -653,6 +653,96 @@ TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
   EXPECT_LT(max_step_error(segmented), 1.2 * max_step_error(whole) + 0.001);
 }
 
+// A flight over the same road and back (the replays of the memory benchmark): keyframes
+// 0..29 fly out, 30..59 fly the same poses back and re-observe the same landmarks (fresh
+// pixel noise), the way the VO re-associates landmarks across passes. The way back starts
+// with a drift of up to 6 cm, which the landmarks of the way out must take out.
+SyntheticBaWorld MakeBackAndForthWorld() {
+  SyntheticBaWorldOptions options;
+  options.num_keyframes = 30;
+  options.seed = 11;
+  const SyntheticBaWorld one_way = MakeSyntheticBaWorld(options);
+  SyntheticBaWorld world = one_way;
+  std::mt19937 rng(23);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const int pass = static_cast<int>(one_way.truth.frames.size());
+  for (int j = 0; j < pass; ++j) {
+    const int source = pass - 1 - j;
+    MapFrame frame = one_way.truth.frames[source];
+    frame.frame_index = pass + j;
+    frame.timestamp_s = 0.1 * (pass + j);
+    world.truth.frames.push_back(frame);
+    Rigid3d world_from_cam = frame.cam_from_world.Inverse();
+    world_from_cam.rotation = world_from_cam.rotation * testing::SmallRotation(&rng, 0.3 * kDeg);
+    world_from_cam.translation += Eigen::Vector3d(0.0, 0.002, 0.001) * (j + 1) +
+                                  0.01 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    frame.cam_from_world = world_from_cam.Inverse();
+    world.map.frames.push_back(frame);
+    for (const StereoObservation& seen : one_way.truth.observations) {
+      if (seen.frame_id != source) continue;
+      StereoObservation observation = seen;
+      observation.frame_id = pass + j;
+      const Eigen::Vector3d exact = world.truth.rig.ProjectStereo(
+          one_way.truth.frames[source].cam_from_world *
+          one_way.truth.landmarks[seen.landmark_id].point_in_world);
+      const double sigma = options.pixel_noise * std::pow(1.2, observation.octave);
+      observation.measurement = exact + sigma * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+      world.truth.observations.push_back(observation);
+      world.map.observations.push_back(observation);
+    }
+  }
+  return world;
+}
+
+// RMS reprojection error (pixels, the three coordinates) of the observations of frames
+// [first, end) at the map's poses and landmarks.
+double ReprojectionRms(const SparseMap& map, int first, int end) {
+  double sum = 0.0;
+  int count = 0;
+  for (const StereoObservation& observation : map.observations) {
+    if (observation.frame_id < first || observation.frame_id >= end) continue;
+    const Eigen::Vector3d predicted = map.rig.ProjectStereo(
+        map.frames[observation.frame_id].cam_from_world *
+        map.landmarks[observation.landmark_id].point_in_world);
+    sum += (predicted - observation.measurement).squaredNorm();
+    count += 3;
+  }
+  return std::sqrt(sum / count);
+}
+
+// The segments of the back-and-forth flight ([0,20) [14,34) [28,48) [42,60)) see landmarks
+// that the way out optimised and that keyframes before them also see. Those stay where the
+// earlier segment put them: re-fitted to the way back alone, they would follow its drift
+// away from the way out's keyframes (what doubled the ATE of the 5400-frame replay).
+TEST(BundleAdjuster, SegmentedSolveHoldsLandmarksThatEarlierPassesSee) {
+  SyntheticBaWorld whole = MakeBackAndForthWorld();
+  const BaSummary whole_summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(whole.map), &whole.map);
+  SyntheticBaWorld segmented = MakeBackAndForthWorld();
+  const PoseErrors before = ErrorsOf(segmented.map, segmented, true);
+  const BaSummary summary = BundleAdjuster(SegmentedOptions())
+                                .Solve(BaProblemConfig::AllKeyframes(segmented.map), &segmented.map);
+  ASSERT_EQ(summary.num_segments, 4);
+  ASSERT_GT(before.max_center_m, 0.06);
+  EXPECT_TRUE(summary.IsSolutionUsable());
+  EXPECT_LE(summary.num_outliers_removed, 3);  // measured 1 (the one solve: 0)
+
+  // The way out's observations still fit the final map nearly as well as in the one solve
+  // (measured 1.12 times its RMS; 1.49 times with the way out's landmarks re-fitted to the
+  // way back). The way back fits less well than in the one solve (1.20 times; a segment
+  // cannot move the way out's landmarks), and lies on the way out as well as there.
+  const double whole_out_rms = ReprojectionRms(whole.map, 0, 30);
+  EXPECT_LT(ReprojectionRms(segmented.map, 0, 30), 1.25 * whole_out_rms)
+      << "one solve " << whole_out_rms;
+  const double whole_back_rms = ReprojectionRms(whole.map, 30, 60);
+  EXPECT_LT(ReprojectionRms(segmented.map, 30, 60), 1.3 * whole_back_rms)
+      << "one solve " << whole_back_rms;
+  const PoseErrors whole_errors = ErrorsOf(whole.map, whole, true);
+  const PoseErrors errors = ErrorsOf(segmented.map, segmented, true);
+  EXPECT_LT(errors.max_center_m, 1.2 * whole_errors.max_center_m + 0.002)
+      << "one solve " << whole_errors.max_center_m << " segmented " << errors.max_center_m      << "one solve " << whole_errors.max_center_m;
+}
+
 TEST(BundleAdjuster, SegmentedSolveDoesNotDependOnThreadCount) {
   SyntheticBaWorldOptions world_options;
   world_options.num_keyframes = 45;
