@@ -76,11 +76,15 @@ struct BaOptions {
   // does the two solves and χ² tests; a landmark is optimised in every segment that has a
   // free keyframe seeing it (its last such segment has the final word); n_w is held at the
   // problem keyframes' mean world normal (when it would be free) so that every segment and
-  // the frame re-estimation use one n_w; λ is estimated once over all keyframes. The default
-  // is above every benchmark flight (at most 1009 keyframes), whose results are unchanged.
-  // 300 / 100 / 20: on the 5401-frame flight (1009 keyframes) the same ATE as one solve
-  // (3-D RMSE 0.230 vs 0.234 m) at 314 instead of 1071 MiB (results/memory.md).
-  int segment_min_keyframes = 1500;
+  // the frame re-estimation use one n_w; λ is estimated once over all keyframes.
+  // 300 / 100 / 20: on the 5401-frame flight (1009 keyframes) about the ATE of one solve
+  // (3-D RMSE 0.227 vs 0.234 m; with λ = 0 0.273 vs 0.262 m) at 314 instead of 1071 MiB.
+  // The threshold is a memory bound: one solve costs ~1.05 MiB per keyframe (186 keyframes
+  // 206 MiB, 383: 366, 1009: 1071), so below 400 keyframes (= one segment and its overlap)
+  // it stays under ~430 MiB, below the map stage's peak, and segmenting would lower no
+  // pipeline peak while costing up to 7 % ATE on flights split in two (results/memory.md);
+  // from 400 on the BA never holds more than a 300-keyframe segment's problem (~310 MiB).
+  int segment_min_keyframes = 400;
   int segment_keyframes = 300;
   int segment_overlap_keyframes = 100;
   int segment_fixed_keyframes = 20;
