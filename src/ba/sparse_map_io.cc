@@ -168,12 +168,13 @@ struct Counts {
   uint64_t observations = 0;
 };
 
-// Header through landmarks: everything but the observations and the trailer.
-void WriteMapHead(const SparseMap& map, uint64_t num_observations, ByteSink* out) {
+// Header through frames, for num_landmarks landmarks to follow.
+void WriteMapPrefix(const SparseMap& map, uint64_t num_landmarks, uint64_t num_observations,
+                    ByteSink* out) {
   out->Raw(kMagic, sizeof(kMagic));
   out->U32(kVersion);
   out->U64(map.frames.size());
-  out->U64(map.landmarks.size());
+  out->U64(num_landmarks);
   out->U64(num_observations);
 
   const StereoRig& rig = map.rig;
@@ -197,10 +198,17 @@ void WriteMapHead(const SparseMap& map, uint64_t num_observations, ByteSink* out
     out->F64(frame.ground.distance_m);
     out->U8(frame.ground.valid ? 1 : 0);
   }
-  for (const MapLandmark& landmark : map.landmarks) {
-    out->F64s(landmark.point_in_world.data(), 3);
-    out->U8(landmark.valid ? 1 : 0);
-  }
+}
+
+void WriteLandmark(const MapLandmark& landmark, ByteSink* out) {
+  out->F64s(landmark.point_in_world.data(), 3);
+  out->U8(landmark.valid ? 1 : 0);
+}
+
+// Header through landmarks: everything but the observations and the trailer.
+void WriteMapHead(const SparseMap& map, uint64_t num_observations, ByteSink* out) {
+  WriteMapPrefix(map, map.landmarks.size(), num_observations, out);
+  for (const MapLandmark& landmark : map.landmarks) WriteLandmark(landmark, out);
 }
 
 void WriteObservation(const StereoObservation& observation, uint64_t index, const Counts& counts,
@@ -455,6 +463,16 @@ SparseMapWriter::SparseMapWriter(const std::string& path, const SparseMap& map,
     : impl_(std::make_unique<Impl>(
           path, Counts{map.frames.size(), map.landmarks.size(), num_observations})) {
   WriteMapHead(map, num_observations, &impl_->out);
+}
+
+SparseMapWriter::SparseMapWriter(const std::string& path, const SparseMap& map,
+                                 uint64_t num_landmarks,
+                                 const std::function<MapLandmark()>& next_landmark,
+                                 uint64_t num_observations)
+    : impl_(std::make_unique<Impl>(
+          path, Counts{map.frames.size(), num_landmarks, num_observations})) {
+  WriteMapPrefix(map, num_landmarks, num_observations, &impl_->out);
+  for (uint64_t i = 0; i < num_landmarks; ++i) WriteLandmark(next_landmark(), &impl_->out);
 }
 
 SparseMapWriter::~SparseMapWriter() = default;

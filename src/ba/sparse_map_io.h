@@ -29,6 +29,7 @@
 
 #include <cstdint>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -76,6 +77,10 @@ SparseMap DeserializeSparseMap(const std::string& bytes, const std::string& path
 class SparseMapWriter {
  public:
   SparseMapWriter(const std::string& path, const SparseMap& map, uint64_t num_observations);
+  // The same file, with the landmarks supplied in order by next_landmark(), called
+  // num_landmarks times here (map.landmarks is ignored): the caller need not hold them all.
+  SparseMapWriter(const std::string& path, const SparseMap& map, uint64_t num_landmarks,
+                  const std::function<MapLandmark()>& next_landmark, uint64_t num_observations);
   ~SparseMapWriter();
   SparseMapWriter(const SparseMapWriter&) = delete;
   SparseMapWriter& operator=(const SparseMapWriter&) = delete;

@@ -4,6 +4,7 @@ pavemap_add_library(NAME pavemap_vo
   SRCS
     pose_optimizer.cc
     run_vo.cc
+    spill_file.cc
     stereo_odometry.cc
     vo_options.cc
   PUBLIC_LINK_LIBS pavemap_features pavemap_ba pavemap_io pavemap_core opencv_core

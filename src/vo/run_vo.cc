@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <ostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 #include <pthread.h>
@@ -20,7 +21,6 @@
 #include "core/progress.h"
 #include "core/timer.h"
 #include "io/atomic_write.h"
-#include "io/json_file.h"
 #include "io/trajectory_io.h"
 
 namespace pavemap {
@@ -168,6 +168,7 @@ void VoRunOptions::Check() const {
   }
   input.Check();
   vo.Check();
+  spill.Check();
 }
 
 VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess) {
@@ -186,7 +187,7 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
               << options.vo.normal_weight;
   }
 
-  StereoOdometry odometry(reader.rig(), options.vo);
+  StereoOdometry odometry(reader.rig(), options.vo, options.spill);
   const VoFrontEnd front_end(reader.rig(), options.vo);
   ProgressReporter progress("vo", summary.num_frames);
   const cv::Mat black(reader.rig().height, reader.rig().width, CV_8UC1, cv::Scalar(0));
@@ -266,8 +267,11 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   }
   totals["dropped_frames"] = dropped;
   json["summary"] = totals;
-  json["report"] = VoReportToJson(report);
-  WriteJsonFile(options.output_dir + "/" + kVoReportFileName, json);
+  // The per-frame entries are streamed into the file (at 18 000 frames their JSON tree and
+  // text would be ~25 MB at once); the bytes are those of WriteJsonFile with them in place.
+  json["report"] = VoReportToJson(report, /*with_frames=*/false);
+  WriteFileAtomically(options.output_dir + "/" + kVoReportFileName,
+                      [&](std::ostream& out) { WriteJsonWithVoFrames(out, json, report, 2); });
   if (options.verbose) {
     LOG(INFO) << "vo: tracked " << summary.num_tracked << "/" << summary.num_frames << " frames, "
               << summary.num_keyframes << " keyframes, " << map_counts.landmarks

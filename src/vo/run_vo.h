@@ -42,6 +42,9 @@ struct VoRunOptions {
   // frames strictly in order and the preprocessor is a function of the frame alone, so the
   // outputs are byte-identical whatever this is.
   int prefetch_threads = 0;
+  // Where the VO keeps the keyframes and landmarks that tracking has left (the outputs do
+  // not depend on it; docs/vo.md "Memory").
+  VoSpillOptions spill;
 
   // Throws std::invalid_argument naming the field.
   void Check() const;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <functional>
@@ -13,8 +14,11 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/core/utility.hpp>
+#include <ostream>
 #include <stdexcept>
+#include <string>
 #include <time.h>
+#include <type_traits>
 
 #include "ba/cost_functions.h"
 #include "ba/normal_weight.h"
@@ -25,6 +29,7 @@
 #include "features/stereo_matcher.h"
 #include "vo/frame_record_store.h"
 #include "vo/pose_optimizer.h"
+#include "vo/spill_file.h"
 
 namespace pavemap {
 
@@ -77,14 +82,32 @@ struct Frame {
   }
 };
 
+// One keyframe feature as the local BA and map.bin read it: the keypoint's position and
+// pyramid level, its right-image u (-1: none) and its landmark (-1: none). 20 bytes, against a
+// cv::KeyPoint's 28 plus the separate arrays; the spill file holds these records as they are.
+struct KeyframeFeature {
+  float x = 0.0f;
+  float y = 0.0f;
+  float u_right = -1.0f;
+  int32_t landmark = -1;
+  int32_t octave = 0;
+};
+static_assert(sizeof(KeyframeFeature) == 20 && std::is_trivially_copyable<KeyframeFeature>::value,
+              "keyframe features are spilled as bytes");
+
 struct Keyframe {
   int map_frame = -1;  // index into SparseMap::frames
-  // No descriptors: matching uses the landmarks' (Landmark::descriptor); the keyframe's
-  // were never read, yet kept 38 KB per keyframe for the whole flight.
-  std::vector<cv::KeyPoint> keypoints;
-  std::vector<float> u_right;
-  std::vector<int> landmark;    // per feature, -1 when none
-  std::vector<int> covisible;   // other keyframes, most shared landmarks first
+  int num_features = 0;
+  // Other keyframes, most shared landmarks first, as of this keyframe's creation. Only the
+  // newest keyframe's list is ever read (the local map and the local-BA window start from
+  // it), so a spilled keyframe drops it.
+  std::vector<int> covisible;
+  // No descriptors: matching uses the landmarks' (Landmark::descriptor). Empty while the
+  // keyframe is spilled (then its features are in the spill file at spill_offset).
+  std::vector<KeyframeFeature> features;
+  bool resident = true;
+  int64_t spill_offset = -1;  // where its features were last written (-1: never)
+  int last_used = 0;          // the number of keyframes when tracking or mapping last read it
 };
 
 struct KeyframeObservation {
@@ -93,6 +116,8 @@ struct KeyframeObservation {
 };
 
 struct Landmark {
+  Eigen::Vector3d point_in_world = Eigen::Vector3d::Zero();
+  bool valid = true;  // false once culled or rejected (then it is released, not spilled)
   Descriptor descriptor{};
   int octave = 0;
   std::vector<KeyframeObservation> observations;
@@ -100,7 +125,70 @@ struct Landmark {
   int visible = 0;
   int found = 0;
   long local_map_stamp = -1;
+  // Memory bookkeeping (not spilled): the resident keyframes whose features name this
+  // landmark, whether it is listed in Impl::release_candidates, and the last eviction pass
+  // that found it in the last frame's matches or among the recent landmarks.
+  int resident_refs = 0;
+  bool release_candidate = false;
+  long pin_stamp = -1;
 };
+
+// A spilled landmark's record: this header, then num_observations × {int32 keyframe,
+// int32 feature}. Spilled landmarks are valid (invalid ones are released, not kept).
+struct SpilledLandmarkHeader {
+  double point_in_world[3];
+  unsigned char descriptor[32];
+  int32_t octave;
+  int32_t created_keyframe;
+  int32_t visible;
+  int32_t found;
+  int64_t local_map_stamp;
+  int32_t num_observations;
+  int32_t reserved;
+};
+static_assert(sizeof(SpilledLandmarkHeader) == 88 &&
+                  std::is_trivially_copyable<SpilledLandmarkHeader>::value,
+              "spilled landmarks are written as bytes");
+static_assert(sizeof(KeyframeObservation) == 8 &&
+                  std::is_trivially_copyable<KeyframeObservation>::value,
+              "spilled observations are written as bytes");
+
+// Landmarks in memory, in slots whose addresses never change (the local BA holds pointers
+// to their positions while it pages keyframes in). Released slots are reused.
+class LandmarkPool {
+ public:
+  int Allocate() {
+    if (!free_.empty()) {
+      const int slot = free_.back();
+      free_.pop_back();
+      return slot;
+    }
+    if (size_ % kChunk == 0) chunks_.push_back(std::make_unique<Landmark[]>(kChunk));
+    return size_++;
+  }
+  // Frees the slot's observation list and makes the slot reusable.
+  void Release(int slot) {
+    (*this)[slot] = Landmark();
+    free_.push_back(slot);
+  }
+  Landmark& operator[](int slot) { return chunks_[slot >> kShift][slot & (kChunk - 1)]; }
+  const Landmark& operator[](int slot) const { return chunks_[slot >> kShift][slot & (kChunk - 1)]; }
+  int in_use() const { return size_ - static_cast<int>(free_.size()); }
+  int slots() const { return size_; }
+
+ private:
+  static constexpr int kShift = 10;
+  static constexpr int kChunk = 1 << kShift;
+  std::vector<std::unique_ptr<Landmark[]>> chunks_;
+  std::vector<int> free_;
+  int size_ = 0;
+};
+
+// Where a landmark is (Impl::landmark_where): >= 0 a pool slot, kLandmarkReleased (culled,
+// nothing kept), <= -2 spilled at file offset -2 - value.
+constexpr int64_t kLandmarkReleased = -1;
+int64_t SpilledAt(uint64_t offset) { return -2 - static_cast<int64_t>(offset); }
+uint64_t SpillOffset(int64_t where) { return static_cast<uint64_t>(-2 - where); }
 
 // One tracked (non-keyframe) observation kept for the full BA's frame refinement. Every
 // tracked frame adds several hundred, for the whole flight, so it is stored compactly: the
@@ -190,8 +278,14 @@ double Percentile(std::vector<double> values, double fraction) {
 }  // namespace
 
 struct StereoOdometry::Impl {
-  Impl(const StereoRig& rig_in, const VoOptions& options_in, VoReport* report_in)
-      : rig(rig_in), options(options_in), report(report_in), front_end(rig_in, options_in) {
+  Impl(const StereoRig& rig_in, const VoOptions& options_in, const VoSpillOptions& spill_in,
+       VoReport* report_in)
+      : rig(rig_in),
+        options(options_in),
+        spill_options(spill_in),
+        report(report_in),
+        front_end(rig_in, options_in),
+        spill(spill_in.buffer_bytes) {
     map.rig = rig;
     pose_options.rounds = options.pose_rounds;
     pose_options.iterations_per_round = options.pose_iterations;
@@ -228,8 +322,36 @@ struct StereoOdometry::Impl {
   void CloseGap(bool reinitialized);
   void UpdateMotion(const Rigid3d& cam_from_world, double timestamp_s);
 
+  // Memory (docs/vo.md "Memory"). Every landmark a resident keyframe names is resident, so
+  // tracking and local mapping reach landmarks only through TouchKeyframe and Lm.
+  // The landmark (read back from the spill file if it was spilled).
+  Landmark& Lm(int id);
+  // A landmark known to be resident (the local map's); throws std::logic_error otherwise.
+  const Landmark& ResidentLm(int id) const;
+  bool LandmarkValid(int id) const;
+  int NewLandmark();
+  // Keyframe k with its features in memory (read back if spilled), stamped as used now.
+  Keyframe& TouchKeyframe(int k);
+  // A resident keyframe stopped naming landmark id (or released it): once no resident
+  // keyframe names it, the next eviction pass spills or releases it.
+  void DropLandmarkRef(int id);
+  void MarkReleaseCandidate(int id);
+  void SpillKeyframe(int k);
+  void SpillLandmark(int id);
+  // After each keyframe: spills the keyframes not used for spill_options.resident_keyframes
+  // keyframes (never the newest), then the landmarks no resident keyframe names that are not
+  // among the last frame's matches or the recent landmarks; releases culled landmarks.
+  void EvictUntouched();
+  void UpdateSpillStats();
+  // Export readers (no paging): a keyframe's features, a valid landmark's position.
+  const std::vector<KeyframeFeature>& KeyframeFeatures(int k,
+                                                       std::vector<KeyframeFeature>* scratch) const;
+  Eigen::Vector3d LandmarkPoint(int id) const;
+
   void RebuildMapCache() const;
-  // map() without its observations, and new_id[landmark] = its id there (-1: not exported).
+  // new_id[landmark] = its id in map.bin (-1: culled, not exported); returns how many are.
+  size_t ExportIds(std::vector<int>* new_id) const;
+  // map() without its observations, and ExportIds' new_id.
   SparseMap MapHead(std::vector<int>* new_id) const;
   // map()'s observations in order (frame by frame), without building them all at once.
   void ForEachObservation(const std::vector<int>& new_id,
@@ -237,13 +359,20 @@ struct StereoOdometry::Impl {
 
   const StereoRig rig;
   const VoOptions options;
+  const VoSpillOptions spill_options;
   VoReport* report;
   VoFrontEnd front_end;
   PoseOptimizerOptions pose_options;
 
-  SparseMap map;  // frames, landmark positions, n_w (observations built on demand)
+  SparseMap map;  // frames and n_w (landmarks and observations built on demand)
   std::vector<Keyframe> keyframes;
-  std::vector<Landmark> landmarks;
+  LandmarkPool landmark_pool;
+  std::vector<int64_t> landmark_where;  // per landmark id: its slot, released or spilled
+  std::vector<int> resident_keyframe_ids;
+  std::vector<int> release_candidates;  // landmark ids; see EvictUntouched
+  long eviction_pass = 0;
+  // Spilled keyframe features and landmarks.
+  SpillFile spill;
   // Per map frame, spilled to a temporary file (they are most of a long flight's memory).
   FrameRecordStore<FrameObservation> frame_observations;
   std::vector<int> recent_landmarks;
@@ -275,11 +404,20 @@ struct StereoOdometry::Impl {
   mutable SparseMap map_cache;
 };
 
-StereoOdometry::StereoOdometry(const StereoRig& rig, const VoOptions& options)
+void VoSpillOptions::Check() const {
+  if (resident_keyframes < 0) {
+    throw std::invalid_argument("field 'resident_keyframes': expected >= 0 (0: keep all)");
+  }
+  if (buffer_bytes == 0) throw std::invalid_argument("field 'buffer_bytes': expected > 0");
+}
+
+StereoOdometry::StereoOdometry(const StereoRig& rig, const VoOptions& options,
+                               const VoSpillOptions& spill)
     : options_(options) {
   rig.Check();
   options.Check();
-  impl_ = std::make_unique<Impl>(rig, options, &report_);
+  spill.Check();
+  impl_ = std::make_unique<Impl>(rig, options, spill, &report_);
 }
 
 StereoOdometry::~StereoOdometry() = default;
@@ -292,16 +430,27 @@ const SparseMap& StereoOdometry::map() const {
 }
 
 StereoOdometry::MapCounts StereoOdometry::WriteMap(const std::string& path) const {
+  const Impl& impl = *impl_;
   std::vector<int> new_id;
-  const SparseMap head = impl_->MapHead(&new_id);
   MapCounts counts;
-  counts.frames = head.frames.size();
-  counts.landmarks = head.landmarks.size();
+  counts.frames = impl.map.frames.size();
+  counts.landmarks = impl.ExportIds(&new_id);
   // Two passes over the records (count, then write): the file's header comes first.
-  impl_->ForEachObservation(new_id, [&counts](const StereoObservation&) { ++counts.observations; });
-  SparseMapWriter writer(path, head, counts.observations);
-  impl_->ForEachObservation(new_id,
-                            [&writer](const StereoObservation& observation) { writer.Add(observation); });
+  impl.ForEachObservation(new_id, [&counts](const StereoObservation&) { ++counts.observations; });
+  // The frames, rig and n_w straight from the tracker (impl.map holds no landmarks), the
+  // landmarks one at a time from memory or the spill file.
+  size_t next_id = 0;
+  SparseMapWriter writer(
+      path, impl.map, counts.landmarks,
+      [&]() {
+        while (new_id[next_id] < 0) ++next_id;
+        MapLandmark landmark;
+        landmark.point_in_world = impl.LandmarkPoint(static_cast<int>(next_id++));
+        return landmark;
+      },
+      counts.observations);
+  impl.ForEachObservation(new_id,
+                          [&writer](const StereoObservation& observation) { writer.Add(observation); });
   writer.Commit();
   return counts;
 }
@@ -450,7 +599,7 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   for (size_t i = 0; i < matches.size(); ++i) {
     const cv::KeyPoint& keypoint = frame.left.keypoints[matches[i].feature];
     const float u_right = frame.u_right[matches[i].feature];
-    observations[i].point_in_world = map.landmarks[matches[i].landmark].point_in_world;
+    observations[i].point_in_world = Lm(matches[i].landmark).point_in_world;
     observations[i].measurement = Eigen::Vector3d(keypoint.pt.x, keypoint.pt.y, u_right);
     observations[i].has_right = u_right >= 0.0f;
     observations[i].octave = keypoint.octave;
@@ -478,7 +627,7 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
   for (size_t i = 0; i < matches.size(); ++i) {
     if (!inliers[i]) continue;
     feature_landmark[matches[i].feature] = matches[i].landmark;
-    ++landmarks[matches[i].landmark].found;
+    ++Lm(matches[i].landmark).found;
     last_frame_landmarks.push_back(matches[i].landmark);
     if (options.record_frame_observations) {
       const Eigen::Vector3d& measurement = observations[i].measurement;
@@ -502,6 +651,7 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
     CreateKeyframe(frame, map_frame, feature_landmark);
     LocalBundleAdjustment(static_cast<int>(keyframes.size()) - 1);
     CullLandmarks();
+    EvictUntouched();
     // The local BA moved the keyframe: continue from its refined pose.
     last_cam_from_world = map.frames[map_frame].cam_from_world;
     stats.keyframe = true;
@@ -541,8 +691,8 @@ void StereoOdometry::Impl::InitializeMap(const Frame& frame, const VoFrameInput&
   CreateKeyframe(frame, map_frame, std::vector<int>(frame.left.size(), -1));
   has_map = true;
   last_frame_landmarks.clear();
-  for (int id : keyframes.back().landmark) {
-    if (id >= 0) last_frame_landmarks.push_back(id);
+  for (const KeyframeFeature& feature : keyframes.back().features) {
+    if (feature.landmark >= 0) last_frame_landmarks.push_back(feature.landmark);
   }
   last_cam_from_world = cam_from_world;
   last_timestamp_s = input.timestamp_s;
@@ -560,15 +710,15 @@ std::vector<int> StereoOdometry::Impl::LocalMapLandmarks() {
   }
   std::vector<int> result;
   auto add = [&](int id) {
-    if (id < 0 || !map.landmarks[id].valid) return;
-    Landmark& landmark = landmarks[id];
+    if (id < 0 || !LandmarkValid(id)) return;
+    Landmark& landmark = Lm(id);
     if (landmark.local_map_stamp == frame_counter) return;
     landmark.local_map_stamp = frame_counter;
     result.push_back(id);
   };
   for (int id : last_frame_landmarks) add(id);
   for (int keyframe : local_keyframes) {
-    for (int id : keyframes[keyframe].landmark) add(id);
+    for (const KeyframeFeature& feature : TouchKeyframe(keyframe).features) add(feature.landmark);
   }
   return result;
 }
@@ -580,8 +730,8 @@ std::vector<Match> StereoOdometry::Impl::MatchByProjection(const Frame& frame,
   std::vector<Match> best_for_feature(frame.left.size());
   const double scale_factor = options.features.scale_factor;
   for (int id : candidates) {
-    Landmark& landmark = landmarks[id];
-    const Eigen::Vector3d point_in_cam = cam_from_world * map.landmarks[id].point_in_world;
+    Landmark& landmark = Lm(id);
+    const Eigen::Vector3d point_in_cam = cam_from_world * landmark.point_in_world;
     if (point_in_cam.z() < 0.05) continue;
     const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
     if (projected.x() < 0 || projected.y() < 0 || projected.x() >= rig.width ||
@@ -644,7 +794,7 @@ bool StereoOdometry::Impl::EstimateByPnp(const Frame& frame, const std::vector<i
   std::vector<int> best_for_feature(frame.left.size(), -1);
   std::vector<int> best_distance(frame.left.size(), 257);
   for (int id : candidates) {
-    const Landmark& landmark = landmarks[id];
+    const Landmark& landmark = ResidentLm(id);
     int best = 257;
     int second = 257;
     int best_feature = -1;
@@ -668,7 +818,7 @@ bool StereoOdometry::Impl::EstimateByPnp(const Frame& frame, const std::vector<i
   for (int feature = 0; feature < frame.left.size(); ++feature) {
     const int id = best_for_feature[feature];
     if (id < 0) continue;
-    const Eigen::Vector3d& point = map.landmarks[id].point_in_world;
+    const Eigen::Vector3d& point = ResidentLm(id).point_in_world;
     object_points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
                                static_cast<float>(point.z()));
     image_points.push_back(frame.left.keypoints[feature].pt);
@@ -715,16 +865,25 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
   keyframes.emplace_back();
   Keyframe& keyframe = keyframes.back();
   keyframe.map_frame = map_frame;
-  keyframe.keypoints = frame.left.keypoints;
-  keyframe.u_right = frame.u_right;
-  keyframe.landmark = feature_landmark;
+  keyframe.num_features = frame.left.size();
+  keyframe.features.resize(frame.left.size());
+  for (int feature = 0; feature < frame.left.size(); ++feature) {
+    KeyframeFeature& record = keyframe.features[feature];
+    record.x = frame.left.keypoints[feature].pt.x;
+    record.y = frame.left.keypoints[feature].pt.y;
+    record.octave = frame.left.keypoints[feature].octave;
+    record.u_right = frame.u_right[feature];
+    record.landmark = feature_landmark[feature];
+  }
+  keyframe.last_used = static_cast<int>(keyframes.size());
+  resident_keyframe_ids.push_back(keyframe_id);
   map.frames[map_frame].is_keyframe = true;
   const Rigid3d world_from_cam = map.frames[map_frame].cam_from_world.Inverse();
   const double focal_baseline = rig.fx * rig.baseline_m;
   int tracked = 0;
   for (int feature = 0; feature < frame.left.size(); ++feature) {
     const cv::KeyPoint& keypoint = frame.left.keypoints[feature];
-    int id = keyframe.landmark[feature];
+    int id = keyframe.features[feature].landmark;
     if (id >= 0) {
       ++tracked;
     } else {
@@ -734,19 +893,18 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
       if (disparity <= 0.0 || focal_baseline / disparity > options.max_new_landmark_depth_m) {
         continue;
       }
-      id = static_cast<int>(landmarks.size());
-      MapLandmark map_landmark;
-      map_landmark.point_in_world =
+      id = NewLandmark();
+      Landmark& created = Lm(id);
+      created.point_in_world =
           world_from_cam * rig.Backproject(keypoint.pt.x, keypoint.pt.y, disparity);
-      map.landmarks.push_back(map_landmark);
-      landmarks.emplace_back();
-      landmarks.back().created_keyframe = keyframe_id;
-      landmarks.back().visible = 1;
-      landmarks.back().found = 1;
+      created.created_keyframe = keyframe_id;
+      created.visible = 1;
+      created.found = 1;
       recent_landmarks.push_back(id);
-      keyframe.landmark[feature] = id;
+      keyframe.features[feature].landmark = id;
     }
-    Landmark& landmark = landmarks[id];
+    Landmark& landmark = Lm(id);
+    ++landmark.resident_refs;
     // The newest view's descriptor: appearance drifts slowly along a flight.
     std::memcpy(landmark.descriptor.data(), frame.left.descriptors.ptr<unsigned char>(feature), 32);
     landmark.octave = keypoint.octave;
@@ -772,9 +930,9 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
 
 void StereoOdometry::Impl::UpdateCovisibility(int keyframe_id) {
   std::map<int, int> shared;
-  for (int id : keyframes[keyframe_id].landmark) {
-    if (id < 0) continue;
-    for (const KeyframeObservation& observation : landmarks[id].observations) {
+  for (const KeyframeFeature& feature : keyframes[keyframe_id].features) {
+    if (feature.landmark < 0) continue;
+    for (const KeyframeObservation& observation : Lm(feature.landmark).observations) {
       if (observation.keyframe != keyframe_id) ++shared[observation.keyframe];
     }
   }
@@ -789,12 +947,25 @@ void StereoOdometry::Impl::UpdateCovisibility(int keyframe_id) {
 }
 
 void StereoOdometry::Impl::InvalidateLandmark(int id) {
-  if (!map.landmarks[id].valid) return;
-  map.landmarks[id].valid = false;
-  for (const KeyframeObservation& observation : landmarks[id].observations) {
-    keyframes[observation.keyframe].landmark[observation.feature] = -1;
+  if (!LandmarkValid(id)) return;
+  Landmark& landmark = Lm(id);
+  landmark.valid = false;
+  for (const KeyframeObservation& observation : landmark.observations) {
+    Keyframe& keyframe = keyframes[observation.keyframe];
+    if (keyframe.resident) {
+      keyframe.features[observation.feature].landmark = -1;
+      DropLandmarkRef(id);
+    } else {
+      // Patched in the spill file: paging the keyframe in would bring all its landmarks.
+      const int32_t none = -1;
+      spill.WriteAt(static_cast<uint64_t>(keyframe.spill_offset) +
+                        observation.feature * sizeof(KeyframeFeature) +
+                        offsetof(KeyframeFeature, landmark),
+                    &none, sizeof(none));
+    }
   }
-  landmarks[id].observations.clear();
+  landmark.observations.clear();
+  MarkReleaseCandidate(id);  // released at the next eviction pass, not while it is in use
   ++report->num_culled_landmarks;
 }
 
@@ -831,14 +1002,15 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
   for (int keyframe : window) in_window[keyframe] = 1;
 
   std::vector<int> local_landmarks;
-  std::vector<char> taken(landmarks.size(), 0);
+  std::vector<char> taken(landmark_where.size(), 0);
   std::map<int, int> outside_count;  // keyframes outside the window seeing local landmarks
   for (int keyframe : window) {
-    for (int id : keyframes[keyframe].landmark) {
-      if (id < 0 || taken[id] || !map.landmarks[id].valid) continue;
+    for (const KeyframeFeature& feature : TouchKeyframe(keyframe).features) {
+      const int id = feature.landmark;
+      if (id < 0 || taken[id] || !LandmarkValid(id)) continue;
       taken[id] = 1;
       local_landmarks.push_back(id);
-      for (const KeyframeObservation& observation : landmarks[id].observations) {
+      for (const KeyframeObservation& observation : Lm(id).observations) {
         if (!in_window[observation.keyframe]) ++outside_count[observation.keyframe];
       }
     }
@@ -860,6 +1032,8 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
     is_fixed[oldest] = 1;
     in_window[oldest] = 0;
   }
+  // Their features are read below (the window's are in memory already).
+  for (int keyframe : fixed) TouchKeyframe(keyframe);
 
   const bool normal_free = options.normal_weight > 0.0 && normal_initialized && !normal_fixed;
   const double huber_stereo = std::sqrt(options.chi2_stereo);
@@ -885,26 +1059,27 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
     ceres::Problem problem(problem_options);
     used->clear();
     for (int id : local_landmarks) {
-      if (!map.landmarks[id].valid) continue;
-      double* point = map.landmarks[id].point_in_world.data();
-      for (const KeyframeObservation& observation : landmarks[id].observations) {
+      Landmark& landmark = Lm(id);
+      if (!landmark.valid) continue;
+      double* point = landmark.point_in_world.data();
+      for (const KeyframeObservation& observation : landmark.observations) {
         const int keyframe = observation.keyframe;
         if (!in_window[keyframe] && !is_fixed[keyframe]) continue;
         const Keyframe& data = keyframes[keyframe];
         Rigid3d* pose = &map.frames[data.map_frame].cam_from_world;
         AddPoseParameterBlocks(&problem, pose);
-        const cv::KeyPoint& keypoint = data.keypoints[observation.feature];
-        const float u_right = data.u_right[observation.feature];
+        const KeyframeFeature& keypoint = data.features[observation.feature];
+        const float u_right = keypoint.u_right;
         const double sqrt_weight = PyramidLevelSqrtWeight(keypoint.octave, scale_factor);
         if (u_right >= 0.0f) {
           problem.AddResidualBlock(
               StereoReprojectionCost::Create(
-                  rig, Eigen::Vector3d(keypoint.pt.x, keypoint.pt.y, u_right), sqrt_weight),
+                  rig, Eigen::Vector3d(keypoint.x, keypoint.y, u_right), sqrt_weight),
               robust ? &stereo_loss : nullptr, Rotation(pose),
               Translation(pose), point);
         } else {
           problem.AddResidualBlock(
-              MonoReprojectionCost::Create(rig, Eigen::Vector2d(keypoint.pt.x, keypoint.pt.y),
+              MonoReprojectionCost::Create(rig, Eigen::Vector2d(keypoint.x, keypoint.y),
                                            sqrt_weight),
               robust ? &mono_loss : nullptr, Rotation(pose),
               Translation(pose), point);
@@ -951,25 +1126,27 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
   // χ² test: drop the observations that do not fit, then solve again without them.
   int rejected = 0;
   for (const Residual& residual : used) {
-    if (!map.landmarks[residual.landmark].valid) continue;
-    const Keyframe& data = keyframes[residual.keyframe];
+    Landmark& landmark = Lm(residual.landmark);
+    if (!landmark.valid) continue;
+    Keyframe& data = keyframes[residual.keyframe];
     const Rigid3d& pose = map.frames[data.map_frame].cam_from_world;
-    const Eigen::Vector3d point_in_cam = pose * map.landmarks[residual.landmark].point_in_world;
-    const cv::KeyPoint& keypoint = data.keypoints[residual.feature];
-    const float u_right = data.u_right[residual.feature];
+    const Eigen::Vector3d point_in_cam = pose * landmark.point_in_world;
+    const KeyframeFeature& keypoint = data.features[residual.feature];
+    const float u_right = keypoint.u_right;
     bool outlier = point_in_cam.z() <= 0.05;
     if (!outlier) {
       const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
       const double weight = std::pow(PyramidLevelSqrtWeight(keypoint.octave, scale_factor), 2);
-      double chi2 = weight * (std::pow(projected.x() - keypoint.pt.x, 2) +
-                              std::pow(projected.y() - keypoint.pt.y, 2));
+      double chi2 = weight * (std::pow(projected.x() - keypoint.x, 2) +
+                              std::pow(projected.y() - keypoint.y, 2));
       if (u_right >= 0.0f) chi2 += weight * std::pow(projected.z() - u_right, 2);
       outlier = chi2 > (u_right >= 0.0f ? options.chi2_stereo : options.chi2_mono);
     }
     if (!outlier) continue;
     ++rejected;
-    keyframes[residual.keyframe].landmark[residual.feature] = -1;
-    std::vector<KeyframeObservation>& observations = landmarks[residual.landmark].observations;
+    data.features[residual.feature].landmark = -1;
+    DropLandmarkRef(residual.landmark);
+    std::vector<KeyframeObservation>& observations = landmark.observations;
     observations.erase(std::remove_if(observations.begin(), observations.end(),
                                       [&](const KeyframeObservation& o) {
                                         return o.keyframe == residual.keyframe &&
@@ -997,8 +1174,8 @@ void StereoOdometry::Impl::CullLandmarks() {
   const int newest = static_cast<int>(keyframes.size()) - 1;
   std::vector<int> kept;
   for (int id : recent_landmarks) {
-    if (!map.landmarks[id].valid) continue;
-    const Landmark& landmark = landmarks[id];
+    if (!LandmarkValid(id)) continue;
+    const Landmark& landmark = Lm(id);
     const int age = newest - landmark.created_keyframe;
     if (landmark.visible > 0 &&
         landmark.found < options.cull_min_found_ratio * landmark.visible) {
@@ -1067,17 +1244,27 @@ void StereoOdometry::Impl::RebuildMapCache() const {
   map_dirty = false;
 }
 
+size_t StereoOdometry::Impl::ExportIds(std::vector<int>* new_id) const {
+  // Compact the landmarks: only valid ones, renumbered in creation order.
+  new_id->assign(landmark_where.size(), -1);
+  int num_valid = 0;
+  for (size_t id = 0; id < landmark_where.size(); ++id) {
+    if (LandmarkValid(static_cast<int>(id))) (*new_id)[id] = num_valid++;
+  }
+  return static_cast<size_t>(num_valid);
+}
+
 SparseMap StereoOdometry::Impl::MapHead(std::vector<int>* new_id) const {
   SparseMap head;
   head.rig = map.rig;
   head.frames = map.frames;
   head.normal_in_world = map.normal_in_world;
-  // Compact the landmarks: only valid ones, renumbered.
-  new_id->assign(map.landmarks.size(), -1);
-  for (size_t id = 0; id < map.landmarks.size(); ++id) {
-    if (!map.landmarks[id].valid) continue;
-    (*new_id)[id] = static_cast<int>(head.landmarks.size());
-    head.landmarks.push_back(map.landmarks[id]);
+  head.landmarks.reserve(ExportIds(new_id));
+  for (size_t id = 0; id < landmark_where.size(); ++id) {
+    if ((*new_id)[id] < 0) continue;
+    MapLandmark landmark;
+    landmark.point_in_world = LandmarkPoint(static_cast<int>(id));
+    head.landmarks.push_back(landmark);
   }
   return head;
 }
@@ -1087,21 +1274,21 @@ void StereoOdometry::Impl::ForEachObservation(
     const std::function<void(const StereoObservation&)>& visit) const {
   std::vector<int> keyframe_of_frame(map.frames.size(), -1);
   for (size_t k = 0; k < keyframes.size(); ++k) keyframe_of_frame[keyframes[k].map_frame] = k;
+  std::vector<KeyframeFeature> scratch;
   for (size_t frame = 0; frame < map.frames.size(); ++frame) {
     const int keyframe = keyframe_of_frame[frame];
     if (keyframe >= 0) {
-      const Keyframe& data = keyframes[keyframe];
-      for (size_t feature = 0; feature < data.landmark.size(); ++feature) {
-        const int id = data.landmark[feature];
+      const std::vector<KeyframeFeature>& features = KeyframeFeatures(keyframe, &scratch);
+      for (const KeyframeFeature& feature : features) {
+        const int id = feature.landmark;
         if (id < 0 || new_id[id] < 0) continue;
         StereoObservation observation;
         observation.frame_id = static_cast<int>(frame);
         observation.landmark_id = new_id[id];
-        observation.octave = data.keypoints[feature].octave;
-        observation.has_right = data.u_right[feature] >= 0.0f;
-        observation.measurement = Eigen::Vector3d(data.keypoints[feature].pt.x,
-                                                  data.keypoints[feature].pt.y,
-                                                  observation.has_right ? data.u_right[feature] : -1.0);
+        observation.octave = feature.octave;
+        observation.has_right = feature.u_right >= 0.0f;
+        observation.measurement = Eigen::Vector3d(feature.x, feature.y,
+                                                  observation.has_right ? feature.u_right : -1.0);
         visit(observation);
       }
     } else {
@@ -1120,7 +1307,211 @@ void StereoOdometry::Impl::ForEachObservation(
   }
 }
 
-nlohmann::ordered_json VoReportToJson(const VoReport& report) {
+// --- Memory: resident and spilled keyframes and landmarks.
+
+Landmark& StereoOdometry::Impl::Lm(int id) {
+  const int64_t where = landmark_where[id];
+  if (where >= 0) return landmark_pool[static_cast<int>(where)];
+  if (where == kLandmarkReleased) {
+    throw std::logic_error("StereoOdometry: landmark " + std::to_string(id) +
+                           " was culled and released, yet read");
+  }
+  // Read back: a keyframe that names it is being paged in, or (never on the paths above) a
+  // landmark reached without a resident keyframe, which the next eviction pass spills again.
+  SpilledLandmarkHeader header;
+  const uint64_t offset = SpillOffset(where);
+  spill.Read(offset, &header, sizeof(header));
+  const int slot = landmark_pool.Allocate();
+  Landmark& landmark = landmark_pool[slot];
+  landmark.point_in_world = Eigen::Vector3d(header.point_in_world[0], header.point_in_world[1],
+                                            header.point_in_world[2]);
+  landmark.valid = true;
+  std::memcpy(landmark.descriptor.data(), header.descriptor, sizeof(header.descriptor));
+  landmark.octave = header.octave;
+  landmark.created_keyframe = header.created_keyframe;
+  landmark.visible = header.visible;
+  landmark.found = header.found;
+  landmark.local_map_stamp = header.local_map_stamp;
+  landmark.observations.resize(header.num_observations);
+  if (header.num_observations > 0) {
+    spill.Read(offset + sizeof(header), landmark.observations.data(),
+               header.num_observations * sizeof(KeyframeObservation));
+  }
+  landmark_where[id] = slot;
+  ++report->spill.landmarks_reloaded;
+  MarkReleaseCandidate(id);  // spilled again unless a resident keyframe names it by then
+  return landmark;
+}
+
+const Landmark& StereoOdometry::Impl::ResidentLm(int id) const {
+  const int64_t where = landmark_where[id];
+  if (where < 0) {
+    throw std::logic_error("StereoOdometry: landmark " + std::to_string(id) +
+                           " of the local map is not in memory");
+  }
+  return landmark_pool[static_cast<int>(where)];
+}
+
+bool StereoOdometry::Impl::LandmarkValid(int id) const {
+  const int64_t where = landmark_where[id];
+  if (where >= 0) return landmark_pool[static_cast<int>(where)].valid;
+  return where != kLandmarkReleased;  // spilled landmarks are valid
+}
+
+int StereoOdometry::Impl::NewLandmark() {
+  const int id = static_cast<int>(landmark_where.size());
+  landmark_where.push_back(landmark_pool.Allocate());
+  return id;
+}
+
+void StereoOdometry::Impl::MarkReleaseCandidate(int id) {
+  Landmark& landmark = landmark_pool[static_cast<int>(landmark_where[id])];
+  if (landmark.release_candidate) return;
+  landmark.release_candidate = true;
+  release_candidates.push_back(id);
+}
+
+void StereoOdometry::Impl::DropLandmarkRef(int id) {
+  Landmark& landmark = landmark_pool[static_cast<int>(landmark_where[id])];
+  if (--landmark.resident_refs == 0) MarkReleaseCandidate(id);
+}
+
+Keyframe& StereoOdometry::Impl::TouchKeyframe(int k) {
+  Keyframe& keyframe = keyframes[k];
+  keyframe.last_used = static_cast<int>(keyframes.size());
+  if (keyframe.resident) return keyframe;
+  keyframe.features.resize(keyframe.num_features);
+  spill.Read(static_cast<uint64_t>(keyframe.spill_offset), keyframe.features.data(),
+             keyframe.features.size() * sizeof(KeyframeFeature));
+  keyframe.resident = true;
+  resident_keyframe_ids.push_back(k);
+  ++report->spill.keyframes_reloaded;
+  // A resident keyframe's landmarks are resident (tracking reads them through it).
+  for (const KeyframeFeature& feature : keyframe.features) {
+    if (feature.landmark >= 0) ++Lm(feature.landmark).resident_refs;
+  }
+  return keyframe;
+}
+
+void StereoOdometry::Impl::SpillKeyframe(int k) {
+  Keyframe& keyframe = keyframes[k];
+  const size_t bytes = keyframe.features.size() * sizeof(KeyframeFeature);
+  if (keyframe.spill_offset >= 0) {
+    spill.WriteAt(static_cast<uint64_t>(keyframe.spill_offset), keyframe.features.data(), bytes);
+  } else {
+    keyframe.spill_offset = static_cast<int64_t>(spill.Append(keyframe.features.data(), bytes));
+  }
+  for (const KeyframeFeature& feature : keyframe.features) {
+    if (feature.landmark >= 0) DropLandmarkRef(feature.landmark);
+  }
+  std::vector<KeyframeFeature>().swap(keyframe.features);
+  std::vector<int>().swap(keyframe.covisible);  // never read again (only the newest's is)
+  keyframe.resident = false;
+  ++report->spill.keyframes_spilled;
+}
+
+void StereoOdometry::Impl::SpillLandmark(int id) {
+  const int slot = static_cast<int>(landmark_where[id]);
+  const Landmark& landmark = landmark_pool[slot];
+  SpilledLandmarkHeader header;
+  std::memset(&header, 0, sizeof(header));
+  for (int i = 0; i < 3; ++i) header.point_in_world[i] = landmark.point_in_world[i];
+  std::memcpy(header.descriptor, landmark.descriptor.data(), sizeof(header.descriptor));
+  header.octave = landmark.octave;
+  header.created_keyframe = landmark.created_keyframe;
+  header.visible = landmark.visible;
+  header.found = landmark.found;
+  header.local_map_stamp = landmark.local_map_stamp;
+  header.num_observations = static_cast<int32_t>(landmark.observations.size());
+  // A new record each time (its observation list may have grown since the last one).
+  const uint64_t offset = spill.Append(&header, sizeof(header));
+  if (!landmark.observations.empty()) {
+    spill.Append(landmark.observations.data(),
+                 landmark.observations.size() * sizeof(KeyframeObservation));
+  }
+  landmark_where[id] = SpilledAt(offset);
+  landmark_pool.Release(slot);
+  ++report->spill.landmarks_spilled;
+}
+
+void StereoOdometry::Impl::EvictUntouched() {
+  if (spill_options.resident_keyframes > 0) {
+    const int now = static_cast<int>(keyframes.size());
+    std::vector<int> kept;
+    for (int k : resident_keyframe_ids) {
+      if (k != last_keyframe && keyframes[k].last_used + spill_options.resident_keyframes <= now) {
+        SpillKeyframe(k);
+      } else {
+        kept.push_back(k);
+      }
+    }
+    resident_keyframe_ids = std::move(kept);
+  }
+  // Landmarks: culled ones are released; valid ones that no resident keyframe names are
+  // spilled, unless the next frame's local map takes them from the last frame's matches, or
+  // the culling still judges them (recent landmarks): those wait for a later pass.
+  ++eviction_pass;
+  for (int id : last_frame_landmarks) {
+    if (landmark_where[id] >= 0) landmark_pool[static_cast<int>(landmark_where[id])].pin_stamp = eviction_pass;
+  }
+  for (int id : recent_landmarks) {
+    if (landmark_where[id] >= 0) landmark_pool[static_cast<int>(landmark_where[id])].pin_stamp = eviction_pass;
+  }
+  std::vector<int> waiting;
+  for (int id : release_candidates) {
+    if (landmark_where[id] < 0) continue;  // spilled or released already
+    const int slot = static_cast<int>(landmark_where[id]);
+    Landmark& landmark = landmark_pool[slot];
+    if (!landmark.valid) {
+      // Nothing reads a culled landmark but its validity (the lists above check it first).
+      landmark_where[id] = kLandmarkReleased;
+      landmark_pool.Release(slot);
+      continue;
+    }
+    if (landmark.resident_refs > 0 || spill_options.resident_keyframes == 0) {
+      landmark.release_candidate = false;  // listed again when its last reference goes
+      continue;
+    }
+    if (landmark.pin_stamp == eviction_pass) {
+      waiting.push_back(id);
+      continue;
+    }
+    SpillLandmark(id);
+  }
+  release_candidates = std::move(waiting);
+  UpdateSpillStats();
+}
+
+void StereoOdometry::Impl::UpdateSpillStats() {
+  VoSpillStats& stats = report->spill;
+  stats.resident_keyframes = static_cast<int>(resident_keyframe_ids.size());
+  stats.resident_landmarks = landmark_pool.in_use();
+  stats.max_resident_keyframes = std::max(stats.max_resident_keyframes, stats.resident_keyframes);
+  stats.max_resident_landmarks = std::max(stats.max_resident_landmarks, stats.resident_landmarks);
+  stats.file_bytes = spill.size();
+  stats.memory_only = spill.memory_only();
+}
+
+const std::vector<KeyframeFeature>& StereoOdometry::Impl::KeyframeFeatures(
+    int k, std::vector<KeyframeFeature>* scratch) const {
+  const Keyframe& keyframe = keyframes[k];
+  if (keyframe.resident) return keyframe.features;
+  scratch->resize(keyframe.num_features);
+  spill.Read(static_cast<uint64_t>(keyframe.spill_offset), scratch->data(),
+             scratch->size() * sizeof(KeyframeFeature));
+  return *scratch;
+}
+
+Eigen::Vector3d StereoOdometry::Impl::LandmarkPoint(int id) const {
+  const int64_t where = landmark_where[id];
+  if (where >= 0) return landmark_pool[static_cast<int>(where)].point_in_world;
+  SpilledLandmarkHeader header;
+  spill.Read(SpillOffset(where), &header, sizeof(header));
+  return Eigen::Vector3d(header.point_in_world[0], header.point_in_world[1],
+                         header.point_in_world[2]);
+}
+
+nlohmann::ordered_json VoReportToJson(const VoReport& report, bool with_frames) {
   nlohmann::ordered_json j;
   int tracked = 0;
   int keyframes = 0;
@@ -1193,29 +1584,81 @@ nlohmann::ordered_json VoReportToJson(const VoReport& report) {
     gaps.push_back(g);
   }
   j["gaps"] = gaps;
-  nlohmann::ordered_json frames = nlohmann::ordered_json::array();
-  for (const VoFrameStats& frame : report.frames) {
-    nlohmann::ordered_json f;
-    f["frame"] = frame.frame_index;
-    f["t"] = frame.timestamp_s;
-    f["tracked"] = frame.tracked;
-    f["keyframe"] = frame.keyframe;
-    f["pnp"] = frame.used_pnp;
-    f["normal"] = frame.used_normal;
-    f["features"] = frame.features;
-    f["stereo"] = frame.stereo_points;
-    f["matches"] = frame.matches;
-    f["inliers"] = frame.inliers;
-    f["features_ms"] = frame.features_ms;
-    f["tracking_ms"] = frame.tracking_ms;
-    f["mapping_ms"] = frame.mapping_ms;
-    f["features_cpu_ms"] = frame.features_cpu_ms;
-    f["tracking_cpu_ms"] = frame.tracking_cpu_ms;
-    f["mapping_cpu_ms"] = frame.mapping_cpu_ms;
-    frames.push_back(f);
+  nlohmann::ordered_json spill;
+  spill["keyframes_spilled"] = report.spill.keyframes_spilled;
+  spill["keyframes_reloaded"] = report.spill.keyframes_reloaded;
+  spill["landmarks_spilled"] = report.spill.landmarks_spilled;
+  spill["landmarks_reloaded"] = report.spill.landmarks_reloaded;
+  spill["resident_keyframes"] = report.spill.resident_keyframes;
+  spill["resident_landmarks"] = report.spill.resident_landmarks;
+  spill["max_resident_keyframes"] = report.spill.max_resident_keyframes;
+  spill["max_resident_landmarks"] = report.spill.max_resident_landmarks;
+  spill["file_bytes"] = report.spill.file_bytes;
+  spill["memory_only"] = report.spill.memory_only;
+  j["spill"] = spill;
+  if (with_frames) {
+    nlohmann::ordered_json frames = nlohmann::ordered_json::array();
+    for (const VoFrameStats& frame : report.frames) frames.push_back(VoFrameStatsToJson(frame));
+    j["frames"] = frames;
+  } else {
+    j["frames"] = kVoReportFramesPlaceholder;
   }
-  j["frames"] = frames;
   return j;
+}
+
+nlohmann::ordered_json VoFrameStatsToJson(const VoFrameStats& frame) {
+  nlohmann::ordered_json f;
+  f["frame"] = frame.frame_index;
+  f["t"] = frame.timestamp_s;
+  f["tracked"] = frame.tracked;
+  f["keyframe"] = frame.keyframe;
+  f["pnp"] = frame.used_pnp;
+  f["normal"] = frame.used_normal;
+  f["features"] = frame.features;
+  f["stereo"] = frame.stereo_points;
+  f["matches"] = frame.matches;
+  f["inliers"] = frame.inliers;
+  f["features_ms"] = frame.features_ms;
+  f["tracking_ms"] = frame.tracking_ms;
+  f["mapping_ms"] = frame.mapping_ms;
+  f["features_cpu_ms"] = frame.features_cpu_ms;
+  f["tracking_cpu_ms"] = frame.tracking_cpu_ms;
+  f["mapping_cpu_ms"] = frame.mapping_cpu_ms;
+  return f;
+}
+
+void WriteJsonWithVoFrames(std::ostream& out, const nlohmann::ordered_json& document,
+                           const VoReport& report, int depth) {
+  const std::string text = document.dump(2);
+  const std::string placeholder = nlohmann::ordered_json(kVoReportFramesPlaceholder).dump();
+  const size_t at = text.find(placeholder);
+  if (at == std::string::npos) {
+    throw std::invalid_argument("WriteJsonWithVoFrames: the document has no frames placeholder");
+  }
+  out.write(text.data(), static_cast<std::streamsize>(at));
+  // As dump(2) prints an array `depth` objects deep: its elements one level further in.
+  const std::string indent(2 * depth, ' ');
+  const std::string element_indent = indent + "  ";
+  if (report.frames.empty()) {
+    out << "[]";
+  } else {
+    out << "[\n";
+    for (size_t i = 0; i < report.frames.size(); ++i) {
+      if (i > 0) out << ",\n";
+      const std::string element = VoFrameStatsToJson(report.frames[i]).dump(2);
+      std::string indented = element_indent;
+      indented.reserve(element.size() + 20 * element_indent.size());
+      for (char c : element) {
+        indented += c;
+        if (c == '\n') indented += element_indent;
+      }
+      out << indented;
+    }
+    out << "\n" << indent << "]";
+  }
+  out.write(text.data() + at + placeholder.size(),
+            static_cast<std::streamsize>(text.size() - at - placeholder.size()));
+  out << "\n";
 }
 
 }  // namespace pavemap

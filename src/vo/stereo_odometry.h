@@ -18,7 +18,10 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstddef>
+#include <cstdint>
 #include <memory>
+#include <iosfwd>
 #include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
@@ -124,6 +127,35 @@ struct VoFrameStats {
   double mapping_cpu_ms = 0.0;
 };
 
+// Where the odometry keeps the keyframes and landmarks that tracking and local mapping no
+// longer touch (docs/vo.md "Memory"). Results never depend on these settings.
+struct VoSpillOptions {
+  // A keyframe that tracking and local mapping have not read while this many keyframes were
+  // made goes to an unlinked temporary file, with the landmarks that no keyframe left in
+  // memory sees; it is read back when the covisibility graph reaches it again (a return to
+  // the same road) and by map.bin's export. 0: everything stays in memory.
+  int resident_keyframes = 50;
+  // Spilled records are written in pieces of about this size.
+  size_t buffer_bytes = 1 << 20;
+
+  // Throws std::invalid_argument naming the field.
+  void Check() const;
+};
+
+// What the spilling did (counts of records moved each way, and what memory held at the end).
+struct VoSpillStats {
+  int64_t keyframes_spilled = 0;
+  int64_t keyframes_reloaded = 0;
+  int64_t landmarks_spilled = 0;
+  int64_t landmarks_reloaded = 0;
+  int resident_keyframes = 0;  // at the end
+  int resident_landmarks = 0;  // at the end
+  int max_resident_keyframes = 0;
+  int max_resident_landmarks = 0;
+  uint64_t file_bytes = 0;
+  bool memory_only = false;  // the temporary file could not be used
+};
+
 struct VoReport {
   std::vector<VoFrameStats> frames;
   std::vector<TrackingGap> gaps;
@@ -142,14 +174,28 @@ struct VoReport {
   double normal_sigma_deg = 0.0;
   double normal_tau = 0.0;
   int num_normal_weight_updates = 0;
+  VoSpillStats spill;
 };
-// Per-frame timings and counts, the gaps, totals, and timing statistics (median, p95).
-nlohmann::ordered_json VoReportToJson(const VoReport& report);
+// Per-frame timings and counts, the gaps, totals, timing statistics (median, p95) and the
+// spill counts. Without `with_frames` its last entry, "frames" (one object per frame, a long
+// flight's largest part), holds the string kVoReportFramesPlaceholder instead, for
+// WriteJsonWithVoFrames.
+nlohmann::ordered_json VoReportToJson(const VoReport& report, bool with_frames = true);
+// One entry of VoReportToJson's "frames".
+nlohmann::ordered_json VoFrameStatsToJson(const VoFrameStats& frame);
+inline constexpr char kVoReportFramesPlaceholder[] = "@pavemap:vo-report-frames@";
+// Writes document.dump(2) + "\n" with the value kVoReportFramesPlaceholder (once, at the
+// report's "frames", nested `depth` objects deep) replaced by the frames of `report`: the
+// same bytes as with VoReportToJson(report) in its place, one frame's JSON in memory at a
+// time. Throws std::invalid_argument when the placeholder is missing.
+void WriteJsonWithVoFrames(std::ostream& out, const nlohmann::ordered_json& document,
+                           const VoReport& report, int depth);
 
 class StereoOdometry {
  public:
   // Throws std::invalid_argument when the options or the rig are invalid.
-  StereoOdometry(const StereoRig& rig, const VoOptions& options);
+  StereoOdometry(const StereoRig& rig, const VoOptions& options,
+                 const VoSpillOptions& spill = VoSpillOptions());
   ~StereoOdometry();
   StereoOdometry(const StereoOdometry&) = delete;
   StereoOdometry& operator=(const StereoOdometry&) = delete;
@@ -165,8 +211,9 @@ class StereoOdometry {
   // record_frame_observations), the frames' ground normals and n_w.
   const SparseMap& map() const;
   // Writes map() to a sparse-map file (ba/sparse_map_io.h; the same bytes as
-  // WriteSparseMap(path, map())) straight from the tracker's records, without building the
-  // map's observations in memory (they are most of a long flight's memory otherwise).
+  // WriteSparseMap(path, map())) straight from the tracker's records and the spill file,
+  // without building the map's observations in memory (they are most of a long flight's
+  // memory otherwise).
   struct MapCounts {
     size_t frames = 0;
     size_t landmarks = 0;

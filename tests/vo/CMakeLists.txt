@@ -10,3 +10,6 @@ pavemap_add_test(NAME run_vo_test
 pavemap_add_test(NAME frame_record_store_test
   SRCS frame_record_store_test.cc
   LINK_LIBS GTest::gtest_main pavemap_vo)
+pavemap_add_test(NAME spill_file_test
+  SRCS spill_file_test.cc
+  LINK_LIBS GTest::gtest_main pavemap_vo)

@@ -6,7 +6,9 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <iostream>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "ba/sparse_map_io.h"
@@ -298,6 +300,99 @@ TEST(StereoOdometryTest, StreamedMapFileEqualsTheBuiltMap) {
   }
   EXPECT_GT(tracked_frame_observations, 100);
   EXPECT_TRUE(testing::ReadTextFile(dir.File("map.bin")) == SerializeSparseMap(map));
+}
+
+
+// Keyframes and landmarks that tracking has left go to the spill file and come back when the
+// flight returns over the same road. Out and back over the textured plane, with every
+// keyframe but the newest and the ones just used spilled at each keyframe: the way back
+// re-tracks the way out's landmarks, so spilled keyframes and landmarks are read back, and
+// the result (map.bin, the map, the trajectory) must equal keeping everything in memory.
+TEST(StereoOdometryTest, SpillingKeyframesAndLandmarksChangesNothing) {
+  constexpr int kOut = 24;
+  SyntheticFlight flight(kOut, 8);
+  std::vector<VoFrameInput> inputs;
+  for (int i = 0; i < 2 * kOut - 1; ++i) {
+    VoFrameInput input = flight.Frame(i < kOut ? i : 2 * kOut - 2 - i);
+    input.frame_index = i;
+    input.timestamp_s = i / 30.0;
+    inputs.push_back(input);
+  }
+  VoOptions options;
+  options.keyframe_max_frames = 2;  // many keyframes: many to spill
+  VoSpillOptions in_memory;
+  in_memory.resident_keyframes = 0;
+  VoSpillOptions tiny;
+  tiny.resident_keyframes = 1;
+  tiny.buffer_bytes = 4096;  // records cross the buffer and file boundary
+  StereoOdometry kept(flight.rig(), options, in_memory);
+  StereoOdometry spilled(flight.rig(), options, tiny);
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    EXPECT_EQ(kept.Track(inputs[i]), spilled.Track(inputs[i])) << i;
+  }
+  const VoSpillStats& stats = spilled.report().spill;
+  EXPECT_GT(spilled.report().num_keyframes, 15);
+  EXPECT_GT(stats.keyframes_spilled, 5);
+  EXPECT_GT(stats.keyframes_reloaded, 0);  // the way back reached spilled keyframes
+  EXPECT_GT(stats.landmarks_spilled, 200);
+  EXPECT_GT(stats.landmarks_reloaded, 0);
+  EXPECT_LT(stats.max_resident_keyframes, spilled.report().num_keyframes);
+  EXPECT_FALSE(stats.memory_only);
+  EXPECT_EQ(kept.report().spill.keyframes_spilled, 0);
+  EXPECT_EQ(kept.report().spill.landmarks_spilled, 0);
+
+  testing::TempDir dir;
+  kept.WriteMap(dir.File("kept.bin"));
+  spilled.WriteMap(dir.File("spilled.bin"));
+  const std::string kept_map = testing::ReadTextFile(dir.File("kept.bin"));
+  EXPECT_GT(kept_map.size(), 10000u);
+  EXPECT_TRUE(kept_map == testing::ReadTextFile(dir.File("spilled.bin")));
+  // map() reads the spilled records as well; it is what map.bin holds.
+  EXPECT_TRUE(SerializeSparseMap(spilled.map()) == kept_map);
+  const std::vector<StampedPose> kept_poses = kept.Trajectory();
+  const std::vector<StampedPose> spilled_poses = spilled.Trajectory();
+  ASSERT_EQ(kept_poses.size(), spilled_poses.size());
+  for (size_t i = 0; i < kept_poses.size(); ++i) {
+    EXPECT_EQ(kept_poses[i].pose.translation, spilled_poses[i].pose.translation) << i;
+    EXPECT_EQ(kept_poses[i].pose.rotation.coeffs(), spilled_poses[i].pose.rotation.coeffs()) << i;
+  }
+  // The way back is tracked against the way out's map: it ends near the first camera.
+  EXPECT_LT(spilled_poses.back().pose.translation.norm(), 0.1);
+}
+
+// vo_report.json's per-frame entries are streamed into the file: the bytes must be those of
+// dumping the whole document (nested as RunVo nests it, at the top, and with no frames).
+TEST(VoReportTest, StreamedFramesEqualTheDumpedDocument) {
+  VoReport report;
+  for (int k = 0; k < 3; ++k) {
+    VoFrameStats frame;
+    frame.frame_index = 10 + k;
+    frame.timestamp_s = k / 3.0;
+    frame.tracked = k != 1;
+    frame.keyframe = k == 0;
+    frame.inliers = 100 * k;
+    frame.tracking_ms = 1.0 / (k + 7);
+    report.frames.push_back(frame);
+  }
+  report.gaps.push_back(TrackingGap{11, 11, 1.0 / 3.0, 1.0 / 3.0, TrackingLossReason::kTooFewMatches, false});
+  report.spill.landmarks_spilled = 5;
+  for (bool empty : {false, true}) {
+    if (empty) report.frames.clear();
+    nlohmann::ordered_json whole;
+    whole["flight"] = "f";
+    whole["report"] = VoReportToJson(report);
+    whole["after"] = {1, 2};
+    nlohmann::ordered_json streamed = whole;
+    streamed["report"] = VoReportToJson(report, false);
+    std::ostringstream out;
+    WriteJsonWithVoFrames(out, streamed, report, 2);
+    EXPECT_EQ(out.str(), whole.dump(2) + "\n") << empty;
+    std::ostringstream top;
+    WriteJsonWithVoFrames(top, VoReportToJson(report, false), report, 1);
+    EXPECT_EQ(top.str(), VoReportToJson(report).dump(2) + "\n") << empty;
+  }
+  EXPECT_THROW(WriteJsonWithVoFrames(std::cout, nlohmann::ordered_json::object(), report, 1),
+               std::invalid_argument);
 }
 
 }  // namespace
