@@ -1,7 +1,10 @@
 // Full normal-constrained BA on synthetic planar flights of growing length (the world of
 // tests/ba/synthetic_ba_world.h: 3 m height, 5 cm baseline, 0.3 m between keyframes,
-// 0.5-px noise, 0.5°/3 cm perturbations). One solve per size; counters give the problem size
-// and the Ceres iterations. BM_FullBaCeresThreads runs the non-deterministic configuration
+// 0.5-px noise, 0.5°/3 cm perturbations). BM_FullBa: one keyframe problem per size (segments
+// off: the scaling of one Ceres solve); BM_FullBaSegmented: the default options, which solve
+// from ba.segment_min_keyframes keyframes on in overlapping segments. Counters give the
+// problem size, the Ceres iterations, the segments and the largest keyframe centre error
+// against the truth. BM_FullBaCeresThreads runs the non-deterministic configuration
 // (Ceres on `threads` threads) and reports how far its poses end from the deterministic
 // single-thread solution.
 
@@ -37,24 +40,68 @@ void SetCounters(benchmark::State& state, const BaSummary& summary) {
   state.counters["iterations"] = summary.num_iterations;
   state.counters["outliers"] = summary.num_outliers_removed;
   state.counters["solve_s"] = summary.first_solve.time_s + summary.second_solve.time_s;
+  state.counters["segments"] = summary.num_segments;
 }
 
-void BM_FullBa(benchmark::State& state) {
+double MaxCenterError(const SparseMap& map, const SparseMap& truth) {
+  double error = 0.0;
+  for (size_t i = 0; i < map.frames.size(); ++i) {
+    error = std::max(error, (map.frames[i].cam_from_world.Inverse().translation -
+                             truth.frames[i].cam_from_world.Inverse().translation).norm());
+  }
+  return error;
+}
+
+void RunFullBa(benchmark::State& state, const BaOptions& options) {
   const testing::SyntheticBaWorld& world = World(static_cast<int>(state.range(0)));
-  BaOptions options;
-  options.refine_non_keyframes = false;  // keyframes only: the scaling of the BA itself
   const BundleAdjuster adjuster(options);
   BaSummary summary;
+  double max_center_error_m = 0.0;
   for (auto _ : state) {
     state.PauseTiming();
     SparseMap map = world.map;
     state.ResumeTiming();
     summary = adjuster.Solve(BaProblemConfig::AllKeyframes(map), &map);
     benchmark::DoNotOptimize(map.frames.data());
+    state.PauseTiming();
+    max_center_error_m = MaxCenterError(map, world.truth);
+    state.ResumeTiming();
   }
   SetCounters(state, summary);
+  state.counters["max_center_error_m"] = max_center_error_m;
+}
+
+void BM_FullBa(benchmark::State& state) {
+  BaOptions options;
+  options.refine_non_keyframes = false;  // keyframes only: the scaling of the BA itself
+  options.segment_min_keyframes = 0;     // one problem, whatever its size
+  RunFullBa(state, options);
 }
 BENCHMARK(BM_FullBa)->Arg(100)->Arg(400)->Arg(1600)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+void BM_FullBaSegmented(benchmark::State& state) {
+  BaOptions options;
+  options.refine_non_keyframes = false;
+  RunFullBa(state, options);
+}
+BENCHMARK(BM_FullBaSegmented)->Arg(400)->Arg(1600)->Arg(3200)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// The optimum itself: one problem (range 1 = 0) or the segments (1), solved to tight
+// tolerances. This world starts every keyframe at the truth plus independent noise (no drift),
+// and its straight 5 cm-baseline corridor leaves a weak yaw mode; the default tolerances
+// stop the one solve near that drift-free start, so its error against the truth is not the
+// accuracy of its optimum.
+void BM_FullBaConverged(benchmark::State& state) {
+  BaOptions options;
+  options.refine_non_keyframes = false;
+  if (state.range(1) == 0) options.segment_min_keyframes = 0;
+  options.function_tolerance = 1e-12;
+  options.parameter_tolerance = 1e-12;
+  options.gradient_tolerance = 1e-14;
+  options.max_num_iterations = 300;
+  RunFullBa(state, options);
+}
+BENCHMARK(BM_FullBaConverged)->Args({800, 0})->Args({800, 1})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
 void BM_FullBaCeresThreads(benchmark::State& state) {
   const int num_keyframes = static_cast<int>(state.range(0));
@@ -62,6 +109,7 @@ void BM_FullBaCeresThreads(benchmark::State& state) {
   const testing::SyntheticBaWorld& world = World(num_keyframes);
   BaOptions reference_options;
   reference_options.refine_non_keyframes = false;
+  reference_options.segment_min_keyframes = 0;
   SparseMap reference = world.map;
   BundleAdjuster(reference_options).Solve(BaProblemConfig::AllKeyframes(reference), &reference);
 
