@@ -47,6 +47,7 @@ class FrameRecordStore {
 
   // Opens the next frame's (empty) record list; frames are numbered 0, 1, ... in order.
   void AddFrame() { spans_.push_back({total_, 0}); }
+  void ReserveFrames(size_t num_frames) { spans_.reserve(num_frames); }
   size_t num_frames() const { return spans_.size(); }
   uint64_t num_records() const { return total_; }
   // Records held in memory (the rest are in the file).

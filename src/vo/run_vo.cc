@@ -188,6 +188,7 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   }
 
   StereoOdometry odometry(reader.rig(), options.vo, options.spill);
+  odometry.Reserve(summary.num_frames);
   const VoFrontEnd front_end(reader.rig(), options.vo);
   ProgressReporter progress("vo", summary.num_frames);
   const cv::Mat black(reader.rig().height, reader.rig().width, CV_8UC1, cv::Scalar(0));

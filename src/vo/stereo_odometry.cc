@@ -424,6 +424,13 @@ StereoOdometry::~StereoOdometry() = default;
 
 bool StereoOdometry::Track(const VoFrameInput& input) { return impl_->Track(input); }
 
+void StereoOdometry::Reserve(int num_frames) {
+  if (num_frames <= 0) return;
+  impl_->map.frames.reserve(num_frames);
+  impl_->frame_observations.ReserveFrames(num_frames);
+  report_.frames.reserve(num_frames);
+}
+
 const SparseMap& StereoOdometry::map() const {
   impl_->RebuildMapCache();
   return impl_->map_cache;

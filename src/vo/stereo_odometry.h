@@ -204,6 +204,10 @@ class StereoOdometry {
   // started a map). Never throws for bad image content; throws std::invalid_argument for a
   // wrong image type or size.
   bool Track(const VoFrameInput& input);
+  // Optional: the flight has about this many frames. The per-frame lists (poses, report
+  // entries, record spans) are then allocated once instead of growing by doubling, which
+  // holds both copies while it moves them (a long flight's largest transient).
+  void Reserve(int num_frames);
 
   // The map so far: every tracked frame in time order (keyframes flagged, poses
   // cam_from_world in the odometry world frame = the first tracked camera), the valid
