@@ -78,7 +78,7 @@ struct BaOptions {
   // problem keyframes' mean world normal (when it would be free) so that every segment and
   // the frame re-estimation use one n_w; λ is estimated once over all keyframes.
   // 300 / 100 / 20: on the 5401-frame flight (1009 keyframes) about the ATE of one solve
-  // (3-D RMSE 0.227 vs 0.234 m; with λ = 0 0.273 vs 0.262 m) at 314 instead of 1071 MiB.
+  // (3-D RMSE 0.217 vs 0.227 m; with λ = 0 0.273 vs 0.262 m) at 314 instead of 1071 MiB.
   // The threshold is a memory bound: one solve costs ~1.05 MiB per keyframe (186 keyframes
   // 206 MiB, 383: 366, 1009: 1071), so below 400 keyframes (= one segment and its overlap)
   // it stays under ~430 MiB, below the map stage's peak, and segmenting would lower no
