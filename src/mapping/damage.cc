@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <limits>
 #include <map>
+#include <unordered_set>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -43,18 +44,42 @@ int FloorDiv(int a, int shift) { return a >= 0 ? a >> shift : -((-(a + 1)) >> sh
 DamageDetector::DamageDetector(const DamageOptions& options, const Eigen::Matrix3d& ground_from_map)
     : options_(options), ground_from_map_(ground_from_map) {
   options_.Check();
+  // What a region's tests read, measured from its cells (from its box for the noise, whose
+  // blocks are taken about the region's centre): the 8-neighbours (connectivity), the
+  // enclosure rays (up to border_margin_m + enclosure_reach_m from a cell's centre, rounded
+  // to cells), the max-depth disc, and the 3 x 3 noise blocks about the centre (within two
+  // blocks of it). One cell more for rounding.
+  const double cell = options_.cell_size_m;
+  const double enclosure =
+      options_.border_margin_m > 0.0 ? options_.border_margin_m + options_.enclosure_reach_m : 0.0;
+  reach_m_ = std::max({enclosure + 2.0 * cell, 2.0 * options_.noise_block_m + cell,
+                       options_.max_depth_radius_m + cell, cell});
 }
 
-void DamageDetector::Consume(const std::vector<MapPoint>& points) {
+void DamageDetector::AddPoints(const std::vector<MapPoint>& points, const MapTile* tile) {
   const double inv_cell = 1.0 / options_.cell_size_m;
   const double inv_block = 1.0 / options_.noise_block_m;
   constexpr int kMask = (1 << kChunkShift) - 1;
+  long long chunk_key = 0;
+  Chunk* chunk = nullptr;
   for (const MapPoint& point : points) {
     const Eigen::Vector3d xyh = ground_from_map_ * point.position_in_map;
+    if (tile != nullptr) {
+      const double size = tile->size_m;
+      const double overhang = std::max({tile->x * size - xyh.x(), xyh.x() - (tile->x + 1) * size,
+                                        tile->y * size - xyh.y(), xyh.y() - (tile->y + 1) * size});
+      max_tile_overhang_m_ = std::max(max_tile_overhang_m_, overhang);
+      if (overhang > kTileOverhangM) ++points_beyond_tile_;
+    }
     const int ix = static_cast<int>(std::floor(xyh.x() * inv_cell));
     const int iy = static_cast<int>(std::floor(xyh.y() * inv_cell));
-    occupied_[Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift))].set(
-        ((iy & kMask) << kChunkShift) | (ix & kMask));
+    const long long key = Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift));
+    if (chunk == nullptr || key != chunk_key) {
+      chunk = &chunks_[key];
+      chunk_key = key;
+    }
+    const int local = ((iy & kMask) << kChunkShift) | (ix & kMask);
+    chunk->occupied.set(local);
     if (!std::isfinite(point.height_m) || point.observations < options_.min_observations) continue;
     if (point.height_m >= 0.f) {
       const int bx = static_cast<int>(std::floor(xyh.x() * inv_block));
@@ -64,17 +89,60 @@ void DamageDetector::Consume(const std::vector<MapPoint>& points) {
       ++it->second[NoiseBin(point.height_m, kNoiseBins)];
     }
     if (!(point.height_m < options_.depth_threshold_m)) continue;
-    Cell& cell = cells_[Key(ix, iy)];
+    auto [it, inserted] = chunk->cells.try_emplace(local);
+    if (inserted) {
+      ++chunk->open_cells;
+      ++memory_.cells;
+    }
+    Cell& cell = it->second;
     ++cell.num_points;
     cell.sum_depth += -point.height_m;
     cell.sum_position += point.position_in_map;
   }
 }
 
+void DamageDetector::Consume(const std::vector<MapPoint>& points) {
+  early_ = false;
+  AddPoints(points, nullptr);
+  UpdateMemory();
+}
+
+void DamageDetector::ConsumeTile(const MapTile& tile, const std::vector<MapPoint>& points) {
+  // Early decisions need every point to come from a tile of one grid in the detector's own
+  // ground frame.
+  if (early_ && (!(tile.size_m > 0.0) || tile.ground_from_map != ground_from_map_ ||
+                 (tile_size_m_ > 0.0 && tile.size_m != tile_size_m_))) {
+    early_ = false;
+  }
+  AddPoints(points, early_ ? &tile : nullptr);
+  if (early_) {
+    tile_size_m_ = tile.size_m;
+    emitted_.insert(Key(tile.x, tile.y));
+    CloseAndRelease(tile);
+  }
+  UpdateMemory();
+}
+
+void DamageDetector::UpdateMemory() {
+  memory_.chunks = chunks_.size();
+  memory_.noise_blocks = noise_.size();
+  memory_.max_cells = std::max(memory_.max_cells, memory_.cells);
+  memory_.max_chunks = std::max(memory_.max_chunks, memory_.chunks);
+  memory_.max_noise_blocks = std::max(memory_.max_noise_blocks, memory_.noise_blocks);
+}
+
+const DamageDetector::Cell* DamageDetector::FindCell(int ix, int iy) const {
+  constexpr int kMask = (1 << kChunkShift) - 1;
+  const auto chunk = chunks_.find(Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift)));
+  if (chunk == chunks_.end()) return nullptr;
+  const auto it = chunk->second.cells.find(((iy & kMask) << kChunkShift) | (ix & kMask));
+  return it == chunk->second.cells.end() ? nullptr : &it->second;
+}
+
 bool DamageDetector::Occupied(int ix, int iy) const {
   constexpr int kMask = (1 << kChunkShift) - 1;
-  auto it = occupied_.find(Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift)));
-  return it != occupied_.end() && it->second.test(((iy & kMask) << kChunkShift) | (ix & kMask));
+  auto it = chunks_.find(Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift)));
+  return it != chunks_.end() && it->second.occupied.test(((iy & kMask) << kChunkShift) | (ix & kMask));
 }
 
 bool DamageDetector::Interior(int ix, int iy) const {
@@ -129,112 +197,280 @@ double DamageDetector::NoiseSigma(const Eigen::Vector2d& ground_xy) const {
   return 1.4826 * BinUpper(kNoiseBins - 1, kNoiseBins);
 }
 
-std::vector<DamageCandidate> DamageDetector::Candidates(DamageStats* stats) const {
-  DamageStats counts;
-  // Cells in (y, x) order so that region numbering does not depend on hashing.
-  std::map<std::pair<int, int>, const Cell*> ordered;
-  for (const auto& [key, cell] : cells_) {
-    const int iy = static_cast<int>(key >> 32);
-    const int ix = static_cast<int>(static_cast<unsigned int>(key & 0xffffffffLL));
-    ordered.emplace(std::make_pair(iy, ix), &cell);
+std::vector<DamageDetector::CellIndex> DamageDetector::Region(const CellIndex& seed) const {
+  std::vector<CellIndex> region{seed};
+  std::unordered_set<long long> seen{Key(seed.second, seed.first)};
+  for (size_t k = 0; k < region.size(); ++k) {
+    const auto [iy, ix] = region[k];
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const Cell* cell = FindCell(ix + dx, iy + dy);
+        if (cell != nullptr && !cell->decided && seen.insert(Key(ix + dx, iy + dy)).second) {
+          region.emplace_back(iy + dy, ix + dx);
+        }
+      }
+    }
   }
-  std::map<std::pair<int, int>, int> region_of;
+  return region;
+}
+
+bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats* counts,
+                              DamageCandidate* out) const {
   const double cell_area = options_.cell_size_m * options_.cell_size_m;
   const Eigen::Matrix3d map_from_ground = ground_from_map_.transpose();
-  std::vector<DamageCandidate> candidates;
-  for (const auto& [seed, seed_cell] : ordered) {
-    if (region_of.count(seed)) continue;
-    std::vector<std::pair<int, int>> region{seed};
-    region_of[seed] = 1;
-    for (size_t k = 0; k < region.size(); ++k) {
-      const auto [iy, ix] = region[k];
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const std::pair<int, int> next(iy + dy, ix + dx);
-          if (ordered.count(next) && !region_of.count(next)) {
-            region_of[next] = 1;
-            region.push_back(next);
+  ++counts->regions;
+  const double area = region.size() * cell_area;
+  if (area < options_.min_area_m2) {
+    ++counts->rejected_small;
+    return false;
+  }
+  // Enclosure: enough of the region lies inside the map.
+  int interior = 0;
+  for (const auto& [iy, ix] : region) interior += Interior(ix, iy) ? 1 : 0;
+  if (interior * cell_area < options_.min_area_m2) {
+    ++counts->rejected_border;
+    return false;
+  }
+
+  DamageCandidate candidate;
+  candidate.area_m2 = area;
+  double sum_depth = 0.0;
+  Eigen::Vector3d sum_position = Eigen::Vector3d::Zero();
+  std::vector<cv::Point> corners;
+  for (const auto& [iy, ix] : region) {
+    const Cell& cell = *FindCell(ix, iy);
+    candidate.num_points += cell.num_points;
+    sum_depth += cell.sum_depth;
+    sum_position += cell.sum_position;
+    for (int cy = 0; cy <= 1; ++cy) {
+      for (int cx = 0; cx <= 1; ++cx) corners.emplace_back(ix + cx, iy + cy);
+    }
+  }
+  candidate.mean_depth_m = sum_depth / candidate.num_points;
+  candidate.centre_in_map = sum_position / candidate.num_points;
+  const int reach = static_cast<int>(std::floor(options_.max_depth_radius_m / options_.cell_size_m));
+  candidate.max_depth_m = 0.0;
+  for (const auto& [iy, ix] : region) {
+    double sum = 0.0;
+    int count = 0;
+    for (int dy = -reach; dy <= reach; ++dy) {
+      for (int dx = -reach; dx <= reach; ++dx) {
+        if (dx * dx + dy * dy > reach * reach) continue;
+        const Cell* cell = FindCell(ix + dx, iy + dy);
+        if (cell == nullptr) continue;
+        sum += cell->sum_depth / cell->num_points;
+        ++count;
+      }
+    }
+    candidate.max_depth_m = std::max(candidate.max_depth_m, sum / count);
+  }
+  // Significance against the local noise.
+  const Eigen::Vector3d centre_xyh = ground_from_map_ * candidate.centre_in_map;
+  if (released_any_) {
+    // Blocks were released only where no undecided cell lay within reach_m_, so the noise
+    // estimate is the whole-map one when each block read lies within reach_m_ of some cell
+    // of the region (always, unless the region is metres across around a hole).
+    const double block = options_.noise_block_m, cell = options_.cell_size_m;
+    const int bx = static_cast<int>(std::floor(centre_xyh.x() / block));
+    const int by = static_cast<int>(std::floor(centre_xyh.y() / block));
+    bool near_all = true;
+    for (int dy = -1; dy <= 1 && near_all; ++dy) {
+      for (int dx = -1; dx <= 1 && near_all; ++dx) {
+        const double x0 = (bx + dx) * block, y0 = (by + dy) * block;
+        bool near = false;
+        for (const auto& [iy, ix] : region) {
+          const double gap_x = std::max({0.0, x0 - (ix + 1) * cell, ix * cell - (x0 + block)});
+          const double gap_y = std::max({0.0, y0 - (iy + 1) * cell, iy * cell - (y0 + block)});
+          if (std::max(gap_x, gap_y) <= reach_m_) {
+            near = true;
+            break;
           }
         }
+        near_all = near;
       }
     }
-    ++counts.regions;
-    const double area = region.size() * cell_area;
-    if (area < options_.min_area_m2) {
-      ++counts.rejected_small;
-      continue;
-    }
-    // Enclosure: enough of the region lies inside the map.
-    int interior = 0;
-    for (const auto& [iy, ix] : region) interior += Interior(ix, iy) ? 1 : 0;
-    if (interior * cell_area < options_.min_area_m2) {
-      ++counts.rejected_border;
-      continue;
-    }
+    if (!near_all) ++counts->far_noise_regions;
+  }
+  candidate.noise_sigma_m = NoiseSigma(centre_xyh.head<2>());
+  if (!(candidate.mean_depth_m >= options_.min_mean_depth_sigmas * candidate.noise_sigma_m &&
+        candidate.max_depth_m >= options_.min_max_depth_sigmas * candidate.noise_sigma_m)) {
+    ++counts->rejected_noise;  // also when there is no noise estimate (NaN): no road around
+    return false;
+  }
+  candidate.significance = candidate.mean_depth_m / std::max(candidate.noise_sigma_m, 1e-6);
 
-    DamageCandidate candidate;
-    candidate.area_m2 = area;
-    double sum_depth = 0.0;
-    Eigen::Vector3d sum_position = Eigen::Vector3d::Zero();
-    std::vector<cv::Point> corners;
-    for (const auto& [iy, ix] : region) {
-      const Cell& cell = *ordered.at({iy, ix});
-      candidate.num_points += cell.num_points;
-      sum_depth += cell.sum_depth;
-      sum_position += cell.sum_position;
-      for (int cy = 0; cy <= 1; ++cy) {
-        for (int cx = 0; cx <= 1; ++cx) corners.emplace_back(ix + cx, iy + cy);
-      }
+  std::vector<cv::Point> hull;
+  cv::convexHull(corners, hull, /*clockwise=*/false);
+  const double centre_h = (ground_from_map_ * candidate.centre_in_map).z();
+  // OpenCV's orientation is for a y-down image; our y is north, so reverse if needed to
+  // keep counter-clockwise seen from above (RFC 7946 exterior rings).
+  double signed_area = 0.0;
+  for (size_t i = 0; i < hull.size(); ++i) {
+    const cv::Point& a = hull[i];
+    const cv::Point& b = hull[(i + 1) % hull.size()];
+    signed_area += static_cast<double>(a.x) * b.y - static_cast<double>(b.x) * a.y;
+  }
+  if (signed_area < 0.0) std::reverse(hull.begin(), hull.end());
+  for (const cv::Point& corner : hull) {
+    const Eigen::Vector3d xyh(corner.x * options_.cell_size_m, corner.y * options_.cell_size_m,
+                              centre_h);
+    candidate.polygon_in_map.push_back(map_from_ground * xyh);
+  }
+  *out = std::move(candidate);
+  return true;
+}
+
+bool DamageDetector::Final(double x0, double y0, double x1, double y1, double reach_m) const {
+  if (!early_ || !(tile_size_m_ > 0.0)) return false;
+  // A tile not yet emitted puts its points within kTileOverhangM of its square.
+  const double r = reach_m + kTileOverhangM;
+  const int kx0 = static_cast<int>(std::floor((x0 - r) / tile_size_m_));
+  const int kx1 = static_cast<int>(std::floor((x1 + r) / tile_size_m_));
+  const int ky0 = static_cast<int>(std::floor((y0 - r) / tile_size_m_));
+  const int ky1 = static_cast<int>(std::floor((y1 + r) / tile_size_m_));
+  for (int ky = ky0; ky <= ky1; ++ky) {
+    for (int kx = kx0; kx <= kx1; ++kx) {
+      if (!emitted_.count(Key(kx, ky))) return false;
     }
-    candidate.mean_depth_m = sum_depth / candidate.num_points;
-    candidate.centre_in_map = sum_position / candidate.num_points;
-    const int reach = static_cast<int>(std::floor(options_.max_depth_radius_m / options_.cell_size_m));
-    candidate.max_depth_m = 0.0;
-    for (const auto& [iy, ix] : region) {
-      double sum = 0.0;
-      int count = 0;
-      for (int dy = -reach; dy <= reach; ++dy) {
-        for (int dx = -reach; dx <= reach; ++dx) {
-          if (dx * dx + dy * dy > reach * reach) continue;
-          auto it = ordered.find({iy + dy, ix + dx});
-          if (it == ordered.end()) continue;
-          sum += it->second->sum_depth / it->second->num_points;
-          ++count;
+  }
+  return true;
+}
+
+void DamageDetector::CloseAndRelease(const MapTile& tile) {
+  constexpr int kChunkCells = 1 << kChunkShift;
+  constexpr int kMask = kChunkCells - 1;
+  const double cell = options_.cell_size_m;
+  const double chunk_m = kChunkCells * cell;
+  const auto chunk_of = [](long long key) {
+    return std::make_pair(static_cast<int>(static_cast<unsigned int>(key & 0xffffffffLL)),
+                          static_cast<int>(key >> 32));
+  };
+  // Only regions near this tile can have become final with it (a region metres across whose
+  // cells are all far from it is decided later, at the latest by Candidates). One chunk more
+  // on each side: Final takes closed boxes, which touch a tile at its border.
+  const double margin = reach_m_ + kTileOverhangM;
+  const int cx0 = static_cast<int>(std::floor((tile.x * tile.size_m - margin) / chunk_m)) - 1;
+  const int cx1 = static_cast<int>(std::floor(((tile.x + 1) * tile.size_m + margin) / chunk_m)) + 1;
+  const int cy0 = static_cast<int>(std::floor((tile.y * tile.size_m - margin) / chunk_m)) - 1;
+  const int cy1 = static_cast<int>(std::floor(((tile.y + 1) * tile.size_m + margin) / chunk_m)) + 1;
+  std::unordered_set<long long> visited;
+  for (int cy = cy0; cy <= cy1; ++cy) {
+    for (int cx = cx0; cx <= cx1; ++cx) {
+      const auto chunk = chunks_.find(Key(cx, cy));
+      if (chunk == chunks_.end() || chunk->second.open_cells == 0) continue;
+      std::vector<CellIndex> starts;
+      for (const auto& [local, c] : chunk->second.cells) {
+        if (!c.decided) starts.emplace_back(cy * kChunkCells + (local >> kChunkShift),
+                                            cx * kChunkCells + (local & kMask));
+      }
+      for (const CellIndex& start : starts) {
+        if (visited.count(Key(start.second, start.first))) continue;
+        std::vector<CellIndex> region = Region(start);
+        CellIndex lowest = region.front();
+        int x0 = lowest.second, x1 = x0, y0 = lowest.first, y1 = y0;
+        for (const CellIndex& c : region) {
+          visited.insert(Key(c.second, c.first));
+          lowest = std::min(lowest, c);
+          x0 = std::min(x0, c.second);
+          x1 = std::max(x1, c.second);
+          y0 = std::min(y0, c.first);
+          y1 = std::max(y1, c.first);
+        }
+        if (!Final(x0 * cell, y0 * cell, (x1 + 1) * cell, (y1 + 1) * cell, reach_m_)) continue;
+        // The sums run in the breadth-first order from the region's lowest cell, as when
+        // the whole map is examined at once.
+        if (!(lowest == start)) region = Region(lowest);
+        DamageCandidate candidate;
+        if (Evaluate(region, &decided_stats_, &candidate)) decided_.push_back({lowest, std::move(candidate)});
+        ++decided_stats_.closed_early;
+        for (const auto& [iy, ix] : region) {
+          auto& owner = chunks_.at(Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift)));
+          owner.cells.at(((iy & kMask) << kChunkShift) | (ix & kMask)).decided = true;
+          --owner.open_cells;
         }
       }
-      candidate.max_depth_m = std::max(candidate.max_depth_m, sum / count);
     }
-    // Significance against the local noise.
-    const Eigen::Vector3d centre_xyh = ground_from_map_ * candidate.centre_in_map;
-    candidate.noise_sigma_m = NoiseSigma(centre_xyh.head<2>());
-    if (!(candidate.mean_depth_m >= options_.min_mean_depth_sigmas * candidate.noise_sigma_m &&
-          candidate.max_depth_m >= options_.min_max_depth_sigmas * candidate.noise_sigma_m)) {
-      ++counts.rejected_noise;  // also when there is no noise estimate (NaN): no road around
-      continue;
+  }
+  // Release what no undecided region (they lie near undecided cells) and no future point
+  // (they lie near tiles not yet emitted) can reach.
+  const auto no_open_cells_near = [&](double x0, double y0, double x1, double y1) {
+    const int ax0 = static_cast<int>(std::floor((x0 - reach_m_) / chunk_m));
+    const int ax1 = static_cast<int>(std::floor((x1 + reach_m_) / chunk_m));
+    const int ay0 = static_cast<int>(std::floor((y0 - reach_m_) / chunk_m));
+    const int ay1 = static_cast<int>(std::floor((y1 + reach_m_) / chunk_m));
+    for (int ay = ay0; ay <= ay1; ++ay) {
+      for (int ax = ax0; ax <= ax1; ++ax) {
+        const auto it = chunks_.find(Key(ax, ay));
+        if (it != chunks_.end() && it->second.open_cells > 0) return false;
+      }
     }
-    candidate.significance = candidate.mean_depth_m / std::max(candidate.noise_sigma_m, 1e-6);
+    return true;
+  };
+  std::vector<long long> release;
+  for (const auto& [key, chunk] : chunks_) {
+    const auto [cx, cy] = chunk_of(key);
+    const double x0 = cx * chunk_m, y0 = cy * chunk_m;
+    if (chunk.open_cells == 0 && Final(x0, y0, x0 + chunk_m, y0 + chunk_m, reach_m_) &&
+        no_open_cells_near(x0, y0, x0 + chunk_m, y0 + chunk_m)) {
+      release.push_back(key);
+    }
+  }
+  const double block = options_.noise_block_m;
+  std::vector<long long> release_noise;
+  for (const auto& [key, histogram] : noise_) {
+    const auto [bx, by] = chunk_of(key);
+    const double x0 = bx * block, y0 = by * block;
+    if (Final(x0, y0, x0 + block, y0 + block, reach_m_) &&
+        no_open_cells_near(x0, y0, x0 + block, y0 + block)) {
+      release_noise.push_back(key);
+    }
+  }
+  for (const long long key : release) {
+    auto it = chunks_.find(key);
+    memory_.cells -= it->second.cells.size();
+    chunks_.erase(it);
+  }
+  for (const long long key : release_noise) noise_.erase(key);
+  if (!release.empty() || !release_noise.empty()) released_any_ = true;
+}
 
-    std::vector<cv::Point> hull;
-    cv::convexHull(corners, hull, /*clockwise=*/false);
-    const double centre_h = (ground_from_map_ * candidate.centre_in_map).z();
-    // OpenCV's orientation is for a y-down image; our y is north, so reverse if needed to
-    // keep counter-clockwise seen from above (RFC 7946 exterior rings).
-    double signed_area = 0.0;
-    for (size_t i = 0; i < hull.size(); ++i) {
-      const cv::Point& a = hull[i];
-      const cv::Point& b = hull[(i + 1) % hull.size()];
-      signed_area += static_cast<double>(a.x) * b.y - static_cast<double>(b.x) * a.y;
+std::vector<DamageCandidate> DamageDetector::Candidates(DamageStats* stats) const {
+  DamageStats counts = decided_stats_;
+  std::vector<Decided> all = decided_;
+  // The regions not decided yet, seeded in (y, x) order so that each starts at its lowest cell.
+  constexpr int kChunkCells = 1 << kChunkShift;
+  constexpr int kMask = kChunkCells - 1;
+  std::vector<CellIndex> open;
+  for (const auto& [key, chunk] : chunks_) {
+    if (chunk.open_cells == 0) continue;
+    const int cx = static_cast<int>(static_cast<unsigned int>(key & 0xffffffffLL));
+    const int cy = static_cast<int>(key >> 32);
+    for (const auto& [local, cell] : chunk.cells) {
+      if (!cell.decided) open.emplace_back(cy * kChunkCells + (local >> kChunkShift),
+                                           cx * kChunkCells + (local & kMask));
     }
-    if (signed_area < 0.0) std::reverse(hull.begin(), hull.end());
-    for (const cv::Point& corner : hull) {
-      const Eigen::Vector3d xyh(corner.x * options_.cell_size_m, corner.y * options_.cell_size_m,
-                                centre_h);
-      candidate.polygon_in_map.push_back(map_from_ground * xyh);
-    }
-    candidate.id = static_cast<int>(candidates.size()) + 1;
-    candidates.push_back(std::move(candidate));
+  }
+  std::sort(open.begin(), open.end());
+  std::unordered_set<long long> seen;
+  for (const CellIndex& seed : open) {
+    if (seen.count(Key(seed.second, seed.first))) continue;
+    const std::vector<CellIndex> region = Region(seed);
+    for (const CellIndex& c : region) seen.insert(Key(c.second, c.first));
+    DamageCandidate candidate;
+    if (Evaluate(region, &counts, &candidate)) all.push_back({seed, std::move(candidate)});
+  }
+  // Numbered in (y, x) order of the regions' lowest cells, as if examined all at once.
+  std::sort(all.begin(), all.end(),
+            [](const Decided& a, const Decided& b) { return a.seed < b.seed; });
+  std::vector<DamageCandidate> candidates;
+  candidates.reserve(all.size());
+  for (Decided& d : all) {
+    d.candidate.id = static_cast<int>(candidates.size()) + 1;
+    candidates.push_back(std::move(d.candidate));
   }
   counts.candidates = static_cast<int>(candidates.size());
+  counts.points_beyond_tile = points_beyond_tile_;
+  counts.max_tile_overhang_m = std::isfinite(max_tile_overhang_m_) ? max_tile_overhang_m_ : 0.0;
   if (stats) *stats = counts;
   return candidates;
 }

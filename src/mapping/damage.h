@@ -8,15 +8,20 @@
 // The detector is a MapPointSink. It keeps the grid cells that hold depressed points (a small
 // share of a road at 2.5-4 m, but 15-17 % at 5.5-7 m), one occupancy bit per cell of the map
 // (for the enclosure test) and a 64-bin histogram of heights above the road per noise block:
-// about 1.3 kB per m^2 of map plus ~70 B per depressed cell (docs/mapping.md).
+// about 1.3 kB per m^2 plus ~70 B per depressed cell, but only near the part of the map that
+// is not finished yet: fed tile by tile, it decides each region as soon as every tile its
+// tests read from is finished and then forgets that area (docs/mapping.md).
 
 #include <Eigen/Core>
 #include <array>
 #include <bitset>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
+#include <utility>
 #include <vector>
 
 #include "geo/enu.h"
@@ -46,17 +51,52 @@ struct DamageStats {
   int rejected_border = 0;   // less than min_area_m2 of it inside the map (enclosure)
   int rejected_noise = 0;    // not deep enough relative to the local noise (or no noise estimate)
   int candidates = 0;
+  // Regions decided while the map was still being made (as their part of the map finished).
+  int closed_early = 0;
+  // Checks of the early decisions, 0 when they are exactly those of a detector that keeps the
+  // whole map: points that fell more than DamageDetector::kTileOverhangM outside the tile
+  // that emitted them, and regions whose noise estimate reaches blocks farther than the
+  // dependency reach from all of their cells (possible only for regions several metres
+  // across), so that the blocks may have been released already.
+  long points_beyond_tile = 0;
+  int far_noise_regions = 0;
+  // The farthest a point lay outside the tile that emitted it (metres; <= 0: all inside).
+  double max_tile_overhang_m = 0.0;
+};
+
+// What the detector holds (current and largest so far): depressed cells, occupancy chunks of
+// 64 x 64 cells, noise blocks.
+struct DamageMemory {
+  size_t cells = 0, max_cells = 0;
+  size_t chunks = 0, max_chunks = 0;
+  size_t noise_blocks = 0, max_noise_blocks = 0;
 };
 
 class DamageDetector : public MapPointSink {
  public:
+  // How far (metres) a tile's points may lie outside its square for the early decisions to
+  // hold (DamageStats::points_beyond_tile counts the others). The height smoothing moves a
+  // point by its height change (centimetres) times the horizontal part of the surface
+  // normal (a few per cent): millimetres.
+  static constexpr double kTileOverhangM = 0.25;
+
   // ground_from_map: rows x, y, up of the ground-aligned frame (DepthFusion::ground_from_map).
   DamageDetector(const DamageOptions& options, const Eigen::Matrix3d& ground_from_map);
 
+  // Points of unknown origin: kept until Candidates, and from then on nothing is decided
+  // early (a later point could fall anywhere).
   void Consume(const std::vector<MapPoint>& points) override;
-  // The candidates among the regions found so far; `stats` (optional) says what was dropped.
+  // The points of one finished tile (DepthFusion). Regions whose whole neighbourhood (the
+  // cells, occupancy and noise blocks their tests read) lies in finished tiles are decided
+  // now, and the state no undecided or future region can read is released, so the memory
+  // follows the unfinished part of the map, not the flight (docs/mapping.md).
+  void ConsumeTile(const MapTile& tile, const std::vector<MapPoint>& points) override;
+  // The candidates among the regions found so far (decided early or not), numbered as if
+  // the whole map had been examined at once; `stats` (optional) says what was dropped.
   std::vector<DamageCandidate> Candidates(DamageStats* stats = nullptr) const;
-  size_t num_cells() const { return cells_.size(); }
+  // Depressed cells in memory.
+  size_t num_cells() const { return memory_.cells; }
+  const DamageMemory& memory() const { return memory_; }
   // Local height noise at a ground-frame position (x, y): 1.4826 x the median of the heights
   // above the road in the 3 x 3 noise blocks around it; NaN with fewer than 30 such heights.
   double NoiseSigma(const Eigen::Vector2d& ground_xy) const;
@@ -64,26 +104,65 @@ class DamageDetector : public MapPointSink {
  private:
   struct Cell {
     int num_points = 0;
+    bool decided = false;  // its region has been decided (it stays as context)
     double sum_depth = 0.0;
     Eigen::Vector3d sum_position = Eigen::Vector3d::Zero();
   };
-  static constexpr int kChunkShift = 6;  // occupancy chunks of 64 x 64 cells
+  static constexpr int kChunkShift = 6;  // occupancy and cells in chunks of 64 x 64 cells
   static constexpr int kNoiseBins = 64;
-  using Chunk = std::bitset<(1 << kChunkShift) * (1 << kChunkShift)>;
+  using Bits = std::bitset<(1 << kChunkShift) * (1 << kChunkShift)>;
   using Histogram = std::array<std::uint32_t, kNoiseBins>;
+  struct Chunk {
+    Bits occupied;
+    std::unordered_map<int, Cell> cells;  // key: (iy & 63) << 6 | (ix & 63)
+    int open_cells = 0;                   // cells whose region is not decided
+  };
+  using CellIndex = std::pair<int, int>;  // (iy, ix): the order regions are numbered in
+  // A decided candidate, numbered when the candidates are listed.
+  struct Decided {
+    CellIndex seed;
+    DamageCandidate candidate;
+  };
   static long long Key(int ix, int iy) {
     return (static_cast<long long>(iy) << 32) ^ static_cast<unsigned int>(ix);
   }
+  void AddPoints(const std::vector<MapPoint>& points, const MapTile* tile);
+  const Cell* FindCell(int ix, int iy) const;
   bool Occupied(int ix, int iy) const;
   // The map continues between border_margin_m and border_margin_m + enclosure_reach_m in
   // all 8 directions.
   bool Interior(int ix, int iy) const;
+  // The cells 8-connected to `seed` among the undecided ones, in breadth-first order from it
+  // (the order the sums are taken in).
+  std::vector<CellIndex> Region(const CellIndex& seed) const;
+  // The tests of one region (cells in Region order from its lowest cell); counts into
+  // `counts`, true with the candidate (id unset) when it is one.
+  bool Evaluate(const std::vector<CellIndex>& region, DamageStats* counts,
+                DamageCandidate* candidate) const;
+  // True when every tile that could still put a point within `reach_m` of the ground-frame
+  // box [x0, x1] x [y0, y1] has been emitted.
+  bool Final(double x0, double y0, double x1, double y1, double reach_m) const;
+  // Decides the undecided regions near `tile` that have become final, then releases the
+  // chunks and noise blocks that nothing undecided lies near.
+  void CloseAndRelease(const MapTile& tile);
+  void UpdateMemory();
 
   DamageOptions options_;
   Eigen::Matrix3d ground_from_map_;
-  std::unordered_map<long long, Cell> cells_;
-  std::unordered_map<long long, Chunk> occupied_;
+  // How far from a region's cells (its box, for the noise) its tests read, metres.
+  double reach_m_ = 0.0;
+  std::unordered_map<long long, Chunk> chunks_;
   std::unordered_map<long long, Histogram> noise_;
+  // Early decisions: on while every point came with its tile, in one tile grid.
+  bool early_ = true;
+  double tile_size_m_ = 0.0;
+  std::unordered_set<long long> emitted_;  // tiles (Key(x, y)) already consumed
+  bool released_any_ = false;
+  long points_beyond_tile_ = 0;
+  double max_tile_overhang_m_ = -std::numeric_limits<double>::infinity();
+  std::vector<Decided> decided_;
+  DamageStats decided_stats_;
+  DamageMemory memory_;
 };
 
 // Map frame -> WGS84; empty when the map is not georeferenced.

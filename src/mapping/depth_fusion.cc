@@ -592,13 +592,18 @@ void DepthFusion::EmitPendingTiles() {
     std::rethrow_exception(error);
   }
   // In key order, exactly as a sequential run would emit them.
+  MapTile tile;
+  tile.size_m = cells_per_tile_ * options_.fusion.voxel_size_m;
+  tile.ground_from_map = ground_from_map_;
   for (TileResult& result : pending_) {
     stats_.dropped_outlier_filter += result.dropped_outlier_filter;
     stats_.dropped_no_surface += result.dropped_no_surface;
     stats_.points_emitted += static_cast<long>(result.points.size());
     stats_.finish_tiles_ms += result.compute_ms;
     ++stats_.tiles_finished;
-    for (MapPointSink* sink : sinks_) sink->Consume(result.points);
+    tile.x = result.key.first;
+    tile.y = result.key.second;
+    for (MapPointSink* sink : sinks_) sink->ConsumeTile(tile, result.points);
     tiles_.at(result.key)->state = TileState::kProcessed;
   }
   pending_.clear();

@@ -20,12 +20,30 @@ struct MapPoint {
   int observations = 0;
 };
 
+// One finished tile of DepthFusion: the square [x, x + 1) size_m by [y, y + 1) size_m of the
+// ground-aligned frame ground_from_map (rows: x, y horizontal, up). Its points lie in the
+// square, up to the height smoothing's small move along the surface normal (millimetres), and
+// each tile is emitted once: no later point comes from it.
+struct MapTile {
+  int x = 0;
+  int y = 0;
+  double size_m = 0.0;
+  Eigen::Matrix3d ground_from_map = Eigen::Matrix3d::Identity();
+};
+
 // Receives the finished map tile by tile (points of one tile at a time, in a deterministic
 // order), so that writers and detectors never need the whole map in memory.
 class MapPointSink {
  public:
   virtual ~MapPointSink() = default;
   virtual void Consume(const std::vector<MapPoint>& points) = 0;
+  // The points of one finished tile (DepthFusion calls this once per tile). By default they
+  // go to Consume; a sink that keeps state per area (DamageDetector) also learns which part
+  // of the map can no longer change and releases what no later point can affect.
+  virtual void ConsumeTile(const MapTile& tile, const std::vector<MapPoint>& points) {
+    (void)tile;
+    Consume(points);
+  }
 };
 
 // Keeps every point (tests, single stereo pairs): not for long flights.

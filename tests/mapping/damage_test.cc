@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -232,6 +234,219 @@ TEST(DamageTest, RegionAtTheMapEdgeIsNotEnclosed) {
   EXPECT_EQ(inside.Candidates().size(), 1u);
 }
 
+
+// A 16 m x 4 m map on a 2 cm grid (one point per detector cell): correlated height noise
+// (blurred white noise, 8 mm), the outer 8 cm biased 3 cm low, and three 4 cm deep
+// 0.4 m x 0.3 m potholes: across the tile corner at (6, 2), across the tile border y = 2 at
+// x = 9, and inside a tile at (12.5, 1.2) (2 m tiles).
+std::vector<MapPoint> LongNoisyMap(unsigned seed, int length_m = 16) {
+  constexpr double kCell = 0.02;
+  const int kNx = 50 * length_m, kNy = 200;
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> white(0.f, 1.f);
+  cv::Mat noise(kNy, kNx, CV_32F);
+  for (int v = 0; v < kNy; ++v) {
+    for (int u = 0; u < kNx; ++u) noise.at<float>(v, u) = white(rng);
+  }
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REFLECT);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(noise, mean, stddev);
+  noise = (noise - mean[0]) * (0.008 / stddev[0]);
+  const Eigen::Vector2d centres[] = {{6.0, 2.0}, {9.0, 2.0}, {12.5, 1.2}};
+  std::vector<MapPoint> points;
+  for (int v = 0; v < kNy; ++v) {
+    for (int u = 0; u < kNx; ++u) {
+      const double x = (u + 0.5) * kCell, y = (v + 0.5) * kCell;
+      double h = noise.at<float>(v, u);
+      for (const Eigen::Vector2d& c : centres) {
+        if (std::abs(x - c.x()) < 0.2 && std::abs(y - c.y()) < 0.15) h -= 0.04;
+      }
+      const double to_rim = std::min({x, kNx * kCell - x, y, kNy * kCell - y});
+      if (to_rim < 0.08) h -= 0.03 * (1.0 - to_rim / 0.08);
+      MapPoint p;
+      p.position_in_map = Eigen::Vector3d(x, y, h);
+      p.height_m = static_cast<float>(h);
+      p.observations = 6;
+      points.push_back(p);
+    }
+  }
+  return points;
+}
+
+// The map's points split into 2 m tiles, with two rings of empty tiles around it (key,
+// points), in key order: along x, column by column.
+std::map<std::pair<int, int>, std::vector<MapPoint>> SplitIntoTiles(const std::vector<MapPoint>& points,
+                                                                    double size_m, int length_m = 16) {
+  std::map<std::pair<int, int>, std::vector<MapPoint>> tiles;
+  for (int kx = -2; kx <= length_m / 2 + 1; ++kx) {
+    for (int ky = -2; ky <= 3; ++ky) tiles[{kx, ky}];
+  }
+  for (const MapPoint& p : points) {
+    tiles[{static_cast<int>(std::floor(p.position_in_map.x() / size_m)),
+           static_cast<int>(std::floor(p.position_in_map.y() / size_m))}]
+        .push_back(p);
+  }
+  return tiles;
+}
+
+void ExpectSameCandidates(const std::vector<DamageCandidate>& a, const std::vector<DamageCandidate>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    SCOPED_TRACE("candidate " + std::to_string(i));
+    EXPECT_EQ(a[i].id, b[i].id);
+    EXPECT_TRUE(a[i].centre_in_map == b[i].centre_in_map);
+    EXPECT_EQ(a[i].area_m2, b[i].area_m2);
+    EXPECT_EQ(a[i].max_depth_m, b[i].max_depth_m);
+    EXPECT_EQ(a[i].mean_depth_m, b[i].mean_depth_m);
+    EXPECT_EQ(a[i].num_points, b[i].num_points);
+    EXPECT_EQ(a[i].noise_sigma_m, b[i].noise_sigma_m);
+    EXPECT_EQ(a[i].significance, b[i].significance);
+    EXPECT_TRUE(a[i].polygon_in_map == b[i].polygon_in_map);
+  }
+}
+
+TEST(DamageTest, RegionsDecidedTileByTileAreThoseOfTheWholeMap) {
+  constexpr double kTile = 2.0;
+  const std::vector<MapPoint> points = LongNoisyMap(5);
+  const auto tiles = SplitIntoTiles(points, kTile);
+  // Flight order (along x, column by column), the reverse, and a revisit-like order in which
+  // the last quarter of the corner pothole comes after every other tile.
+  std::vector<std::pair<int, int>> along;
+  for (const auto& [key, unused] : tiles) along.push_back(key);
+  std::vector<std::pair<int, int>> reverse(along.rbegin(), along.rend());
+  std::vector<std::pair<int, int>> corner_last;
+  for (const auto& key : along) {
+    if (key != std::make_pair(3, 1)) corner_last.push_back(key);
+  }
+  corner_last.emplace_back(3, 1);
+
+  int order_index = 0;
+  for (const auto& order : {along, reverse, corner_last}) {
+    SCOPED_TRACE("order " + std::to_string(order_index++));
+    DamageDetector whole(DamageOptions{}, Eigen::Matrix3d::Identity());
+    DamageDetector tiled(DamageOptions{}, Eigen::Matrix3d::Identity());
+    for (const auto& key : order) {
+      whole.Consume(tiles.at(key));
+      MapTile tile;
+      tile.x = key.first;
+      tile.y = key.second;
+      tile.size_m = kTile;
+      tiled.ConsumeTile(tile, tiles.at(key));
+    }
+    DamageStats whole_stats, tiled_stats;
+    const std::vector<DamageCandidate> expected = whole.Candidates(&whole_stats);
+    const std::vector<DamageCandidate> got = tiled.Candidates(&tiled_stats);
+    // The scene exercises every test: the three potholes found (and one 0.03 m^2 noise
+    // blob), noise regions dropped by each test.
+    ASSERT_EQ(expected.size(), 4u);
+    EXPECT_GT(whole_stats.rejected_small, 10);
+    EXPECT_GT(whole_stats.rejected_border, 0);
+    EXPECT_GT(whole_stats.rejected_noise, 0);
+    EXPECT_EQ(whole_stats.closed_early, 0);
+    // Nothing lost, duplicated or changed: the same candidates, bit for bit, and the same
+    // regions, all decided before the end.
+    ExpectSameCandidates(got, expected);
+    EXPECT_EQ(tiled_stats.regions, whole_stats.regions);
+    EXPECT_EQ(tiled_stats.rejected_small, whole_stats.rejected_small);
+    EXPECT_EQ(tiled_stats.rejected_border, whole_stats.rejected_border);
+    EXPECT_EQ(tiled_stats.rejected_noise, whole_stats.rejected_noise);
+    EXPECT_EQ(tiled_stats.closed_early, tiled_stats.regions);
+    EXPECT_EQ(tiled_stats.points_beyond_tile, 0);
+    EXPECT_EQ(tiled_stats.far_noise_regions, 0);
+    // The potholes across tile borders are one candidate each with their whole area
+    // (20 x 15 cells of 2 cm, a few more where the noise joins in).
+    for (const Eigen::Vector2d& centre : {Eigen::Vector2d(6.0, 2.0), Eigen::Vector2d(9.0, 2.0),
+                                          Eigen::Vector2d(12.5, 1.2)}) {
+      int matched = 0;
+      for (const DamageCandidate& c : got) {
+        if ((c.centre_in_map.head<2>() - centre).norm() > 0.05) continue;
+        ++matched;
+        EXPECT_NEAR(c.area_m2, 0.125, 0.006) << centre.transpose();
+        EXPECT_NEAR(c.mean_depth_m, 0.035, 0.006) << centre.transpose();
+      }
+      EXPECT_EQ(matched, 1) << centre.transpose();
+    }
+    // Nothing is kept once every tile is done.
+    EXPECT_EQ(tiled.memory().cells, 0u);
+    EXPECT_EQ(tiled.memory().chunks, 0u);
+    EXPECT_EQ(tiled.memory().noise_blocks, 0u);
+  }
+}
+
+TEST(DamageTest, MemoryFollowsTheUnfinishedMapNotTheFlight) {
+  // Fed along the map, the detector holds the cells of a few tiles around the last one; on a
+  // map twice as long it holds no more, while keeping everything would take twice as much.
+  size_t kept[2] = {0, 0}, all[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    const int length_m = 16 * (k + 1);
+    DamageDetector whole(DamageOptions{}, Eigen::Matrix3d::Identity());
+    DamageDetector tiled(DamageOptions{}, Eigen::Matrix3d::Identity());
+    for (const auto& [key, tile_points] : SplitIntoTiles(LongNoisyMap(5, length_m), 2.0, length_m)) {
+      whole.Consume(tile_points);
+      MapTile tile;
+      tile.x = key.first;
+      tile.y = key.second;
+      tile.size_m = 2.0;
+      tiled.ConsumeTile(tile, tile_points);
+    }
+    ExpectSameCandidates(tiled.Candidates(), whole.Candidates());
+    EXPECT_EQ(whole.memory().max_cells, whole.memory().cells);
+    kept[k] = tiled.memory().max_cells;
+    all[k] = whole.memory().cells;
+    EXPECT_LT(tiled.memory().max_chunks, whole.memory().chunks);
+    EXPECT_LT(tiled.memory().max_noise_blocks, whole.memory().noise_blocks);
+  }
+  EXPECT_GT(all[1], all[0] * 18 / 10);
+  EXPECT_LT(kept[0], all[0] * 7 / 10);
+  EXPECT_LT(kept[1], kept[0] * 12 / 10);
+}
+
+TEST(DamageTest, AreasNextToTilesNeverEmittedAreDecidedAtTheEnd) {
+  // Without the empty tiles around the map (DepthFusion never makes tiles beyond the mapped
+  // strip), the regions near the map's outer border stay undecided, in memory, until
+  // Candidates; the result is the same.
+  constexpr double kTile = 2.0;
+  const std::vector<MapPoint> points = LongNoisyMap(9);
+  DamageDetector whole(DamageOptions{}, Eigen::Matrix3d::Identity());
+  DamageDetector tiled(DamageOptions{}, Eigen::Matrix3d::Identity());
+  for (const auto& [key, tile_points] : SplitIntoTiles(points, kTile)) {
+    if (tile_points.empty()) continue;
+    whole.Consume(tile_points);
+    MapTile tile;
+    tile.x = key.first;
+    tile.y = key.second;
+    tile.size_m = kTile;
+    tiled.ConsumeTile(tile, tile_points);
+  }
+  DamageStats whole_stats, tiled_stats;
+  ExpectSameCandidates(tiled.Candidates(&tiled_stats), whole.Candidates(&whole_stats));
+  EXPECT_EQ(tiled_stats.regions, whole_stats.regions);
+  EXPECT_GT(tiled_stats.closed_early, 0);
+  EXPECT_LT(tiled_stats.closed_early, tiled_stats.regions);
+  EXPECT_GT(tiled.memory().cells, 0u);
+}
+
+TEST(DamageTest, PointsOfUnknownOriginTurnEarlyDecisionsOff) {
+  // A detector fed with Consume after ConsumeTile keeps everything from then on, and a tile
+  // in another ground frame is not trusted either: the results stay those of the whole map.
+  const std::vector<MapPoint> points = LongNoisyMap(5);
+  const auto tiles = SplitIntoTiles(points, 2.0);
+  DamageDetector whole(DamageOptions{}, Eigen::Matrix3d::Identity());
+  DamageDetector rotated(DamageOptions{}, Eigen::Matrix3d::Identity());
+  for (const auto& [key, tile_points] : tiles) {
+    whole.Consume(tile_points);
+    MapTile tile;
+    tile.x = key.first;
+    tile.y = key.second;
+    tile.size_m = 2.0;
+    tile.ground_from_map = Eigen::Matrix3d(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
+    rotated.ConsumeTile(tile, tile_points);
+  }
+  DamageStats stats;
+  ExpectSameCandidates(rotated.Candidates(&stats), whole.Candidates());
+  EXPECT_EQ(stats.closed_early, 0);
+  EXPECT_EQ(rotated.memory().cells, whole.memory().cells);
+}
 
 TEST(DamageTest, CsvAndGeoJsonCarryTheCandidates) {
   DamageDetector detector(DamageOptions{}, Eigen::Matrix3d::Identity());

@@ -14,6 +14,9 @@ struct FlightResult {
   std::vector<MapPoint> points;
   FusionStats stats;
   std::vector<DamageCandidate> damage;
+  // The same detector as a sink of the fusion, fed tile by tile (deciding regions early).
+  std::vector<DamageCandidate> tiled_damage;
+  DamageStats tiled_stats;
 };
 
 // Flies the small rig at 2 m along +x over the road, one keyframe every `step_m`.
@@ -22,7 +25,8 @@ FlightResult FlyAndFuse(const testing::SyntheticRoad& road, const MappingOptions
                         const std::function<void(int, cv::Mat*)>& corrupt = nullptr) {
   const StereoRig rig = testing::SmallRig();
   CollectingSink sink;
-  DepthFusion fusion(options, rig, Eigen::Vector3d::UnitZ(), {&sink});
+  DamageDetector tiled(options.damage, GroundFromMap(Eigen::Vector3d::UnitZ()));
+  DepthFusion fusion(options, rig, Eigen::Vector3d::UnitZ(), {&sink, &tiled});
   DamageDetector detector(options.damage, fusion.ground_from_map());
   // Sinks are fixed at construction: run the detector over the collected points afterwards.
   int id = 0;
@@ -36,7 +40,9 @@ FlightResult FlyAndFuse(const testing::SyntheticRoad& road, const MappingOptions
   }
   fusion.Finish();
   detector.Consume(sink.points());
-  return {sink.points(), fusion.stats(), detector.Candidates()};
+  FlightResult result{sink.points(), fusion.stats(), detector.Candidates(), {}, {}};
+  result.tiled_damage = tiled.Candidates(&result.tiled_stats);
+  return result;
 }
 
 TEST(DepthFusionTest, FusedCloudLiesOnTheTrueSurface) {
@@ -109,6 +115,39 @@ TEST(DepthFusionTest, LongFlightKeepsFewTilesInMemoryAndMatchesSingleTile) {
   ASSERT_EQ(a.damage.size(), 1u);
   ASSERT_EQ(b.damage.size(), 1u);
   EXPECT_NEAR(a.damage[0].max_depth_m, b.damage[0].max_depth_m, 0.003);
+}
+
+TEST(DepthFusionTest, DamageDecidedAsTilesFinishIsThatOfTheWholeMap) {
+  // A pothole across the corner of four 2 m tiles at (6, 0): the detector fed by the fusion
+  // tile by tile decides it while the flight goes on and gives the candidate of the whole
+  // map exactly.
+  testing::SyntheticRoad road;
+  road.potholes.push_back({Eigen::Vector2d(6.0, 0.0), 0.3, 0.3, 0.04});
+  MappingOptions options;
+  options.fusion.tile_size_m = 2.0;
+  options.fusion.tile_retire_keyframes = 6;
+  options.surface.window_size_m = 1.5;
+  const FlightResult r = FlyAndFuse(road, options, 14.0, 0.3, 0.25);
+  ASSERT_EQ(r.damage.size(), 1u);
+  EXPECT_NEAR(r.damage[0].centre_in_map.x(), 6.0, 0.05);
+  EXPECT_NEAR(r.damage[0].centre_in_map.y(), 0.0, 0.05);
+  ASSERT_EQ(r.tiled_damage.size(), 1u);
+  const DamageCandidate& a = r.tiled_damage[0];
+  const DamageCandidate& b = r.damage[0];
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_TRUE(a.centre_in_map == b.centre_in_map);
+  EXPECT_EQ(a.area_m2, b.area_m2);
+  EXPECT_EQ(a.max_depth_m, b.max_depth_m);
+  EXPECT_EQ(a.mean_depth_m, b.mean_depth_m);
+  EXPECT_EQ(a.num_points, b.num_points);
+  EXPECT_EQ(a.noise_sigma_m, b.noise_sigma_m);
+  EXPECT_TRUE(a.polygon_in_map == b.polygon_in_map);
+  // The fused points stay within millimetres of their tile.
+  EXPECT_EQ(r.tiled_stats.points_beyond_tile, 0);
+  EXPECT_LT(r.tiled_stats.max_tile_overhang_m, 0.005);
+  EXPECT_EQ(r.tiled_stats.far_noise_regions, 0);
+  // The pothole was decided before the end of the flight.
+  EXPECT_EQ(r.tiled_stats.closed_early, r.tiled_stats.regions);
 }
 
 TEST(DepthFusionTest, SameInputGivesIdenticalOutput) {
