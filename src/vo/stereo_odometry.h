@@ -133,8 +133,11 @@ struct VoSpillOptions {
   // A keyframe that tracking and local mapping have not read while this many keyframes were
   // made goes to an unlinked temporary file, with the landmarks that no keyframe left in
   // memory sees; it is read back when the covisibility graph reaches it again (a return to
-  // the same road) and by map.bin's export. 0: everything stays in memory.
-  int resident_keyframes = 50;
+  // the same road) and by map.bin's export. 0: everything stays in memory. On new road the
+  // keyframes in use (local map, window, fixed ones) are touched at every keyframe, so they
+  // stay; a replay touches earlier passes' keyframes in passing, and with 50 the resident set
+  // grew with the number of passes (×1/×3/×10: 61/165/356 keyframes, results/memory.md).
+  int resident_keyframes = 10;
   // Spilled records are written in pieces of about this size.
   size_t buffer_bytes = 1 << 20;
 
