@@ -1,7 +1,8 @@
 #!/bin/bash
 # Peak memory of the map stage alone (issue 9: memory must not grow with flight length).
 #   benchmarks/mapping/fuse_memory.sh LABEL WORK_DIR NAME=FLIGHT:SPARSE_MAP [NAME=FLIGHT:SPARSE_MAP ...]
-# For each flight: `pavemap fuse WORK_DIR/NAME --flight FLIGHT --map SPARSE_MAP $FUSE_ARGS` under
+# For each flight: `pavemap fuse WORK_DIR/NAME --flight FLIGHT --map SPARSE_MAP $FUSE_ARGS` (SPARSE_MAP
+# "gt": `--poses FLIGHT/groundtruth/poses.tum --poses-frame enu` instead, keyframes every 0.3 m) under
 # /usr/bin/time -v, its VmRSS/VmHWM sampled every second (WORK_DIR/NAME.rss: time, seconds
 # since start, HWM kB, RSS kB), and one markdown row: label, flight, keyframes, peak RSS (MiB),
 # the largest RSS in each quarter of the run (MiB: growth over the run shows as a rising
@@ -27,7 +28,9 @@ for spec in "$@"; do
   rm -rf "$out" "$out.rss"
   before="$(load)"
   start=$(date +%s)
-  /usr/bin/time -v "$pavemap" fuse "$out" --flight "$flight" --map "$map" "${extra[@]}" \
+  poses=(--map "$map")
+  [ "$map" = gt ] && poses=(--poses "$flight/groundtruth/poses.tum" --poses-frame enu)
+  /usr/bin/time -v "$pavemap" fuse "$out" --flight "$flight" "${poses[@]}" "${extra[@]}" \
     > "$out.json" 2> "$out.log" &
   time_pid=$!
   pid=""

@@ -57,11 +57,43 @@ struct FusedVoxel {
   int views = 0;
 };
 
+namespace {
+
+// The hypotheses of one tile, in blocks of one size (4096, 416 kB) instead of one growing
+// vector: a vector doubling to 10-30 MB per tile left up to half of it unused and, as tiles
+// of different sizes came and went, holes in the heap that the process kept; equal blocks
+// are reused from tile to tile.
+template <typename T>
+class BlockVector {
+ public:
+  T& operator[](int k) { return blocks_[k >> kShift][k & kMask]; }
+  const T& operator[](int k) const { return blocks_[k >> kShift][k & kMask]; }
+  int size() const { return size_; }
+  void push_back(const T& value) {
+    if ((size_ & kMask) == 0) blocks_.push_back(std::make_unique<T[]>(kBlock));
+    (*this)[size_++] = value;
+  }
+  void clear() {
+    blocks_.clear();
+    blocks_.shrink_to_fit();
+    size_ = 0;
+  }
+
+ private:
+  static constexpr int kShift = 12;
+  static constexpr int kBlock = 1 << kShift;
+  static constexpr int kMask = kBlock - 1;
+  std::vector<std::unique_ptr<T[]>> blocks_;
+  int size_ = 0;
+};
+
+}  // namespace
+
 struct DepthFusion::Tile {
   TileState state = TileState::kActive;
   long last_touched = 0;
   std::vector<int> heads;  // per cell: first hypothesis, -1 = none
-  std::vector<Hypothesis> hypotheses;
+  BlockVector<Hypothesis> hypotheses;
   std::vector<FusedVoxel> voxels;  // after retirement
 };
 
@@ -346,7 +378,7 @@ void DepthFusion::Integrate(const FusionFrame& frame) {
         fresh.ref_h = static_cast<float>(h);
         fresh.next = head;
         tile.hypotheses.push_back(fresh);
-        best = static_cast<int>(tile.hypotheses.size()) - 1;
+        best = tile.hypotheses.size() - 1;
         head = best;
         ++stats_.hypotheses;
       }
@@ -401,6 +433,11 @@ void DepthFusion::ExtractVoxels(Tile* tile) {
   const double s2 = f.confidence_sigma_m * f.confidence_sigma_m;
   const double voxel_area = f.voxel_size_m * f.voxel_size_m;
   const Eigen::Vector3f up = ground_from_map_.row(2).transpose().cast<float>();
+  // At most one voxel per observed cell: one allocation of about the final size (growing by
+  // doubling left up to half of it unused while the tile is kept as context).
+  size_t observed = 0;
+  for (int head : tile->heads) observed += head >= 0 ? 1 : 0;
+  tile->voxels.reserve(observed);
   for (int head : tile->heads) {
     if (head < 0) continue;
     // Views, not weights, decide between competing hypotheses: one close-up mismatch (a
@@ -470,7 +507,6 @@ void DepthFusion::ExtractVoxels(Tile* tile) {
   tile->heads.clear();
   tile->heads.shrink_to_fit();
   tile->hypotheses.clear();
-  tile->hypotheses.shrink_to_fit();
   tile->state = TileState::kRetired;
 }
 
@@ -668,6 +704,28 @@ void DepthFusion::RetireStaleTiles(bool all) {
   }
   stats_.finish_tiles_ms += timer.ElapsedMs();
   if (jobs.empty()) return;
+  if (all) {
+    // The last tiles, all final at once: one batch of one tile per thread at a time, each
+    // emitted before the next is computed, so that the points of only a few tiles are held
+    // (all of them at once made the end of the flight the map stage's peak). The tiles reach
+    // the sinks in the same order, with the same inputs (emitting erases nothing).
+    const size_t batch = static_cast<size_t>(std::max(1, cv::getNumThreads()));
+    for (size_t first = 0; first < jobs.size(); first += batch) {
+      pending_.resize(std::min(batch, jobs.size() - first));
+      try {
+        cv::parallel_for_(cv::Range(0, static_cast<int>(pending_.size())), [&](const cv::Range& range) {
+          for (int i = range.start; i < range.end; ++i) {
+            const Job& job = jobs[first + i];
+            pending_[i] = ComputeTile(job.key, *job.tile, job.neighbours);
+          }
+        });
+      } catch (...) {
+        worker_error_ = std::current_exception();
+      }
+      EmitPendingTiles();
+    }
+    return;
+  }
   pending_.resize(jobs.size());
   auto work = [this, jobs = std::move(jobs)] {
     try {
@@ -680,9 +738,8 @@ void DepthFusion::RetireStaleTiles(bool all) {
       worker_error_ = std::current_exception();
     }
   };
-  if (all || cv::getNumThreads() <= 1) {
+  if (cv::getNumThreads() <= 1) {
     work();
-    if (all) EmitPendingTiles();
   } else {
     worker_ = std::thread(std::move(work));
   }
