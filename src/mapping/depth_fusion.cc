@@ -707,8 +707,8 @@ void DepthFusion::RetireStaleTiles(bool all) {
   if (all) {
     // The last tiles, all final at once: one batch of one tile per thread at a time, each
     // emitted before the next is computed, so that the points of only a few tiles are held
-    // (all of them at once made the end of the flight the map stage's peak). The tiles reach
-    // the sinks in the same order, with the same inputs (emitting erases nothing).
+    // (not those of every remaining tile). The tiles reach the sinks in the same order, with
+    // the same inputs (emitting erases nothing).
     const size_t batch = static_cast<size_t>(std::max(1, cv::getNumThreads()));
     for (size_t first = 0; first < jobs.size(); first += batch) {
       pending_.resize(std::min(batch, jobs.size() - first));
