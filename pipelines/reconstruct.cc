@@ -1,6 +1,7 @@
 #include "pipelines/reconstruct.h"
 
 #include <glog/logging.h>
+#include <malloc.h>
 
 #include <ctime>
 #include <filesystem>
@@ -128,6 +129,11 @@ class StageRunner {
       cache_.Invalidate(stage);
       const Timer timer;
       nlohmann::ordered_json summary = body();
+      // Give the stage's freed heap back before the next stage. The malloc settings of
+      // main.cc (256 MiB trim threshold, 64 MiB top pad per arena) keep freed memory for the
+      // stage's own reuse; kept across stages, the next stage's peak stacks on the previous
+      // one's (×10 flight: map stage 403 MiB alone, 650 MiB after the vo and ba stages).
+      malloc_trim(0);
       const double wall_s = timer.ElapsedSeconds();
       summary["wall_s"] = wall_s;
       summary["ms_per_frame"] = num_frames_ > 0 ? 1e3 * wall_s / num_frames_ : 0.0;
