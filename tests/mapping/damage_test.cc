@@ -90,6 +90,20 @@ TEST(DamageTest, TwoSeparateDepressionsAreTwoCandidatesInAStableOrder) {
   EXPECT_NEAR(candidates[1].max_depth_m, 0.03, 1e-6);
 }
 
+// Stereo-like height noise on a rows x cols grid of 2 cm cells: white noise blurred to a
+// ~10 cm correlation length, then scaled to standard deviation `sigma_m`.
+cv::Mat CorrelatedNoise(int rows, int cols, double sigma_m, std::mt19937* rng) {
+  std::normal_distribution<float> white(0.f, 1.f);
+  cv::Mat noise(rows, cols, CV_32F);
+  for (int v = 0; v < rows; ++v) {
+    for (int u = 0; u < cols; ++u) noise.at<float>(v, u) = white(*rng);
+  }
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REFLECT);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(noise, mean, stddev);
+  return (noise - mean[0]) * (sigma_m / stddev[0]);
+}
+
 // A fused map as the detector sees it, made the hard way: a 6 m x 4 m strip on a 2 cm grid
 // (camber, a 12 cm kerb along y = -1.4 m with a raised verge behind it), stereo-like height
 // noise that is correlated over ~10 cm (white noise blurred, sigma_m after blurring), the
@@ -103,15 +117,7 @@ std::vector<MapPoint> NoisyStripMap(const std::vector<testing::SyntheticPothole>
   constexpr double kKerbY = -1.4, kKerbHeight = 0.12;
   constexpr double kRimWidth = 0.08, kRimBias = -0.03;
   std::mt19937 rng(seed);
-  std::normal_distribution<float> white(0.f, 1.f);
-  cv::Mat noise(kNy, kNx, CV_32F);
-  for (int v = 0; v < kNy; ++v) {
-    for (int u = 0; u < kNx; ++u) noise.at<float>(v, u) = white(rng);
-  }
-  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REFLECT);
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(noise, mean, stddev);
-  noise = (noise - mean[0]) * (sigma_m / stddev[0]);
+  const cv::Mat noise = CorrelatedNoise(kNy, kNx, sigma_m, &rng);
 
   testing::SyntheticRoad road;
   road.potholes = potholes;
@@ -243,15 +249,7 @@ std::vector<MapPoint> LongNoisyMap(unsigned seed, int length_m = 16) {
   constexpr double kCell = 0.02;
   const int kNx = 50 * length_m, kNy = 200;
   std::mt19937 rng(seed);
-  std::normal_distribution<float> white(0.f, 1.f);
-  cv::Mat noise(kNy, kNx, CV_32F);
-  for (int v = 0; v < kNy; ++v) {
-    for (int u = 0; u < kNx; ++u) noise.at<float>(v, u) = white(rng);
-  }
-  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REFLECT);
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(noise, mean, stddev);
-  noise = (noise - mean[0]) * (0.008 / stddev[0]);
+  const cv::Mat noise = CorrelatedNoise(kNy, kNx, 0.008, &rng);
   const Eigen::Vector2d centres[] = {{6.0, 2.0}, {9.0, 2.0}, {12.5, 1.2}};
   std::vector<MapPoint> points;
   for (int v = 0; v < kNy; ++v) {
