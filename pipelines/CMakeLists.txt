@@ -4,6 +4,7 @@ pavemap_add_library(NAME pavemap_pipelines
     batch.cc
     check_flight.cc
     fuse_stage.cc
+    rig_stereo.cc
     reconstruct.cc
     stage_cache.cc
   PUBLIC_LINK_LIBS pavemap_ba pavemap_io pavemap_geo pavemap_eval pavemap_synth pavemap_stereo pavemap_mapping pavemap_vo)

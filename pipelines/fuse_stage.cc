@@ -14,6 +14,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
+#include <pthread.h>
 #include <thread>
 #include <vector>
 
@@ -29,8 +30,8 @@
 #include "io/trajectory_io.h"
 #include "mapping/damage.h"
 #include "mapping/depth_fusion.h"
-#include "mapping/disparity_refinement.h"
 #include "mapping/ply_map.h"
+#include "pipelines/rig_stereo.h"
 #include "stereo/motion_stereo.h"
 #include "stereo/stereo_matcher.h"
 
@@ -129,6 +130,7 @@ struct PreparedKeyframe {
   bool loaded = false;  // false: the frame could not be read (the reader warned)
   bool ok = false;      // false: stereo failed (failure says why)
   std::string failure;
+  bool rig_prefetched = false;  // the rig stereo came from FuseOptions::prefetched_rig_stereo
   double stereo_ms = 0.0;
   // Motion stereo (motion_stereo section): the partner keyframe (-1: none), its baseline, the
   // pixel counts of the depth combination and its share of stereo_ms.
@@ -193,6 +195,7 @@ class KeyframePipeline {
   };
 
   void Work() {
+    pthread_setname_np(pthread_self(), "map-stereo");  // for profilers and top -H
     for (;;) {
       size_t k = 0;
       {
@@ -323,6 +326,7 @@ nlohmann::ordered_json FuseSummaryToJson(const FuseSummary& summary) {
   j["num_damage_candidates"] = summary.num_damage_candidates;
   j["georeferenced"] = summary.georeferenced;
   j["stereo_ms_per_keyframe"] = summary.stereo_ms_per_keyframe;
+  j["rig_prefetched_keyframes"] = summary.rig_prefetched_keyframes;
   j["fusion_ms_per_keyframe"] = summary.fusion_ms_per_keyframe;
   j["wall_s"] = summary.wall_s;
   j["peak_rss_mib"] = summary.peak_rss_mib;
@@ -411,11 +415,6 @@ FuseSummary RunFuse(const FuseOptions& options) {
   DamageDetector damage(mapping.damage, GroundFromMap(up_in_map));
   DepthFusion fusion(mapping, rig, up_in_map, {&ply, &damage});
   const StereoMatcher matcher(rig, options.config.stereo);
-  StereoOutputs outputs;
-  outputs.depth = true;
-  outputs.normals = true;
-  outputs.normals_downsample = mapping.fusion.normal_downsample;
-  outputs.plane = false;
 
   // Motion stereo pairs each keyframe with a later (or earlier) one, so frames are loaded
   // through a small cache: a partner loaded ahead is reused when its own turn comes.
@@ -444,10 +443,19 @@ FuseSummary RunFuse(const FuseOptions& options) {
     const StereoFrame& frame = *loaded;
     prepared->loaded = true;
     const Timer stereo_timer;
-    FrameStereo stereo = matcher.Compute(frame.left_gray, frame.right_gray, outputs);
-    if (!stereo.ok) {
-      prepared->failure = stereo.failure;
-      prepared->stereo_ms = stereo_timer.ElapsedMs();
+    // The rig stereo needs no pose: the reconstruct pipeline may have computed it already.
+    RigStereo rig_stereo;
+    const bool prefetched = options.prefetched_rig_stereo != nullptr &&
+                            options.prefetched_rig_stereo->Get(keyframes[k].frame_index, &rig_stereo);
+    if (!prefetched) {
+      rig_stereo = ComputeRigStereo(matcher, frame.left_gray, frame.right_gray, options.config);
+    }
+    prepared->rig_prefetched = prefetched;
+    // A prefetched keyframe's stereo time is the time it took on the prefetch thread.
+    const double rig_ms = prefetched ? rig_stereo.ms : 0.0;
+    if (!rig_stereo.ok) {
+      prepared->failure = rig_stereo.failure;
+      prepared->stereo_ms = rig_ms + stereo_timer.ElapsedMs();
       return;
     }
     FusionFrame& fusion_frame = prepared->frame;
@@ -459,10 +467,8 @@ FuseSummary RunFuse(const FuseOptions& options) {
         Rigid3d(enu_from_world.rotation * world_from_cam.rotation,
                 enu_from_world.scale * (enu_from_world.rotation * world_from_cam.translation) +
                     enu_from_world.translation);
-    const cv::Mat disparity =
-        RefineDisparity(frame.left_gray, frame.right_gray, stereo.disparity, mapping.refinement);
-    cv::Mat depth = DepthFromDisparity(disparity, rig);
-    cv::Mat confidence = stereo.confidence;
+    cv::Mat depth = rig_stereo.depth_m;
+    cv::Mat confidence = rig_stereo.confidence;
     cv::Mat depth_sigma;
     double z_low = 0.0, z_median = 0.0, z_high = 0.0;
     if (motion.enabled && DepthQuantiles(depth, motion.depth_quantile, &z_low, &z_median, &z_high) &&
@@ -506,10 +512,10 @@ FuseSummary RunFuse(const FuseOptions& options) {
     if (!depth_sigma.empty()) {
       fusion_frame.depth_sigma_m = scale != 1.0 ? cv::Mat(depth_sigma * scale) : depth_sigma;
     }
-    fusion_frame.normal_in_cam = stereo.normals;
+    fusion_frame.normal_in_cam = rig_stereo.normal_in_cam;
     fusion_frame.color = frame.left_color.empty() ? frame.left_gray : frame.left_color;
     fusion_frame.confidence = confidence;
-    prepared->stereo_ms = stereo_timer.ElapsedMs();
+    prepared->stereo_ms = rig_ms + stereo_timer.ElapsedMs();
     prepared->ok = true;
   };
   // With more than one OpenCV thread, keyframes are prepared by stereo workers (one per
@@ -523,7 +529,7 @@ FuseSummary RunFuse(const FuseOptions& options) {
   KeyframePipeline pipeline(keyframes.size(), prepare, workers);
   PreparedKeyframe prepared;
   DepthCombineStats combine_totals;
-  int motion_keyframes = 0;
+  int motion_keyframes = 0, rig_prefetched = 0;
   double motion_ms = 0.0, baseline_sum = 0.0;
   std::map<std::string, int> motion_failures;
   while (pipeline.Next(&prepared)) {
@@ -531,6 +537,7 @@ FuseSummary RunFuse(const FuseOptions& options) {
     if (prepared.keyframe + 1 > reach) images.ReleaseBelow(prepared.keyframe + 1 - reach);
     if (!prepared.loaded) continue;
     stereo_ms += prepared.stereo_ms;
+    if (prepared.rig_prefetched) ++rig_prefetched;
     motion_ms += prepared.motion_ms;
     if (prepared.partner >= 0) {
       ++motion_keyframes;
@@ -571,6 +578,7 @@ FuseSummary RunFuse(const FuseOptions& options) {
   summary.georeferenced = georeference.georeferenced;
   const int n = std::max(1, summary.num_keyframes);
   summary.stereo_ms_per_keyframe = stereo_ms / n;
+  summary.rig_prefetched_keyframes = rig_prefetched;
   summary.fusion_ms_per_keyframe = (stats.integrate_ms + stats.finish_tiles_ms) / n;
   summary.wall_s = wall.ElapsedSeconds();
   summary.peak_rss_mib = PeakRssMiB();

@@ -16,6 +16,8 @@
 
 namespace pavemap {
 
+class RigStereoPrefetch;
+
 // What frame the poses of a TUM pose file are in.
 enum class PosesFrame {
   kWorld,  // the odometry world frame (enu_from_world.json maps it to ENU when present)
@@ -44,6 +46,9 @@ struct FuseOptions {
   int max_keyframes = -1;
   // Stereo, mapping and input options.
   PipelineConfig config;
+  // Rig stereo already computed for some keyframes (by frame index; reconstruct computes it
+  // during the BA), computed here for the others; same results either way. Not owned.
+  const RigStereoPrefetch* prefetched_rig_stereo = nullptr;
 
   void Check() const;
 };
@@ -53,7 +58,8 @@ struct FuseSummary {
   long num_points = 0;
   int num_damage_candidates = 0;
   bool georeferenced = false;
-  double stereo_ms_per_keyframe = 0.0;
+  double stereo_ms_per_keyframe = 0.0;  // rig + motion stereo (prefetched: its own time)
+  int rig_prefetched_keyframes = 0;      // keyframes whose rig stereo was prefetched
   double fusion_ms_per_keyframe = 0.0;  // integration + tile finishing (filters, surface fit)
   double wall_s = 0.0;
   double peak_rss_mib = 0.0;

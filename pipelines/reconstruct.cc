@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <utility>
@@ -32,6 +33,7 @@
 #include "mapping/mapping_options.h"
 #include "pavemap/version.h"
 #include "pipelines/fuse_stage.h"
+#include "pipelines/rig_stereo.h"
 #include "stereo/stereo_matcher.h"
 #include "stereo/stereo_options.h"
 #include "vo/run_vo.h"
@@ -101,6 +103,20 @@ void CopyFileAtomically(const std::string& from, const std::string& to) {
 
 nlohmann::ordered_json ReadOrderedJson(const std::string& path) {
   return nlohmann::ordered_json::parse(ReadWholeFile(path));
+}
+
+// Spill budget of the rig stereo prefetch: 7.3 MB per keyframe at 824x449 (depth, confidence
+// and full-resolution normals), so 140 keyframes, ~60 % of those of a 60 s flight; on longer
+// flights the prefetch stops there (bounded disk, and the map stage does the rest).
+constexpr uint64_t kRigStereoPrefetchBytes = 1024ull << 20;
+
+// The frame indices of the keyframes in a sparse map, in its order.
+std::vector<int> KeyframeFrames(const std::string& map_path) {
+  std::vector<int> frames;
+  for (const MapFrame& frame : ReadSparseMap(map_path, SparseMapParts::kFramesOnly).frames) {
+    if (frame.is_keyframe) frames.push_back(frame.frame_index);
+  }
+  return frames;
 }
 
 // Runs the stages in order, skipping the fresh ones, and collects their report entries.
@@ -310,6 +326,19 @@ void RunReconstruct(const ReconstructOptions& options) {
   nlohmann::ordered_json ba_options;
   ba_options["ba"] = BaOptionsToJson(config.ba);
   const std::string ba_dir = out + "/ba";
+  // The BA's solve is single-threaded, and the map stage's rig stereo needs the keyframes'
+  // images but not their poses: it starts on the idle core now (only with more than one
+  // thread, and only when the BA runs: the map stage then runs too). Not during the VO:
+  // there the cores are busy, and even at idle priority the stereo slowed the VO by more
+  // (cache and memory bandwidth; one run on the 60 s flight: 31 -> 40 s) than it saved the map stage.
+  std::unique_ptr<RigStereoPrefetch> rig_stereo;
+  if (cv::getNumThreads() > 1 && !runner.IsFresh(Stage::kBa, ba_options, {vo_key})) {
+    rig_stereo = std::make_unique<RigStereoPrefetch>(options.flight_dir, config,
+                                                     kRigStereoPrefetchBytes);
+    for (const int frame_index : KeyframeFrames(vo_dir + "/" + kSparseMapFileName)) {
+      rig_stereo->Add(frame_index);
+    }
+  }
   const std::string ba_key = runner.Run(
       Stage::kBa, ba_options, {vo_key},
       {"ba/" + std::string(kOptimisedSparseMapFileName), "trajectory.tum", "keyframes.tum",
@@ -445,9 +474,16 @@ void RunReconstruct(const ReconstructOptions& options) {
       run.sparse_map_path = ba_dir + "/" + kOptimisedSparseMapFileName;
       if (georeferenced) run.enu_from_world_path = out + "/enu_from_world.json";
       run.config = config;
+      if (rig_stereo != nullptr) {
+        rig_stereo->Stop();
+        run.prefetched_rig_stereo = rig_stereo.get();
+        LOG(INFO) << "map: the rig stereo of " << rig_stereo->num_prefetched()
+                  << " keyframes was computed during the BA";
+      }
       return FuseSummaryToJson(RunFuse(run));
     });
   }
+  rig_stereo.reset();  // its temporary file
 
   // --- plots: recorded now; its wall_s is what it added after the map stage (the wait),
   // plot_wall_s the Python process's own time.

@@ -6,6 +6,7 @@
 #include <set>
 #include <stdexcept>
 #include <opencv2/core/utility.hpp>
+#include <pthread.h>
 #include <string>
 
 #include "core/timer.h"
@@ -741,7 +742,10 @@ void DepthFusion::RetireStaleTiles(bool all) {
   if (cv::getNumThreads() <= 1) {
     work();
   } else {
-    worker_ = std::thread(std::move(work));
+    worker_ = std::thread([work = std::move(work)] {
+      pthread_setname_np(pthread_self(), "map-tiles");  // for profilers and top -H
+      work();
+    });
   }
 }
 

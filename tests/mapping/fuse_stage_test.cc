@@ -13,7 +13,9 @@
 #include <string>
 
 #include "io/json_file.h"
+#include "io/flight_reader.h"
 #include "pipelines/pipeline_test_util.h"
+#include "pipelines/rig_stereo.h"
 #include "support/test_support.h"
 
 namespace pavemap {
@@ -113,6 +115,90 @@ TEST(FuseStage, AnUnreadableKeyframeIsSkippedWithAnyNumberOfWorkers) {
       EXPECT_EQ(summary.num_keyframes, keyframes);
       EXPECT_TRUE(ReadTextFile(out.File("map.ply")) == map_ply) << "map.ply differs";
     }
+  }
+}
+
+// reconstruct computes the rig stereo of the first keyframes during the BA; the map stage
+// reads those back and matches the others itself. The map must be the one it makes alone.
+TEST(FuseStage, PrefetchedRigStereoGivesTheSameMap) {
+  const OpenCvThreads restore;
+  cv::setNumThreads(2);
+  const std::string flight = testing::SyntheticTestFlight(11, 1.5);
+  TempDir alone;
+  const FuseSummary reference = RunFuse(Options(flight, alone.path()));
+  EXPECT_EQ(reference.rig_prefetched_keyframes, 0);
+
+  // Every second frame of the flight, so some keyframes are prefetched and some are not.
+  const int num_frames = FlightReader(flight, FlightReaderOptions()).num_frames();
+  std::vector<int> frames;
+  for (int i = 0; i < num_frames; i += 2) frames.push_back(i);
+  RigStereoPrefetch prefetch(flight, PipelineConfig(), /*max_bytes=*/1ull << 40);
+  for (int frame : frames) prefetch.Add(frame);
+  prefetch.Wait();
+  EXPECT_EQ(prefetch.num_prefetched(), static_cast<int>(frames.size()));
+  RigStereo rig;
+  EXPECT_FALSE(prefetch.Get(1, &rig)) << "frame 1 was not prefetched";
+  ASSERT_TRUE(prefetch.Get(0, &rig));
+  EXPECT_TRUE(rig.ok);
+  EXPECT_EQ(rig.depth_m.type(), CV_32F);
+  EXPECT_GT(cv::countNonZero(rig.depth_m > 0), rig.depth_m.total() / 2);
+
+  TempDir with_prefetch;
+  FuseOptions options = Options(flight, with_prefetch.path());
+  options.prefetched_rig_stereo = &prefetch;
+  const FuseSummary summary = RunFuse(options);
+  EXPECT_EQ(summary.num_keyframes, reference.num_keyframes);
+  EXPECT_GT(summary.rig_prefetched_keyframes, 0);
+  EXPECT_LT(summary.rig_prefetched_keyframes, summary.num_keyframes);
+  EXPECT_TRUE(ReadTextFile(with_prefetch.File("map.ply")) == ReadTextFile(alone.File("map.ply")))
+      << "map.ply differs";
+  EXPECT_EQ(ReadTextFile(with_prefetch.File("damage.csv")), ReadTextFile(alone.File("damage.csv")));
+}
+
+TEST(FuseStage, RigStereoPrefetchDoesWhatIsAddedUntilItsBudgetOrStop) {
+  const std::string flight = testing::SyntheticTestFlight(11, 1.5);
+  {
+    // One result is more than a 1-byte budget: the prefetch ends after the first keyframe.
+    RigStereoPrefetch prefetch(flight, PipelineConfig(), /*max_bytes=*/1);
+    for (int frame : {3, 4, 5}) prefetch.Add(frame);
+    prefetch.Wait();
+    EXPECT_EQ(prefetch.num_prefetched(), 1);
+    RigStereo rig;
+    EXPECT_TRUE(prefetch.Get(3, &rig));
+    EXPECT_FALSE(prefetch.Get(4, &rig));
+    EXPECT_GT(rig.ms, 0.0);
+    EXPECT_GT(prefetch.prefetch_ms(), 0.0);
+  }
+  {
+    // Keyframes added over time, as the VO makes them, are all done.
+    RigStereoPrefetch prefetch(flight, PipelineConfig(), 1ull << 40);
+    prefetch.Add(0);
+    prefetch.Wait();
+    EXPECT_EQ(prefetch.num_prefetched(), 1);
+    prefetch.Add(2);
+    prefetch.Add(4);
+    prefetch.Wait();
+    EXPECT_EQ(prefetch.num_prefetched(), 3);
+  }
+  {
+    // Stopped at once: at most the keyframe in progress is done; stopping again is harmless.
+    RigStereoPrefetch prefetch(flight, PipelineConfig(), 1ull << 40);
+    for (int frame = 0; frame < 8; ++frame) prefetch.Add(frame);
+    prefetch.Stop();
+    prefetch.Stop();
+    EXPECT_LE(prefetch.num_prefetched(), 1);
+    prefetch.Add(8);  // after Stop: ignored
+    prefetch.Wait();
+    EXPECT_LE(prefetch.num_prefetched(), 1);
+  }
+  {
+    // A frame index beyond the flight ends the prefetch there, without an error.
+    RigStereoPrefetch prefetch(flight, PipelineConfig(), 1ull << 40);
+    for (int frame : {0, 1 << 20, 1}) prefetch.Add(frame);
+    prefetch.Wait();
+    EXPECT_EQ(prefetch.num_prefetched(), 1);
+    RigStereo rig;
+    EXPECT_FALSE(prefetch.Get(1, &rig));
   }
 }
 

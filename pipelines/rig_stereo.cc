@@ -1,0 +1,261 @@
+#include "pipelines/rig_stereo.h"
+
+#include <glog/logging.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <opencv2/core/utility.hpp>
+#include <thread>
+#include <utility>
+
+#include "core/timer.h"
+#include "io/flight_reader.h"
+#include "mapping/disparity_refinement.h"
+#include "stereo/stereo_matcher.h"
+#include "vo/spill_file.h"
+
+namespace pavemap {
+
+RigStereo ComputeRigStereo(const StereoMatcher& matcher, const cv::Mat& left_gray,
+                           const cv::Mat& right_gray, const PipelineConfig& config) {
+  const Timer timer;
+  StereoOutputs outputs;
+  outputs.depth = true;
+  outputs.normals = true;
+  outputs.normals_downsample = config.mapping.fusion.normal_downsample;
+  outputs.plane = false;
+  FrameStereo stereo = matcher.Compute(left_gray, right_gray, outputs);
+  RigStereo result;
+  if (!stereo.ok) {
+    result.failure = stereo.failure;
+  } else {
+    const cv::Mat disparity =
+        RefineDisparity(left_gray, right_gray, stereo.disparity, config.mapping.refinement);
+    result.depth_m = DepthFromDisparity(disparity, matcher.rig());
+    result.confidence = stereo.confidence;
+    result.normal_in_cam = stereo.normals;
+    result.ok = true;
+  }
+  result.ms = timer.ElapsedMs();
+  return result;
+}
+
+namespace {
+
+// Without a file the results would stay in memory: then only this much is prefetched.
+constexpr uint64_t kMemoryOnlyBudgetBytes = 64ull << 20;
+
+// A record: header, failure text, then each matrix as rows, cols, type and its bytes.
+struct RecordHeader {
+  int32_t ok = 0;
+  int32_t failure_bytes = 0;
+  double ms = 0.0;
+};
+struct MatHeader {
+  int32_t rows = 0, cols = 0, type = 0;
+};
+
+void AppendMat(const cv::Mat& mat, std::vector<char>* bytes) {
+  const cv::Mat continuous = mat.isContinuous() ? mat : mat.clone();
+  MatHeader header;
+  header.rows = continuous.rows;
+  header.cols = continuous.cols;
+  header.type = continuous.type();
+  const char* h = reinterpret_cast<const char*>(&header);
+  bytes->insert(bytes->end(), h, h + sizeof(header));
+  const size_t size = continuous.total() * continuous.elemSize();
+  const char* data = reinterpret_cast<const char*>(continuous.data);
+  if (size > 0) bytes->insert(bytes->end(), data, data + size);
+}
+
+cv::Mat ParseMat(const std::vector<char>& bytes, size_t* pos) {
+  MatHeader header;
+  std::memcpy(&header, bytes.data() + *pos, sizeof(header));
+  *pos += sizeof(header);
+  if (header.rows <= 0 || header.cols <= 0) return cv::Mat();
+  cv::Mat mat(header.rows, header.cols, header.type);
+  const size_t size = mat.total() * mat.elemSize();
+  std::memcpy(mat.data, bytes.data() + *pos, size);
+  *pos += size;
+  return mat;
+}
+
+std::vector<char> Serialize(const RigStereo& result) {
+  std::vector<char> bytes;
+  RecordHeader header;
+  header.ok = result.ok ? 1 : 0;
+  header.failure_bytes = static_cast<int32_t>(result.failure.size());
+  header.ms = result.ms;
+  const char* h = reinterpret_cast<const char*>(&header);
+  bytes.insert(bytes.end(), h, h + sizeof(header));
+  bytes.insert(bytes.end(), result.failure.begin(), result.failure.end());
+  AppendMat(result.depth_m, &bytes);
+  AppendMat(result.confidence, &bytes);
+  AppendMat(result.normal_in_cam, &bytes);
+  return bytes;
+}
+
+RigStereo Deserialize(const std::vector<char>& bytes) {
+  RigStereo result;
+  RecordHeader header;
+  std::memcpy(&header, bytes.data(), sizeof(header));
+  size_t pos = sizeof(header);
+  result.ok = header.ok != 0;
+  result.ms = header.ms;
+  result.failure.assign(bytes.data() + pos, static_cast<size_t>(header.failure_bytes));
+  pos += static_cast<size_t>(header.failure_bytes);
+  result.depth_m = ParseMat(bytes, &pos);
+  result.confidence = ParseMat(bytes, &pos);
+  result.normal_in_cam = ParseMat(bytes, &pos);
+  return result;
+}
+
+}  // namespace
+
+struct RigStereoPrefetch::State {
+  std::string flight_dir;
+  PipelineConfig config;
+  uint64_t max_bytes = 0;
+  std::thread thread;
+
+  mutable std::mutex mutex;  // guards everything below
+  std::condition_variable queued;            // a keyframe was added, or stop
+  mutable std::condition_variable progress;  // a keyframe was done, or the prefetch ended
+  std::deque<int> queue;
+  bool busy = false;   // a keyframe is being computed
+  bool stop = false;
+  bool ended = false;  // the thread has returned (stop, the budget or an error)
+  SpillFile spill;
+  std::map<int, std::pair<uint64_t, size_t>> records;  // frame index -> (offset, bytes)
+  double ms = 0.0;
+
+  void Run() {
+    pthread_setname_np(pthread_self(), "rig-prefetch");  // for profilers and top -H
+    // Idle priority: the stages beside it are on the critical path, this is not. SCHED_IDLE
+    // runs only when a core would otherwise be idle; nice 19 where it is not allowed.
+    const sched_param param{};
+    if (pthread_setschedparam(pthread_self(), SCHED_IDLE, &param) != 0) {
+      setpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)), 19);
+    }
+    // OpenCV runs one parallel_for_ at a time in the process and runs the loops nested in it
+    // inline. A one-element parallel_for_ is run inline with that mark set, so the stereo
+    // below stays on this thread instead of waking OpenCV's pool (which does not run at this
+    // thread's priority) beside the other stages.
+    cv::parallel_for_(cv::Range(0, 1), [this](const cv::Range&) {
+      try {
+        Prefetch();
+      } catch (const std::exception& error) {
+        LOG(INFO) << "rig stereo prefetch ended early: " << error.what();
+      } catch (...) {
+        LOG(INFO) << "rig stereo prefetch ended early";
+      }
+    });
+    const std::lock_guard<std::mutex> lock(mutex);
+    ended = true;
+    busy = false;
+    progress.notify_all();
+  }
+
+  // The next queued keyframe; false on stop.
+  bool Next(int* frame_index) {
+    std::unique_lock<std::mutex> lock(mutex);
+    queued.wait(lock, [this] { return stop || !queue.empty(); });
+    if (stop) return false;
+    *frame_index = queue.front();
+    queue.pop_front();
+    busy = true;
+    return true;
+  }
+
+  void Prefetch() {
+    FlightReaderOptions input = config.input;
+    input.keep_color = false;  // the gray pair is the same; colour is the map stage's
+    FlightReader reader(flight_dir, input);
+    const StereoMatcher matcher(reader.rig(), config.stereo);
+    int frame_index = 0;
+    while (Next(&frame_index)) {
+      StereoFrame frame;
+      if (!reader.LoadFrame(frame_index, &frame)) return;  // the map stage reports it
+      const RigStereo result =
+          ComputeRigStereo(matcher, frame.left_gray, frame.right_gray, config);
+      const std::vector<char> bytes = Serialize(result);
+      const std::lock_guard<std::mutex> lock(mutex);
+      const uint64_t offset = spill.Append(bytes.data(), bytes.size());
+      records[frame_index] = {offset, bytes.size()};
+      ms += result.ms;
+      busy = false;
+      progress.notify_all();
+      const uint64_t budget = spill.memory_only() ? kMemoryOnlyBudgetBytes : max_bytes;
+      if (spill.size() >= budget) return;
+    }
+  }
+};
+
+RigStereoPrefetch::RigStereoPrefetch(std::string flight_dir, PipelineConfig config,
+                                     uint64_t max_bytes)
+    : state_(std::make_unique<State>()) {
+  state_->flight_dir = std::move(flight_dir);
+  state_->config = std::move(config);
+  state_->max_bytes = max_bytes;
+  State* state = state_.get();
+  state_->thread = std::thread([state] { state->Run(); });
+}
+
+RigStereoPrefetch::~RigStereoPrefetch() { Stop(); }
+
+void RigStereoPrefetch::Add(int frame_index) {
+  const std::lock_guard<std::mutex> lock(state_->mutex);
+  if (state_->ended || state_->stop) return;
+  state_->queue.push_back(frame_index);
+  state_->queued.notify_one();
+}
+
+void RigStereoPrefetch::Stop() {
+  {
+    const std::lock_guard<std::mutex> lock(state_->mutex);
+    state_->stop = true;
+    state_->queued.notify_one();
+  }
+  if (state_->thread.joinable()) state_->thread.join();
+}
+
+void RigStereoPrefetch::Wait() const {
+  std::unique_lock<std::mutex> lock(state_->mutex);
+  state_->progress.wait(lock, [this] {
+    return state_->ended || (state_->queue.empty() && !state_->busy);
+  });
+}
+
+bool RigStereoPrefetch::Get(int frame_index, RigStereo* out) const {
+  std::vector<char> bytes;
+  {
+    const std::lock_guard<std::mutex> lock(state_->mutex);
+    const auto it = state_->records.find(frame_index);
+    if (it == state_->records.end()) return false;
+    bytes.resize(it->second.second);
+    state_->spill.Read(it->second.first, bytes.data(), bytes.size());
+  }
+  *out = Deserialize(bytes);
+  return true;
+}
+
+int RigStereoPrefetch::num_prefetched() const {
+  const std::lock_guard<std::mutex> lock(state_->mutex);
+  return static_cast<int>(state_->records.size());
+}
+
+double RigStereoPrefetch::prefetch_ms() const {
+  const std::lock_guard<std::mutex> lock(state_->mutex);
+  return state_->ms;
+}
+
+}  // namespace pavemap
