@@ -445,8 +445,9 @@ FuseSummary RunFuse(const FuseOptions& options) {
     const Timer stereo_timer;
     // The rig stereo needs no pose: the reconstruct pipeline may have computed it already.
     RigStereo rig_stereo;
-    const bool prefetched = options.prefetched_rig_stereo != nullptr &&
-                            options.prefetched_rig_stereo->Get(keyframes[k].frame_index, &rig_stereo);
+    const RigStereoPrefetch* prefetch = options.prefetched_rig_stereo;
+    const bool prefetched =
+        prefetch != nullptr && prefetch->Get(keyframes[k].frame_index, &rig_stereo);
     if (!prefetched) {
       rig_stereo = ComputeRigStereo(matcher, frame.left_gray, frame.right_gray, options.config);
     }

@@ -330,7 +330,8 @@ void RunReconstruct(const ReconstructOptions& options) {
   // images but not their poses: it starts on the idle core now (only with more than one
   // thread, and only when the BA runs: the map stage then runs too). Not during the VO:
   // there the cores are busy, and even at idle priority the stereo slowed the VO by more
-  // (cache and memory bandwidth; one run on the 60 s flight: 31 -> 40 s) than it saved the map stage.
+  // than it saved the map stage (cache and memory bandwidth; one run on the 60 s flight:
+  // vo 31 -> 40 s).
   std::unique_ptr<RigStereoPrefetch> rig_stereo;
   if (cv::getNumThreads() > 1 && !runner.IsFresh(Stage::kBa, ba_options, {vo_key})) {
     rig_stereo = std::make_unique<RigStereoPrefetch>(options.flight_dir, config,
@@ -476,6 +477,9 @@ void RunReconstruct(const ReconstructOptions& options) {
       run.config = config;
       if (rig_stereo != nullptr) {
         rig_stereo->Stop();
+        // The prefetch thread's heap (its stereo's buffers) is free now; kept, it would sit
+        // under the map stage's own peak (x10 flight: 481 instead of ~405 MiB).
+        malloc_trim(0);
         run.prefetched_rig_stereo = rig_stereo.get();
         LOG(INFO) << "map: the rig stereo of " << rig_stereo->num_prefetched()
                   << " keyframes was computed during the BA";

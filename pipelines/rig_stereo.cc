@@ -64,58 +64,66 @@ struct MatHeader {
   int32_t rows = 0, cols = 0, type = 0;
 };
 
-void AppendMat(const cv::Mat& mat, std::vector<char>* bytes) {
+void AppendMat(const cv::Mat& mat, SpillFile* spill) {
   const cv::Mat continuous = mat.isContinuous() ? mat : mat.clone();
   MatHeader header;
   header.rows = continuous.rows;
   header.cols = continuous.cols;
   header.type = continuous.type();
-  const char* h = reinterpret_cast<const char*>(&header);
-  bytes->insert(bytes->end(), h, h + sizeof(header));
+  spill->Append(&header, sizeof(header));
   const size_t size = continuous.total() * continuous.elemSize();
-  const char* data = reinterpret_cast<const char*>(continuous.data);
-  if (size > 0) bytes->insert(bytes->end(), data, data + size);
+  if (size > 0) spill->Append(continuous.data, size);
 }
 
-cv::Mat ParseMat(const std::vector<char>& bytes, size_t* pos) {
-  MatHeader header;
-  std::memcpy(&header, bytes.data() + *pos, sizeof(header));
-  *pos += sizeof(header);
-  if (header.rows <= 0 || header.cols <= 0) return cv::Mat();
-  cv::Mat mat(header.rows, header.cols, header.type);
-  const size_t size = mat.total() * mat.elemSize();
-  std::memcpy(mat.data, bytes.data() + *pos, size);
-  *pos += size;
-  return mat;
-}
-
-std::vector<char> Serialize(const RigStereo& result) {
-  std::vector<char> bytes;
+// Appends the record of one keyframe; returns its offset.
+uint64_t AppendRecord(const RigStereo& result, SpillFile* spill) {
   RecordHeader header;
   header.ok = result.ok ? 1 : 0;
   header.failure_bytes = static_cast<int32_t>(result.failure.size());
   header.ms = result.ms;
-  const char* h = reinterpret_cast<const char*>(&header);
-  bytes.insert(bytes.end(), h, h + sizeof(header));
-  bytes.insert(bytes.end(), result.failure.begin(), result.failure.end());
-  AppendMat(result.depth_m, &bytes);
-  AppendMat(result.confidence, &bytes);
-  AppendMat(result.normal_in_cam, &bytes);
-  return bytes;
+  const uint64_t offset = spill->Append(&header, sizeof(header));
+  spill->Append(result.failure.data(), result.failure.size());
+  AppendMat(result.depth_m, spill);
+  AppendMat(result.confidence, spill);
+  AppendMat(result.normal_in_cam, spill);
+  return offset;
 }
 
-RigStereo Deserialize(const std::vector<char>& bytes) {
-  RigStereo result;
+// Reads a record back piece by piece, each matrix straight into its own buffer (no copy of
+// the whole record: the map stage's workers read several at a time).
+class RecordReader {
+ public:
+  RecordReader(const SpillFile& spill, uint64_t offset) : spill_(spill), offset_(offset) {}
+  void Read(void* data, size_t size) {
+    spill_.Read(offset_, data, size);
+    offset_ += size;
+  }
+  cv::Mat ReadMat() {
+    MatHeader header;
+    Read(&header, sizeof(header));
+    if (header.rows <= 0 || header.cols <= 0) return cv::Mat();
+    cv::Mat mat(header.rows, header.cols, header.type);
+    Read(mat.data, mat.total() * mat.elemSize());
+    return mat;
+  }
+
+ private:
+  const SpillFile& spill_;
+  uint64_t offset_;
+};
+
+RigStereo ReadRecord(const SpillFile& spill, uint64_t offset) {
+  RecordReader reader(spill, offset);
   RecordHeader header;
-  std::memcpy(&header, bytes.data(), sizeof(header));
-  size_t pos = sizeof(header);
+  reader.Read(&header, sizeof(header));
+  RigStereo result;
   result.ok = header.ok != 0;
   result.ms = header.ms;
-  result.failure.assign(bytes.data() + pos, static_cast<size_t>(header.failure_bytes));
-  pos += static_cast<size_t>(header.failure_bytes);
-  result.depth_m = ParseMat(bytes, &pos);
-  result.confidence = ParseMat(bytes, &pos);
-  result.normal_in_cam = ParseMat(bytes, &pos);
+  result.failure.resize(static_cast<size_t>(header.failure_bytes));
+  reader.Read(result.failure.data(), result.failure.size());
+  result.depth_m = reader.ReadMat();
+  result.confidence = reader.ReadMat();
+  result.normal_in_cam = reader.ReadMat();
   return result;
 }
 
@@ -135,7 +143,7 @@ struct RigStereoPrefetch::State {
   bool stop = false;
   bool ended = false;  // the thread has returned (stop, the budget or an error)
   SpillFile spill;
-  std::map<int, std::pair<uint64_t, size_t>> records;  // frame index -> (offset, bytes)
+  std::map<int, uint64_t> records;  // frame index -> offset of its record in `spill`
   double ms = 0.0;
 
   void Run() {
@@ -187,10 +195,8 @@ struct RigStereoPrefetch::State {
       if (!reader.LoadFrame(frame_index, &frame)) return;  // the map stage reports it
       const RigStereo result =
           ComputeRigStereo(matcher, frame.left_gray, frame.right_gray, config);
-      const std::vector<char> bytes = Serialize(result);
       const std::lock_guard<std::mutex> lock(mutex);
-      const uint64_t offset = spill.Append(bytes.data(), bytes.size());
-      records[frame_index] = {offset, bytes.size()};
+      records[frame_index] = AppendRecord(result, &spill);
       ms += result.ms;
       busy = false;
       progress.notify_all();
@@ -236,15 +242,10 @@ void RigStereoPrefetch::Wait() const {
 }
 
 bool RigStereoPrefetch::Get(int frame_index, RigStereo* out) const {
-  std::vector<char> bytes;
-  {
-    const std::lock_guard<std::mutex> lock(state_->mutex);
-    const auto it = state_->records.find(frame_index);
-    if (it == state_->records.end()) return false;
-    bytes.resize(it->second.second);
-    state_->spill.Read(it->second.first, bytes.data(), bytes.size());
-  }
-  *out = Deserialize(bytes);
+  const std::lock_guard<std::mutex> lock(state_->mutex);
+  const auto it = state_->records.find(frame_index);
+  if (it == state_->records.end()) return false;
+  *out = ReadRecord(state_->spill, it->second);
   return true;
 }
 
