@@ -563,7 +563,8 @@ FuseSummary RunFuse(const FuseOptions& options) {
   progress.Finish();
   ply.Commit();
 
-  const std::vector<DamageCandidate> candidates = damage.Candidates();
+  DamageStats damage_stats;
+  const std::vector<DamageCandidate> candidates = damage.Candidates(&damage_stats);
   MapToGeodetic to_geodetic;
   std::shared_ptr<EnuConverter> converter;
   if (georeference.georeferenced) {
@@ -614,6 +615,19 @@ FuseSummary RunFuse(const FuseOptions& options) {
   ms["pixels_rig_only"] = combine_totals.rig_only;
   ms["failures"] = motion_failures;
   report["motion_stereo"] = ms;
+  // Why the depressed regions that are not candidates were dropped, and the checks of the
+  // per-tile decisions (0: the same as a detector that keeps the whole map).
+  nlohmann::ordered_json d;
+  d["regions"] = damage_stats.regions;
+  d["rejected_small"] = damage_stats.rejected_small;
+  d["rejected_border"] = damage_stats.rejected_border;
+  d["rejected_noise"] = damage_stats.rejected_noise;
+  d["candidates"] = damage_stats.candidates;
+  d["closed_early"] = damage_stats.closed_early;
+  d["points_beyond_tile"] = damage_stats.points_beyond_tile;
+  d["far_noise_regions"] = damage_stats.far_noise_regions;
+  d["max_tile_overhang_m"] = damage_stats.max_tile_overhang_m;
+  report["damage"] = d;
   report["motion_stereo_options"] = MotionStereoOptionsToJson(motion);
   report["mapping_options"] = MappingOptionsToJson(mapping);
   WriteJsonFile(out + "/fuse_report.json", report);

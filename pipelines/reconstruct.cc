@@ -478,7 +478,7 @@ void RunReconstruct(const ReconstructOptions& options) {
       if (rig_stereo != nullptr) {
         rig_stereo->Stop();
         // The prefetch thread's heap (its stereo's buffers) is free now; kept, it would sit
-        // under the map stage's own peak (x10 flight: 481 instead of ~405 MiB).
+        // under the map stage's own peak (x10 flight: 481 instead of 413 MiB).
         malloc_trim(0);
         run.prefetched_rig_stereo = rig_stereo.get();
         LOG(INFO) << "map: the rig stereo of " << rig_stereo->num_prefetched()

@@ -23,15 +23,14 @@
 namespace pavemap {
 
 class StereoMatcher;
-struct StereoRig;
 
 struct RigStereo {
-  bool ok = false;      // false: the pair could not be matched (`failure` says why)
+  bool ok = false;  // false: the pair could not be matched (`failure` says why)
   std::string failure;
-  cv::Mat depth_m;      // CV_32F metres along the optical axis, from the refined disparity
-  cv::Mat confidence;   // CV_32F in [0, 1]
-  cv::Mat normal_in_cam;  // CV_32FC3 (at mapping.fusion.normal_downsample)
-  double ms = 0.0;      // the time it took (on the thread that computed it)
+  cv::Mat depth_m;        // CV_32F metres along the optical axis, from the refined disparity
+  cv::Mat confidence;     // CV_32F in [0, 1]
+  cv::Mat normal_in_cam;  // CV_32FC3, full size (computed at mapping.fusion.normal_downsample)
+  double ms = 0.0;        // the time it took (on the thread that computed it)
 };
 
 // The rig stereo of one keyframe pair, with the map stage's stereo, refinement and normal

@@ -65,6 +65,15 @@ TEST(FuseStage, MapIsByteIdenticalWhateverTheNumberOfStereoWorkers) {
     // Most keyframes were matched with a partner keyframe: the cache served partners.
     EXPECT_GE(report["motion_stereo"]["keyframes"].get<int>(), summary.num_keyframes / 2);
     EXPECT_GE(report["fusion"]["tiles_finished"].get<int>(), 4);
+    // The detector's account: its candidates are the map's, and its per-tile decisions are
+    // those of a whole-map detector (nothing reached beyond a tile or a released block).
+    const nlohmann::json& damage = report["damage"];
+    EXPECT_EQ(damage["candidates"].get<int>(), summary.num_damage_candidates);
+    EXPECT_EQ(damage["regions"].get<int>(),
+              damage["candidates"].get<int>() + damage["rejected_small"].get<int>() +
+                  damage["rejected_border"].get<int>() + damage["rejected_noise"].get<int>());
+    EXPECT_EQ(damage["points_beyond_tile"].get<long>(), 0);
+    EXPECT_EQ(damage["far_noise_regions"].get<int>(), 0);
     if (threads == 1) {
       map_ply = ReadTextFile(out.File("map.ply"));
       damage_csv = ReadTextFile(out.File("damage.csv"));
