@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include <condition_variable>
-#include <cstring>
+#include <cstdint>
 #include <deque>
 #include <exception>
 #include <map>
