@@ -32,14 +32,21 @@ struct MetricSpec {
   const char* unit;
   const char* csv_file;    // per-sample file with the errors
   const char* csv_column;  // its column
+  const char* empty_note;  // why the metric can have no samples (nullptr: nothing to add)
 };
+
+// evo's rule for RPE pairs (SelectRpePairs, docs/evaluation.md): a pair joins two successive
+// crossings of rpe_delta within a segment, so a segment shorter than twice rpe_delta has none.
+constexpr const char kRpeEmptyNote[] =
+    "RPE pairs join successive crossings of `evaluation.rpe_delta` (travelled path by default) "
+    "within a segment, as evo_rpe selects them: a flight shorter than twice that has none.";
 const MetricSpec kMetrics[] = {
-    {"ate_horizontal", "ATE horizontal", "m", "ate.csv", "ate_horizontal_m"},
-    {"rde", "RDE", "m", "rde.csv", "rde_m"},
-    {"ate_3d", "ATE 3-D", "m", "ate.csv", "ate_3d_m"},
-    {"ate_vertical", "ATE vertical", "m", "ate.csv", "ate_vertical_m"},
-    {"rpe_translation", "RPE translation", "m", "rpe.csv", "translation_m"},
-    {"rpe_rotation", "RPE rotation", "deg", "rpe.csv", "rotation_deg"},
+    {"ate_horizontal", "ATE horizontal", "m", "ate.csv", "ate_horizontal_m", nullptr},
+    {"rde", "RDE", "m", "rde.csv", "rde_m", nullptr},
+    {"ate_3d", "ATE 3-D", "m", "ate.csv", "ate_3d_m", nullptr},
+    {"ate_vertical", "ATE vertical", "m", "ate.csv", "ate_vertical_m", nullptr},
+    {"rpe_translation", "RPE translation", "m", "rpe.csv", "translation_m", kRpeEmptyNote},
+    {"rpe_rotation", "RPE rotation", "deg", "rpe.csv", "rotation_deg", kRpeEmptyNote},
 };
 
 const ErrorStatistics* StatisticsOf(const EstimateEvaluation& e, const std::string& key) {
@@ -290,6 +297,7 @@ void WriteFlightEvaluation(const std::string& output_dir, const FlightEvaluation
   std::vector<MetricTable> tables;
   for (const MetricSpec& spec : kMetrics) {
     MetricTable table(spec.title, spec.unit);
+    if (spec.empty_note != nullptr) table.set_empty_note(spec.empty_note);
     for (const EstimateEvaluation& e : evaluation.estimates) {
       const ErrorStatistics* statistics = StatisticsOf(e, spec.key);
       if (statistics == nullptr) continue;
@@ -318,7 +326,10 @@ void RunMergeEvaluations(const MergeOptions& options) {
   }
   if (options.output_dir.empty()) throw InputError("evaluate --merge: an output directory is needed");
   std::vector<MetricTable> tables;
-  for (const MetricSpec& spec : kMetrics) tables.emplace_back(spec.title, spec.unit);
+  for (const MetricSpec& spec : kMetrics) {
+    tables.emplace_back(spec.title, spec.unit);
+    if (spec.empty_note != nullptr) tables.back().set_empty_note(spec.empty_note);
+  }
   nlohmann::ordered_json merged;
   merged["format"] = "pavemap-eval-merge-1";
   merged["flights"] = nlohmann::ordered_json::array();

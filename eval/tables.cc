@@ -166,10 +166,12 @@ std::string MetricTable::ToMarkdown(int decimals) const {
   out << "\n|---|";
   for (size_t m = 0; m < methods_.size(); ++m) out << "---:|---:|---:|---:|";
   out << '\n';
+  bool any_empty = false;
   auto row = [&](const std::string& label, auto statistics_of) {
     out << "| " << MarkdownEscape(label) << " |";
     for (const std::string& method : methods_) {
       const ErrorStatistics s = statistics_of(method);
+      if (s.count == 0) any_empty = true;
       for (double value : {s.mean, s.median, s.rmse, s.sd}) {
         out << ' ' << FormatFixed(s.count > 0 ? value : kNaN, decimals) << " |";
       }
@@ -186,6 +188,9 @@ std::string MetricTable::ToMarkdown(int decimals) const {
   row("Pooled", [&](const std::string& method) { return Pooled(method); });
   out << "\nTotal: mean of the per-flight statistics (as in the paper). Pooled: all samples of "
          "all flights together.\n";
+  if (any_empty) {
+    out << "\n–: no samples." << (empty_note_.empty() ? "" : " " + empty_note_) << '\n';
+  }
   return out.str();
 }
 

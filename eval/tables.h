@@ -8,6 +8,7 @@
 // Rendered as Markdown, CSV (full precision) and LaTeX (booktabs-free, like the paper).
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "eval/statistics.h"
@@ -37,6 +38,10 @@ class MetricTable {
   ErrorStatistics Total(const std::string& method) const;
   ErrorStatistics Pooled(const std::string& method) const;
 
+  // Said under the Markdown table when one of its cells is empty ("–"): why a metric can
+  // have no samples (e.g. RPE on a flight too short for its pair distance).
+  void set_empty_note(std::string note) { empty_note_ = std::move(note); }
+
   std::string ToMarkdown(int decimals = 3) const;
   std::string ToCsv() const;
   std::string ToLatex(int decimals = 3) const;
@@ -54,6 +59,7 @@ class MetricTable {
   std::vector<std::string> flights_;
   std::vector<std::string> methods_;
   std::vector<Cell> cells_;
+  std::string empty_note_;
 };
 
 // Fixed-point text rounded half away from zero in decimal, as a reader rounds: a mean of

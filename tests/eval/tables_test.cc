@@ -32,6 +32,26 @@ std::string LineStartingWith(const std::string& text, const std::string& prefix)
   return "";
 }
 
+// An empty cell ("–") is explained under the table, with the metric's own reason when it has
+// one; a table without empty cells says nothing of it.
+TEST(TablesTest, EmptyCellsAreExplainedUnderTheTable) {
+  MetricTable full("RPE translation", "m");
+  full.set_empty_note("Too short for the pair distance.");
+  full.Add("long", "ours", Stats(0.1, 0.1, 0.1, 0.01));
+  EXPECT_EQ(full.ToMarkdown().find("no samples"), std::string::npos);
+
+  MetricTable partly_empty = full;
+  partly_empty.Add("short", "ours", ErrorStatistics());  // count 0
+  EXPECT_EQ(LineStartingWith(partly_empty.ToMarkdown(), "| short |"),
+            "| short | – | – | – | – |");
+  EXPECT_EQ(LineStartingWith(partly_empty.ToMarkdown(), "–:"),
+            "–: no samples. Too short for the pair distance.");
+
+  MetricTable no_note("ATE", "m");
+  no_note.Add("short", "ours", ErrorStatistics());
+  EXPECT_EQ(LineStartingWith(no_note.ToMarkdown(), "–:"), "–: no samples.");
+}
+
 // The paper's Table I (ATE): per-dataset rows in, its Total row out.
 TEST(TablesTest, ReproducesPaperTableITotalRow) {
   MetricTable table("ATE", "m");
