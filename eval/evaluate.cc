@@ -1,6 +1,7 @@
 #include "eval/evaluate.h"
 
 #include <glog/logging.h>
+#include <sys/wait.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -432,27 +433,29 @@ bool RunEvaluationPlots(const std::string& eval_dir, std::string* message) {
   if (const char* python = std::getenv("PAVEMAP_PYTHON")) candidates.push_back(python);
   candidates.push_back("python3");
   candidates.push_back("/usr/bin/python3");
-  std::string python;
+  // The script itself is the probe (one Python start instead of two): it exits with
+  // kNoMatplotlib when its interpreter lacks matplotlib, the shell with 127 when there is
+  // no such interpreter; then the next candidate is tried.
+  constexpr int kNoMatplotlib = 3, kNotFound = 127;
+  const std::string log = Join(eval_dir, "plots.log");
+  int status = kNotFound;
   for (const std::string& candidate : candidates) {
-    const std::string probe =
-        ShellQuote(candidate) + " -c 'import matplotlib' >/dev/null 2>&1";
-    if (std::system(probe.c_str()) == 0) {
-      python = candidate;
-      break;
-    }
+    const std::string command = ShellQuote(candidate) + " " + ShellQuote(script) + " " +
+                                ShellQuote(eval_dir) + " >/dev/null 2>" + ShellQuote(log);
+    const int raw = std::system(command.c_str());
+    status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    if (status != kNoMatplotlib && status != kNotFound) break;
   }
-  if (python.empty()) {
+  if (status == kNoMatplotlib || status == kNotFound) {
+    std::filesystem::remove(log);
     *message = "python3 with matplotlib not found (Debian: apt install python3-matplotlib)";
     return false;
   }
-  const std::string command = ShellQuote(python) + " " + ShellQuote(script) + " " +
-                              ShellQuote(eval_dir) + " >/dev/null 2>" +
-                              ShellQuote(Join(eval_dir, "plots.log"));
-  if (std::system(command.c_str()) != 0) {
-    *message = "plot script failed, see " + Join(eval_dir, "plots.log");
+  if (status != 0) {
+    *message = "plot script failed, see " + log;
     return false;
   }
-  std::filesystem::remove(Join(eval_dir, "plots.log"));
+  std::filesystem::remove(log);
   *message = "plots written to " + Join(eval_dir, "plots");
   return true;
 }

@@ -19,10 +19,16 @@ import os
 import sys
 import tempfile
 
-import matplotlib
+# Exit status 3 = this interpreter has no matplotlib: pavemap then tries its next python.
+NO_MATPLOTLIB = 3
+try:
+    import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+except ImportError as error:
+    print(f"plot_evaluation.py: {error} (Debian: apt install python3-matplotlib)", file=sys.stderr)
+    sys.exit(NO_MATPLOTLIB)
 
 
 def read_samples(path):

@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -233,6 +235,77 @@ TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
       ASSERT_TRUE(std::filesystem::exists(path)) << path;
       EXPECT_GT(std::filesystem::file_size(path), 1000u) << path;
     }
+  }
+}
+
+// Sets an environment variable for one scope and restores what was there.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    had_ = std::getenv(name) != nullptr;
+    setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (had_) {
+      setenv(name_, old_.c_str(), 1);
+    } else {
+      unsetenv(name_);
+    }
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::string old_;
+  bool had_ = false;
+};
+
+void WriteExecutable(const std::string& path, const std::string& text) {
+  {
+    std::ofstream file(path);
+    file << text;
+  }
+  std::filesystem::permissions(path, std::filesystem::perms::owner_all);
+}
+
+// The plot script is run by the first interpreter that can: exit 3 (no matplotlib) or 127
+// (no such interpreter) passes to the next; other failures are reported with the log.
+TEST(EvaluatePlotsTest, TriesTheNextInterpreterOnlyWhenMatplotlibOrPythonIsMissing) {
+  testing::TempDir temp;
+  const std::string eval_dir = temp.File("eval");
+  std::filesystem::create_directories(eval_dir);
+  const std::string scripts = temp.File("scripts");
+  std::filesystem::create_directories(scripts);
+  const std::string script = scripts + "/plot_evaluation.py";
+  const ScopedEnv scripts_env("PAVEMAP_SCRIPTS_DIR", scripts);
+  // A fake first interpreter that has no matplotlib: the next one (python3) runs the script.
+  const std::string no_matplotlib = temp.File("python_without_matplotlib");
+  WriteExecutable(no_matplotlib, "#!/bin/sh\nexit 3\n");
+  std::string message;
+  {
+    const ScopedEnv python_env("PAVEMAP_PYTHON", no_matplotlib);
+    WriteExecutable(script,
+                    "import os, sys\nos.makedirs(os.path.join(sys.argv[1], 'plots'))\n");
+    ASSERT_TRUE(RunEvaluationPlots(eval_dir, &message)) << message;
+    EXPECT_TRUE(std::filesystem::is_directory(eval_dir + "/plots"));
+    EXPECT_FALSE(std::filesystem::exists(eval_dir + "/plots.log"));
+  }
+  {
+    // A missing interpreter passes on too; a script that fails is reported, with its log.
+    const ScopedEnv python_env("PAVEMAP_PYTHON", temp.File("no_such_python"));
+    WriteExecutable(script, "import sys\nprint('broken input', file=sys.stderr)\nsys.exit(1)\n");
+    EXPECT_FALSE(RunEvaluationPlots(eval_dir, &message));
+    EXPECT_NE(message.find("plot script failed"), std::string::npos) << message;
+    EXPECT_TRUE(std::filesystem::exists(eval_dir + "/plots.log"));
+  }
+  {
+    // Every interpreter without matplotlib: the message says what to install, no log left.
+    WriteExecutable(script, "import sys\nsys.exit(3)\n");
+    EXPECT_FALSE(RunEvaluationPlots(eval_dir, &message));
+    EXPECT_NE(message.find("matplotlib not found"), std::string::npos) << message;
+    EXPECT_FALSE(std::filesystem::exists(eval_dir + "/plots.log"));
   }
 }
 
