@@ -66,7 +66,15 @@ def with_breaks(columns, *keys):
     return out
 
 
+def default_file_mode():
+    """0666 minus the umask: what open() would give (mkstemp's temporary files are 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def save(figure, output_dir, stem, formats):
+    mode = default_file_mode()
     for extension in formats:
         final = os.path.join(output_dir, f"{stem}.{extension}")
         handle, temporary = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".{extension}",
@@ -74,6 +82,7 @@ def save(figure, output_dir, stem, formats):
         os.close(handle)
         try:
             figure.savefig(temporary, format=extension, dpi=150, bbox_inches="tight")
+            os.chmod(temporary, mode)
             os.replace(temporary, final)
         finally:
             if os.path.exists(temporary):

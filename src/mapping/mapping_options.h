@@ -108,8 +108,8 @@ struct DamageOptions {
   // Points seen by fewer keyframes are no evidence of damage. 2 = every fused point (the
   // fusion's min_views): the significance test below already weighs thin coverage, since its
   // noise comes from the same points, and the enclosure test the strip's ragged edges. 3 lost
-  // potholes where the flight starts or ends: with the VO's keyframes (~0.5 m apart at 5.5 m)
-  // the first metres of road are seen by only two (results/mapping_min_observations.md).
+  // a pothole at a flight's start: with the VO's keyframes (~0.5 m apart at 5.5 m) the
+  // first metres of road are seen by only two (results/mapping_min_observations.md).
   int min_observations = 2;
   // A candidate's max depth is the deepest of its cells' depths averaged over a disc of this
   // radius (metres): the maximum of raw noisy cells would overstate it by ~2 sigma.

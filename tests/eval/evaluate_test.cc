@@ -234,6 +234,10 @@ TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
       const std::string path = out + "/plots/" + name + extension;
       ASSERT_TRUE(std::filesystem::exists(path)) << path;
       EXPECT_GT(std::filesystem::file_size(path), 1000u) << path;
+      // Readable like the evaluation's other outputs (the umask's mode, not mkstemp's 0600).
+      EXPECT_EQ(std::filesystem::status(path).permissions(),
+                std::filesystem::status(out + "/metrics.json").permissions())
+          << path;
     }
   }
 }
