@@ -34,6 +34,7 @@
 #include "pavemap/version.h"
 #include "pipelines/fuse_stage.h"
 #include "pipelines/rig_stereo.h"
+#include "vo/spill_file.h"
 #include "stereo/stereo_matcher.h"
 #include "stereo/stereo_options.h"
 #include "vo/run_vo.h"
@@ -238,6 +239,14 @@ void RunReconstruct(const ReconstructOptions& options) {
   FlightReader reader(options.flight_dir, options.config.input);
   LOG(INFO) << "flight " << options.flight_dir << ": " << reader.num_frames() << " frames, layout "
             << ToString(reader.layout());
+  if (IsRamBackedDirectory(SpillDirectory())) {
+    // The VO's paged keyframes and frame records and the map stage's prefetched stereo go to
+    // unlinked files there: on tmpfs they take memory (not counted in peak_rss_mib).
+    LOG(WARNING) << "reconstruct: the temporary directory " << SpillDirectory()
+                 << " is RAM-backed (tmpfs): the files pavemap spills to take memory there"
+                    " (the rig-stereo prefetch then keeps to 64 MiB); set TMPDIR to a"
+                    " directory on disk to keep memory bounded on long flights";
+  }
   CreateDirectories(options.output_dir);
   // report.json marks a complete run: it goes first and comes back last.
   std::error_code error;
@@ -334,6 +343,7 @@ void RunReconstruct(const ReconstructOptions& options) {
   // vo 31 -> 40 s).
   std::unique_ptr<RigStereoPrefetch> rig_stereo;
   if (cv::getNumThreads() > 1 && !runner.IsFresh(Stage::kBa, ba_options, {vo_key})) {
+
     rig_stereo = std::make_unique<RigStereoPrefetch>(options.flight_dir, config,
                                                      kRigStereoPrefetchBytes);
     for (const int frame_index : KeyframeFrames(vo_dir + "/" + kSparseMapFileName)) {

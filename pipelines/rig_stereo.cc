@@ -7,6 +7,7 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -51,7 +52,7 @@ RigStereo ComputeRigStereo(const StereoMatcher& matcher, const cv::Mat& left_gra
 
 namespace {
 
-// Without a file the results would stay in memory: then only this much is prefetched.
+// Without a file on disk the results take memory: then only this much is prefetched.
 constexpr uint64_t kMemoryOnlyBudgetBytes = 64ull << 20;
 
 // A record: header, failure text, then each matrix as rows, cols, type and its bytes.
@@ -200,11 +201,16 @@ struct RigStereoPrefetch::State {
       ms += result.ms;
       busy = false;
       progress.notify_all();
-      const uint64_t budget = spill.memory_only() ? kMemoryOnlyBudgetBytes : max_bytes;
+      const uint64_t budget =
+          RigStereoPrefetchBudget(spill.memory_only() || spill.in_ram(), max_bytes);
       if (spill.size() >= budget) return;
     }
   }
 };
+
+uint64_t RigStereoPrefetchBudget(bool results_take_memory, uint64_t max_bytes) {
+  return results_take_memory ? std::min(max_bytes, kMemoryOnlyBudgetBytes) : max_bytes;
+}
 
 RigStereoPrefetch::RigStereoPrefetch(std::string flight_dir, PipelineConfig config,
                                      uint64_t max_bytes)

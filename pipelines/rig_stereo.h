@@ -37,13 +37,18 @@ struct RigStereo {
 RigStereo ComputeRigStereo(const StereoMatcher& matcher, const cv::Mat& left_gray,
                            const cv::Mat& right_gray, const PipelineConfig& config);
 
+// What the prefetch may hold: `max_bytes` in a file on disk, 64 MiB when its results take
+// memory (no file, or a file on a RAM-backed file system).
+uint64_t RigStereoPrefetchBudget(bool results_take_memory, uint64_t max_bytes);
+
 class RigStereoPrefetch {
  public:
   // Starts one background thread that computes the rig stereo of the keyframes given to Add
   // (frame indices, in the order the map stage fuses them), in that order, until Stop() or
   // `max_bytes` of results (a bound on the disk it takes). The results go to an unlinked
   // temporary file (SpillFile), so they do not add to the process's memory; when no file can
-  // be written, the prefetch ends at a small in-memory budget instead. The thread runs at
+  // be written, or the file lies in RAM (a tmpfs $TMPDIR), the prefetch ends at a small
+  // budget instead (RigStereoPrefetchBudget). The thread runs at
   // idle priority (SCHED_IDLE) and its OpenCV loops run inline (see the .cc), so it takes
   // the core the stage beside it leaves idle. A frame that cannot be read, or any other
   // error, simply ends the prefetch: the map stage computes (and reports) those keyframes.

@@ -1,6 +1,8 @@
 #include "vo/spill_file.h"
 
 #include <fcntl.h>
+#include <linux/magic.h>
+#include <sys/vfs.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -96,17 +98,29 @@ void SpillFile::Flush() {
 }
 
 bool SpillFile::Open() {
-  std::error_code error;
-  std::filesystem::path dir = std::filesystem::temp_directory_path(error);
-  if (error) dir = "/tmp";
-  std::string path = (dir / "pavemap_vo_spill_XXXXXX").string();
+  std::string path = SpillDirectory() + "/pavemap_vo_spill_XXXXXX";
   fd_ = ::mkstemp(path.data());
   if (fd_ < 0) {
     memory_only_ = true;
     return false;
   }
   ::unlink(path.c_str());  // the open descriptor keeps the data until close
+  struct statfs info {};
+  in_ram_ = ::fstatfs(fd_, &info) == 0 &&
+            (info.f_type == TMPFS_MAGIC || info.f_type == RAMFS_MAGIC);
   return true;
+}
+
+std::string SpillDirectory() {
+  std::error_code error;
+  const std::filesystem::path dir = std::filesystem::temp_directory_path(error);
+  return error ? std::string("/tmp") : dir.string();
+}
+
+bool IsRamBackedDirectory(const std::string& dir) {
+  struct statfs info {};
+  if (::statfs(dir.c_str(), &info) != 0) return false;
+  return info.f_type == TMPFS_MAGIC || info.f_type == RAMFS_MAGIC;
 }
 
 }  // namespace pavemap

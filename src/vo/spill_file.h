@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace pavemap {
@@ -41,6 +42,10 @@ class SpillFile {
   // Bytes held in memory (the write buffer, or everything when memory_only()).
   size_t buffered_bytes() const { return buffer_.size(); }
   bool memory_only() const { return memory_only_; }
+  // The file lies on a RAM-backed file system (tmpfs, ramfs: a $TMPDIR of /tmp on tmpfs, as
+  // many distributions mount it): its bytes take memory as if they were kept, though not in
+  // this process's RSS. False before the file exists (the first flush creates it).
+  bool in_ram() const { return in_ram_; }
 
  private:
   // Moves the buffer to the end of the file (created on first use); on failure the file's
@@ -54,6 +59,13 @@ class SpillFile {
   uint64_t flushed_ = 0;      // bytes [0, flushed_) are in the file
   int fd_ = -1;
   bool memory_only_ = false;
+  bool in_ram_ = false;
 };
+
+// The directory spill files are created in: std::filesystem::temp_directory_path() ($TMPDIR),
+// /tmp if that fails.
+std::string SpillDirectory();
+// Whether `dir` lies on a RAM-backed file system (tmpfs or ramfs); false if it cannot be told.
+bool IsRamBackedDirectory(const std::string& dir);
 
 }  // namespace pavemap

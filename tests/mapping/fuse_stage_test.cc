@@ -164,6 +164,14 @@ TEST(FuseStage, PrefetchedRigStereoGivesTheSameMap) {
   EXPECT_EQ(ReadTextFile(with_prefetch.File("damage.csv")), ReadTextFile(alone.File("damage.csv")));
 }
 
+// On disk the prefetch may fill its bound; when its results take memory (no file, or a file
+// in a tmpfs $TMPDIR) it keeps to 64 MiB, or to a smaller bound.
+TEST(FuseStage, RigStereoPrefetchBudgetIsSmallWhenItsResultsTakeMemory) {
+  EXPECT_EQ(RigStereoPrefetchBudget(false, 1ull << 30), 1ull << 30);
+  EXPECT_EQ(RigStereoPrefetchBudget(true, 1ull << 30), 64ull << 20);
+  EXPECT_EQ(RigStereoPrefetchBudget(true, 1000), 1000u);
+}
+
 TEST(FuseStage, RigStereoPrefetchDoesWhatIsAddedUntilItsBudgetOrStop) {
   const std::string flight = testing::SyntheticTestFlight(11, 1.5);
   {

@@ -3,9 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace pavemap {
 namespace {
@@ -59,6 +64,76 @@ TEST(SpillFileTest, RejectsRangesBeyondTheEnd) {
   EXPECT_THROW(file.WriteAt(7, read, 4), std::logic_error);
   file.Read(6, read, 4);
   EXPECT_EQ(read[3], 10);
+}
+
+}  // namespace
+}  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+// The file system type of `dir` from /proc/mounts (the longest mount point containing it),
+// independent of the statfs the code uses.
+std::string FileSystemTypeFromMounts(const std::string& dir) {
+  const std::string path = std::filesystem::canonical(dir).string();
+  std::ifstream mounts("/proc/mounts");
+  std::string device, mount_point, type, rest, best_type;
+  size_t best_length = 0;
+  while (mounts >> device >> mount_point >> type && std::getline(mounts, rest)) {
+    const bool contains = path == mount_point || mount_point == "/" ||
+                          path.rfind(mount_point + "/", 0) == 0;
+    if (contains && mount_point.size() >= best_length) {
+      best_length = mount_point.size();
+      best_type = type;
+    }
+  }
+  return best_type;
+}
+
+// Sets TMPDIR for one scope.
+class ScopedTmpDir {
+ public:
+  explicit ScopedTmpDir(const std::string& dir) {
+    if (const char* old = std::getenv("TMPDIR")) {
+      old_ = old;
+      had_ = true;
+    }
+    setenv("TMPDIR", dir.c_str(), 1);
+  }
+  ~ScopedTmpDir() { had_ ? setenv("TMPDIR", old_.c_str(), 1) : unsetenv("TMPDIR"); }
+
+ private:
+  std::string old_;
+  bool had_ = false;
+};
+
+// A spill file in a RAM-backed $TMPDIR says so (its bytes take memory: the rig-stereo
+// prefetch then keeps to its small budget); one on disk does not. Both read back alike.
+TEST(SpillFileTest, SaysWhenItsFileLiesInRam) {
+  const std::vector<std::pair<std::string, bool>> cases = {
+      {"/dev/shm", true}, {std::filesystem::current_path().string(), false}};
+  int checked = 0;
+  for (const auto& [dir, ram] : cases) {
+    const std::string type =
+        std::filesystem::is_directory(dir) ? FileSystemTypeFromMounts(dir) : std::string();
+    const bool is_ram = type == "tmpfs" || type == "ramfs";
+    if (type.empty() || is_ram != ram) continue;  // not what this case needs on this machine
+    const ScopedTmpDir tmpdir(dir);
+    EXPECT_EQ(SpillDirectory(), dir);
+    EXPECT_EQ(IsRamBackedDirectory(dir), ram) << dir << " (" << type << ")";
+    SpillFile file(8);
+    const char bytes[20] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20};
+    EXPECT_FALSE(file.in_ram());  // no file yet
+    file.Append(bytes, 12);
+    file.Append(bytes + 12, 8);  // flushes the first 12 bytes: the file exists now
+    ASSERT_FALSE(file.memory_only()) << dir;
+    EXPECT_EQ(file.in_ram(), ram) << dir << " (" << type << ")";
+    char read[20];
+    file.Read(0, read, sizeof(read));
+    EXPECT_EQ(std::string(read, sizeof(read)), std::string(bytes, sizeof(bytes)));
+    ++checked;
+  }
+  if (checked == 0) GTEST_SKIP() << "neither a tmpfs /dev/shm nor a disk working directory here";
 }
 
 }  // namespace
