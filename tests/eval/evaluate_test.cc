@@ -242,30 +242,6 @@ TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
   }
 }
 
-// Sets an environment variable for one scope and restores what was there.
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const std::string& value) : name_(name) {
-    if (const char* old = std::getenv(name)) old_ = old;
-    had_ = std::getenv(name) != nullptr;
-    setenv(name, value.c_str(), 1);
-  }
-  ~ScopedEnv() {
-    if (had_) {
-      setenv(name_, old_.c_str(), 1);
-    } else {
-      unsetenv(name_);
-    }
-  }
-  ScopedEnv(const ScopedEnv&) = delete;
-  ScopedEnv& operator=(const ScopedEnv&) = delete;
-
- private:
-  const char* name_;
-  std::string old_;
-  bool had_ = false;
-};
-
 void WriteExecutable(const std::string& path, const std::string& text) {
   {
     std::ofstream file(path);
@@ -283,13 +259,13 @@ TEST(EvaluatePlotsTest, TriesTheNextInterpreterOnlyWhenMatplotlibOrPythonIsMissi
   const std::string scripts = temp.File("scripts");
   std::filesystem::create_directories(scripts);
   const std::string script = scripts + "/plot_evaluation.py";
-  const ScopedEnv scripts_env("PAVEMAP_SCRIPTS_DIR", scripts);
+  const testing::ScopedEnv scripts_env("PAVEMAP_SCRIPTS_DIR", scripts);
   // A fake first interpreter that has no matplotlib: the next one (python3) runs the script.
   const std::string no_matplotlib = temp.File("python_without_matplotlib");
   WriteExecutable(no_matplotlib, "#!/bin/sh\nexit 3\n");
   std::string message;
   {
-    const ScopedEnv python_env("PAVEMAP_PYTHON", no_matplotlib);
+    const testing::ScopedEnv python_env("PAVEMAP_PYTHON", no_matplotlib);
     WriteExecutable(script,
                     "import os, sys\nos.makedirs(os.path.join(sys.argv[1], 'plots'))\n");
     ASSERT_TRUE(RunEvaluationPlots(eval_dir, &message)) << message;
@@ -298,7 +274,7 @@ TEST(EvaluatePlotsTest, TriesTheNextInterpreterOnlyWhenMatplotlibOrPythonIsMissi
   }
   {
     // A missing interpreter passes on too; a script that fails is reported, with its log.
-    const ScopedEnv python_env("PAVEMAP_PYTHON", temp.File("no_such_python"));
+    const testing::ScopedEnv python_env("PAVEMAP_PYTHON", temp.File("no_such_python"));
     WriteExecutable(script, "import sys\nprint('broken input', file=sys.stderr)\nsys.exit(1)\n");
     EXPECT_FALSE(RunEvaluationPlots(eval_dir, &message));
     EXPECT_NE(message.find("plot script failed"), std::string::npos) << message;

@@ -10,6 +10,7 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace pavemap {
 namespace testing {
@@ -34,6 +35,22 @@ TempDir::~TempDir() {
 }
 
 std::string TempDir::File(const std::string& name) const { return path_ + "/" + name; }
+
+ScopedEnv::ScopedEnv(std::string name, const std::string& value) : name_(std::move(name)) {
+  if (const char* old = std::getenv(name_.c_str())) {
+    old_value_ = old;
+    had_value_ = true;
+  }
+  ::setenv(name_.c_str(), value.c_str(), 1);
+}
+
+ScopedEnv::~ScopedEnv() {
+  if (had_value_) {
+    ::setenv(name_.c_str(), old_value_.c_str(), 1);
+  } else {
+    ::unsetenv(name_.c_str());
+  }
+}
 
 std::string SharedDataDir() {
   if (const char* env = std::getenv("PAVEMAP_SHARED_DATA")) {

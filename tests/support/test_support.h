@@ -20,6 +20,20 @@ class TempDir {
   std::string path_;
 };
 
+// Sets an environment variable for one scope, then restores it (or unsets it again).
+class ScopedEnv {
+ public:
+  ScopedEnv(std::string name, const std::string& value);
+  ~ScopedEnv();
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  std::string name_;
+  std::string old_value_;
+  bool had_value_ = false;
+};
+
 // ../shared/data relative to the project root (tests run there), or PAVEMAP_SHARED_DATA.
 // Empty when absent: callers GTEST_SKIP() with a message.
 std::string SharedDataDir();

@@ -12,6 +12,8 @@
 #include <utility>
 #include <vector>
 
+#include "support/test_support.h"
+
 namespace pavemap {
 namespace {
 
@@ -90,23 +92,6 @@ std::string FileSystemTypeFromMounts(const std::string& dir) {
   return best_type;
 }
 
-// Sets TMPDIR for one scope.
-class ScopedTmpDir {
- public:
-  explicit ScopedTmpDir(const std::string& dir) {
-    if (const char* old = std::getenv("TMPDIR")) {
-      old_ = old;
-      had_ = true;
-    }
-    setenv("TMPDIR", dir.c_str(), 1);
-  }
-  ~ScopedTmpDir() { had_ ? setenv("TMPDIR", old_.c_str(), 1) : unsetenv("TMPDIR"); }
-
- private:
-  std::string old_;
-  bool had_ = false;
-};
-
 // A spill file in a RAM-backed $TMPDIR says so (its bytes take memory: the rig-stereo
 // prefetch then keeps to its small budget); one on disk does not. Both read back alike.
 TEST(SpillFileTest, SaysWhenItsFileLiesInRam) {
@@ -118,7 +103,7 @@ TEST(SpillFileTest, SaysWhenItsFileLiesInRam) {
         std::filesystem::is_directory(dir) ? FileSystemTypeFromMounts(dir) : std::string();
     const bool is_ram = type == "tmpfs" || type == "ramfs";
     if (type.empty() || is_ram != ram) continue;  // not what this case needs on this machine
-    const ScopedTmpDir tmpdir(dir);
+    const testing::ScopedEnv tmpdir("TMPDIR", dir);
     EXPECT_EQ(SpillDirectory(), dir);
     EXPECT_EQ(IsRamBackedDirectory(dir), ram) << dir << " (" << type << ")";
     SpillFile file(8);
