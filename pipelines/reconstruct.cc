@@ -34,10 +34,10 @@
 #include "pavemap/version.h"
 #include "pipelines/fuse_stage.h"
 #include "pipelines/rig_stereo.h"
-#include "vo/spill_file.h"
 #include "stereo/stereo_matcher.h"
 #include "stereo/stereo_options.h"
 #include "vo/run_vo.h"
+#include "vo/spill_file.h"
 #include "vo/vo_options.h"
 
 namespace pavemap {
@@ -343,7 +343,6 @@ void RunReconstruct(const ReconstructOptions& options) {
   // vo 31 -> 40 s).
   std::unique_ptr<RigStereoPrefetch> rig_stereo;
   if (cv::getNumThreads() > 1 && !runner.IsFresh(Stage::kBa, ba_options, {vo_key})) {
-
     rig_stereo = std::make_unique<RigStereoPrefetch>(options.flight_dir, config,
                                                      kRigStereoPrefetchBytes);
     for (const int frame_index : KeyframeFrames(vo_dir + "/" + kSparseMapFileName)) {

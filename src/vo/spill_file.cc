@@ -15,6 +15,13 @@
 #include <system_error>
 
 namespace pavemap {
+namespace {
+
+bool IsRamBacked(const struct statfs& info) {
+  return info.f_type == TMPFS_MAGIC || info.f_type == RAMFS_MAGIC;
+}
+
+}  // namespace
 
 SpillFile::SpillFile(size_t buffer_bytes) : buffer_bytes_(std::max<size_t>(1, buffer_bytes)) {}
 
@@ -106,8 +113,7 @@ bool SpillFile::Open() {
   }
   ::unlink(path.c_str());  // the open descriptor keeps the data until close
   struct statfs info {};
-  in_ram_ = ::fstatfs(fd_, &info) == 0 &&
-            (info.f_type == TMPFS_MAGIC || info.f_type == RAMFS_MAGIC);
+  in_ram_ = ::fstatfs(fd_, &info) == 0 && IsRamBacked(info);
   return true;
 }
 
@@ -119,8 +125,7 @@ std::string SpillDirectory() {
 
 bool IsRamBackedDirectory(const std::string& dir) {
   struct statfs info {};
-  if (::statfs(dir.c_str(), &info) != 0) return false;
-  return info.f_type == TMPFS_MAGIC || info.f_type == RAMFS_MAGIC;
+  return ::statfs(dir.c_str(), &info) == 0 && IsRamBacked(info);
 }
 
 }  // namespace pavemap
