@@ -4,9 +4,7 @@
 
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -243,10 +241,7 @@ TEST(EvaluatePlotsTest, WritesPngAndPdfWhenMatplotlibExists) {
 }
 
 void WriteExecutable(const std::string& path, const std::string& text) {
-  {
-    std::ofstream file(path);
-    file << text;
-  }
+  testing::WriteTextFile(path, text);
   std::filesystem::permissions(path, std::filesystem::perms::owner_all);
 }
 
