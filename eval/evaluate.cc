@@ -435,8 +435,11 @@ bool RunEvaluationPlots(const std::string& eval_dir, std::string* message) {
   candidates.push_back("/usr/bin/python3");
   // The script itself is the probe (one Python start instead of two): it exits with
   // kNoMatplotlib when its interpreter lacks matplotlib, the shell with 127 when there is
-  // no such interpreter; then the next candidate is tried.
-  constexpr int kNoMatplotlib = 3, kNotFound = 127;
+  // no such interpreter and 126 when it cannot be executed; then the next candidate is tried.
+  constexpr int kNoMatplotlib = 3, kCannotExecute = 126, kNotFound = 127;
+  const auto unusable = [](int status) {
+    return status == kNoMatplotlib || status == kCannotExecute || status == kNotFound;
+  };
   const std::string log = Join(eval_dir, "plots.log");
   int status = kNotFound;
   for (const std::string& candidate : candidates) {
@@ -444,9 +447,9 @@ bool RunEvaluationPlots(const std::string& eval_dir, std::string* message) {
                                 ShellQuote(eval_dir) + " >/dev/null 2>" + ShellQuote(log);
     const int raw = std::system(command.c_str());
     status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    if (status != kNoMatplotlib && status != kNotFound) break;
+    if (!unusable(status)) break;
   }
-  if (status == kNoMatplotlib || status == kNotFound) {
+  if (unusable(status)) {
     std::filesystem::remove(log);
     *message = "python3 with matplotlib not found (Debian: apt install python3-matplotlib)";
     return false;

@@ -245,8 +245,9 @@ void WriteExecutable(const std::string& path, const std::string& text) {
   std::filesystem::permissions(path, std::filesystem::perms::owner_all);
 }
 
-// The plot script is run by the first interpreter that can: exit 3 (no matplotlib) or 127
-// (no such interpreter) passes to the next; other failures are reported with the log.
+// The plot script is run by the first interpreter that can: exit 3 (no matplotlib), 126
+// (cannot be executed) or 127 (no such interpreter) passes to the next; other failures are
+// reported with the log.
 TEST(EvaluatePlotsTest, TriesTheNextInterpreterOnlyWhenMatplotlibOrPythonIsMissing) {
   testing::TempDir temp;
   const std::string eval_dir = temp.File("eval");
@@ -268,7 +269,18 @@ TEST(EvaluatePlotsTest, TriesTheNextInterpreterOnlyWhenMatplotlibOrPythonIsMissi
     EXPECT_FALSE(std::filesystem::exists(eval_dir + "/plots.log"));
   }
   {
-    // A missing interpreter passes on too; a script that fails is reported, with its log.
+    // An interpreter that cannot be executed passes on too.
+    const std::string not_executable = temp.File("python_not_executable");
+    testing::WriteTextFile(not_executable, "#!/bin/sh\nexit 0\n");
+    std::filesystem::permissions(not_executable, std::filesystem::perms::owner_read |
+                                                     std::filesystem::perms::owner_write);
+    const testing::ScopedEnv python_env("PAVEMAP_PYTHON", not_executable);
+    std::filesystem::remove_all(eval_dir + "/plots");
+    ASSERT_TRUE(RunEvaluationPlots(eval_dir, &message)) << message;
+    EXPECT_TRUE(std::filesystem::is_directory(eval_dir + "/plots"));
+  }
+  {
+    // So does a missing one; a script that fails is reported, with its log.
     const testing::ScopedEnv python_env("PAVEMAP_PYTHON", temp.File("no_such_python"));
     WriteExecutable(script, "import sys\nprint('broken input', file=sys.stderr)\nsys.exit(1)\n");
     EXPECT_FALSE(RunEvaluationPlots(eval_dir, &message));
