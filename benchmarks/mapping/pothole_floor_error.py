@@ -14,28 +14,60 @@ import os
 import re
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', '..', 'tests', 'mapping'))
 import numpy as np
-from plain_ply_reader import read_ply
-out=collections.defaultdict(list)
-for work in sys.argv[1:]:
-  for st in sorted(glob.glob(work+'/*/flight')):
-    st=os.path.dirname(st); fl=os.path.basename(st)
-    m=re.search(r'_h([\d.]+)_',fl); h=float(m.group(1)) if m else 3.0
-    dmg=json.load(open(st+'/flight/groundtruth/damage.json'))
-    for run in ['gt_on','vo_ba_on']:
-      sc=json.load(open(f'{st}/{run}/damage_score.json'))
-      det={p['id']:p for p in sc['potholes'] if p.get('detected') and p['true_depth_m']>0.03}
-      if not det: continue
-      c,_=read_ply(f'{st}/{run}/map.ply')
-      for p in dmg['potholes']:
-        if p['id'] not in det: continue
-        cx,cy=p['centre_enu_m'][:2]; a,b=p['semi_axes_m']; t=p.get('orientation_enu_rad',0)
-        dx=c['x']-cx; dy=c['y']-cy
-        u=(math.cos(t)*dx+math.sin(t)*dy)/a; v=(-math.sin(t)*dx+math.cos(t)*dy)/b
-        rho=np.sqrt(u*u+v*v); fl_=rho<0.6
-        if fl_.sum()<20: continue
-        floor_err=-np.mean(c['scalar_height'][fl_])-p['depth_m']   # + = reads deeper
-        out[(h,run)].append((100*floor_err, 100*det[p['id']]['depth_error_m']))
-for k in sorted(out):
-  v=np.array(out[k]); print(f'height {k[0]:g} m, {k[1]}: {len(v)} potholes, floor mean error {v[:, 0].mean():+.2f} cm, max-depth error {v[:, 1].mean():+.2f} cm')
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "mapping"))
+from plain_ply_reader import read_ply  # noqa: E402
+
+FLOOR_RHO = 0.6  # the synthetic floor is flat inside 0.72 of the ellipse (src/synth/road_scene.cc)
+RUNS = (("gt_on", "ground truth"), ("vo_ba_on", "VO + BA"))
+
+
+def flight_height_m(name):
+    match = re.search(r"_h([\d.]+)_", name)
+    return float(match.group(1)) if match else 3.0
+
+
+def floor_mask(cloud, pothole):
+    """Map points within FLOOR_RHO of the pothole's true ellipse."""
+    cx, cy = pothole["centre_enu_m"][:2]
+    a, b = pothole["semi_axes_m"]
+    t = pothole.get("orientation_enu_rad", 0.0)
+    dx, dy = cloud["x"] - cx, cloud["y"] - cy
+    u = (math.cos(t) * dx + math.sin(t) * dy) / a
+    v = (-math.sin(t) * dx + math.cos(t) * dy) / b
+    return np.hypot(u, v) < FLOOR_RHO
+
+
+def main():
+    errors = collections.defaultdict(list)  # (height, poses) -> [(floor error, max error) cm]
+    for work in sys.argv[1:]:
+        for flight_dir in sorted(glob.glob(os.path.join(work, "*", "flight"))):
+            stretch = os.path.dirname(flight_dir)
+            height = flight_height_m(os.path.basename(stretch))
+            truth = json.load(open(os.path.join(flight_dir, "groundtruth", "damage.json")))
+            for run, poses in RUNS:
+                score = json.load(open(os.path.join(stretch, run, "damage_score.json")))
+                detected = {p["id"]: p for p in score["potholes"]
+                            if p.get("detected") and p["true_depth_m"] > 0.03}
+                if not detected:
+                    continue
+                cloud, _ = read_ply(os.path.join(stretch, run, "map.ply"))
+                for pothole in truth["potholes"]:
+                    if pothole["id"] not in detected:
+                        continue
+                    floor = floor_mask(cloud, pothole)
+                    if floor.sum() < 20:
+                        continue
+                    # Positive: reads deeper than the truth.
+                    floor_error = -np.mean(cloud["scalar_height"][floor]) - pothole["depth_m"]
+                    max_error = detected[pothole["id"]]["depth_error_m"]
+                    errors[(height, poses)].append((100 * floor_error, 100 * max_error))
+    for (height, poses), values in sorted(errors.items()):
+        values = np.array(values)
+        print(f"height {height:g} m, {poses}: {len(values)} potholes, floor mean error "
+              f"{values[:, 0].mean():+.2f} cm, max-depth error {values[:, 1].mean():+.2f} cm")
+
+
+if __name__ == "__main__":
+    main()
