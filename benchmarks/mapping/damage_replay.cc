@@ -27,16 +27,19 @@ using pavemap::DamageCandidate;
 
 bool Same(const DamageCandidate& a, const DamageCandidate& b) {
   return a.id == b.id && a.centre_in_map == b.centre_in_map && a.area_m2 == b.area_m2 &&
-         a.max_depth_m == b.max_depth_m && a.mean_depth_m == b.mean_depth_m &&
+         a.max_depth_m == b.max_depth_m &&
+         (a.max_depth_noise_m == b.max_depth_noise_m ||
+          (std::isnan(a.max_depth_noise_m) && std::isnan(b.max_depth_noise_m))) &&
+         a.mean_depth_m == b.mean_depth_m &&
          a.num_points == b.num_points && a.noise_sigma_m == b.noise_sigma_m &&
          a.significance == b.significance && a.polygon_in_map == b.polygon_in_map;
 }
 
 // Approximate heap bytes: a depressed cell is a hash-map node (~72 B with its bucket), an
-// occupancy chunk 512 B of bits plus its own map (~100 B), a noise block 256 B of counts plus
-// its node (~40 B).
+// occupancy chunk 512 B of bits plus its own map (~100 B) and its cells' depth sums and
+// counts (4096 x 6 B), a noise block 256 B of counts plus its node (~40 B).
 double MiB(size_t cells, size_t chunks, size_t blocks) {
-  return (72.0 * cells + 612.0 * chunks + 296.0 * blocks) / (1024.0 * 1024.0);
+  return (72.0 * cells + (612.0 + 4096.0 * 6.0) * chunks + 296.0 * blocks) / (1024.0 * 1024.0);
 }
 
 }  // namespace

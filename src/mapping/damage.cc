@@ -39,6 +39,29 @@ double BinUpper(int k, int bins) { return kBinBase * std::pow(BinRatio(bins), k)
 // floor(a / 2^shift), also for negative a.
 int FloorDiv(int a, int shift) { return a >= 0 ? a >> shift : -((-(a + 1)) >> shift) - 1; }
 
+// The cells of the max-depth disc: offsets within `radius` cells.
+std::vector<std::pair<int, int>> DiscOffsets(int radius) {
+  std::vector<std::pair<int, int>> offsets;
+  for (int dy = -radius; dy <= radius; ++dy) {
+    for (int dx = -radius; dx <= radius; ++dx) {
+      if (dx * dx + dy * dy <= radius * radius) offsets.emplace_back(dx, dy);
+    }
+  }
+  return offsets;
+}
+
+// Robust standard deviation: 1.4826 x the median absolute deviation from the median.
+double RobustSigma(std::vector<double> values) {
+  const auto median_of = [](std::vector<double>* v) {
+    const auto mid = v->begin() + v->size() / 2;
+    std::nth_element(v->begin(), mid, v->end());
+    return *mid;
+  };
+  const double median = median_of(&values);
+  for (double& v : values) v = std::abs(v - median);
+  return 1.4826 * median_of(&values);
+}
+
 }  // namespace
 
 DamageDetector::DamageDetector(const DamageOptions& options, const Eigen::Matrix3d& ground_from_map)
@@ -81,6 +104,14 @@ void DamageDetector::AddPoints(const std::vector<MapPoint>& points, const MapTil
     const int local = ((iy & kMask) << kChunkShift) | (ix & kMask);
     chunk->occupied.set(local);
     if (!std::isfinite(point.height_m) || point.observations < options_.min_observations) continue;
+    if (chunk->depth_count.empty()) {
+      chunk->depth_sum.assign(kChunkCellCount, 0.f);
+      chunk->depth_count.assign(kChunkCellCount, 0);
+    }
+    if (chunk->depth_count[local] < std::numeric_limits<std::uint16_t>::max()) {
+      chunk->depth_sum[local] -= point.height_m;
+      ++chunk->depth_count[local];
+    }
     if (point.height_m >= 0.f) {
       const int bx = static_cast<int>(std::floor(xyh.x() * inv_block));
       const int by = static_cast<int>(std::floor(xyh.y() * inv_block));
@@ -250,6 +281,8 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
   candidate.centre_in_map = sum_position / candidate.num_points;
   const int reach = static_cast<int>(std::floor(options_.max_depth_radius_m / options_.cell_size_m));
   candidate.max_depth_m = 0.0;
+  std::vector<double> disc_depth;  // per region cell, in region order
+  disc_depth.reserve(region.size());
   for (const auto& [iy, ix] : region) {
     double sum = 0.0;
     int count = 0;
@@ -262,7 +295,8 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
         ++count;
       }
     }
-    candidate.max_depth_m = std::max(candidate.max_depth_m, sum / count);
+    disc_depth.push_back(sum / count);
+    candidate.max_depth_m = std::max(candidate.max_depth_m, disc_depth.back());
   }
   // Significance against the local noise.
   const Eigen::Vector3d centre_xyh = ground_from_map_ * candidate.centre_in_map;
@@ -298,6 +332,15 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
     return false;
   }
   candidate.significance = candidate.mean_depth_m / std::max(candidate.noise_sigma_m, 1e-6);
+  // The tests above use the raw maximum (their thresholds were set on it); the reported max
+  // depth has the noise's own maximum taken off, but is never below the mean depth.
+  if (options_.subtract_noise_maximum) {
+    const double noise_maximum = NoiseMaximum(region, disc_depth, candidate.max_depth_m);
+    if (std::isfinite(noise_maximum)) {
+      candidate.max_depth_noise_m = noise_maximum;
+      candidate.max_depth_m = std::max(candidate.max_depth_m - noise_maximum, candidate.mean_depth_m);
+    }
+  }
 
   std::vector<cv::Point> hull;
   cv::convexHull(corners, hull, /*clockwise=*/false);
@@ -318,6 +361,123 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
   }
   *out = std::move(candidate);
   return true;
+}
+
+double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
+                                    const std::vector<double>& disc_depth,
+                                    double raw_max_depth) const {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  constexpr int kMask = (1 << kChunkShift) - 1;
+  constexpr int kMinSigmaSamples = 30;
+  constexpr double kMinDiscCoverage = 0.75;  // a road disc mean needs this share of its cells
+  constexpr double kMinCopyCoverage = 0.9;   // a copy needs road disc means on this share
+  const double cell = options_.cell_size_m;
+  const int disc = static_cast<int>(std::floor(options_.max_depth_radius_m / cell));
+  const std::vector<std::pair<int, int>> disc_offsets = DiscOffsets(disc);
+  const int min_disc_cells =
+      static_cast<int>(std::ceil(kMinDiscCoverage * static_cast<double>(disc_offsets.size())));
+  // Copies keep their discs off the region's discs.
+  const int grow = std::max(1, 2 * disc);
+  // Every cell read (a copy's or a sample's disc) lies within reach_m_ of a region cell, so
+  // that the early decisions read what a whole-map detector would.
+  const int max_shift = static_cast<int>(std::floor((reach_m_ - options_.max_depth_radius_m) / cell)) - 1;
+  if (max_shift < 2) return kNaN;
+
+  // A local window over the region's box and everything within max_shift + disc of it.
+  int x0 = region.front().second, x1 = x0, y0 = region.front().first, y1 = y0;
+  for (const auto& [iy, ix] : region) {
+    x0 = std::min(x0, ix);
+    x1 = std::max(x1, ix);
+    y0 = std::min(y0, iy);
+    y1 = std::max(y1, iy);
+  }
+  const int margin = max_shift + disc + 1;
+  const int wx0 = x0 - margin, wy0 = y0 - margin;
+  const int nx = x1 - x0 + 1 + 2 * margin, ny = y1 - y0 + 1 + 2 * margin;
+  const auto at = [nx, wx0, wy0](int ix, int iy) { return (iy - wy0) * nx + (ix - wx0); };
+  std::vector<double> cell_depth(static_cast<size_t>(nx) * ny, kNaN);
+  for (int iy = wy0; iy < wy0 + ny; ++iy) {
+    for (int ix = wx0; ix < wx0 + nx; ++ix) {
+      const auto chunk = chunks_.find(Key(FloorDiv(ix, kChunkShift), FloorDiv(iy, kChunkShift)));
+      if (chunk == chunks_.end() || chunk->second.depth_count.empty()) continue;
+      const int local = ((iy & kMask) << kChunkShift) | (ix & kMask);
+      const int count = chunk->second.depth_count[local];
+      if (count > 0) cell_depth[at(ix, iy)] = chunk->second.depth_sum[local] / count;
+    }
+  }
+  std::vector<char> near_region(cell_depth.size(), 0);
+  for (const auto& [iy, ix] : region) {
+    for (int dy = -grow; dy <= grow; ++dy) {
+      for (int dx = -grow; dx <= grow; ++dx) near_region[at(ix + dx, iy + dy)] = 1;
+    }
+  }
+  // The road's disc means: the max depth's statistic over all points instead of the depressed.
+  const auto road_disc = [&](int ix, int iy) {
+    double sum = 0.0;
+    int count = 0;
+    for (const auto& [dx, dy] : disc_offsets) {
+      const double d = cell_depth[at(ix + dx, iy + dy)];
+      if (std::isnan(d)) continue;
+      sum += d;
+      ++count;
+    }
+    return count >= min_disc_cells ? sum / count : kNaN;
+  };
+
+  // The disc-level noise sigma on the road around the deepest cell.
+  size_t peak = 0;
+  while (disc_depth[peak] < raw_max_depth) ++peak;
+  const auto [peak_y, peak_x] = region[peak];
+  std::vector<double> samples;
+  for (int dy = -max_shift; dy <= max_shift; ++dy) {
+    for (int dx = -max_shift; dx <= max_shift; ++dx) {
+      if (dx * dx + dy * dy > max_shift * max_shift || near_region[at(peak_x + dx, peak_y + dy)]) continue;
+      const double d = road_disc(peak_x + dx, peak_y + dy);
+      if (!std::isnan(d)) samples.push_back(d);
+    }
+  }
+  if (static_cast<int>(samples.size()) < kMinSigmaSamples) return kNaN;
+  const double sigma = RobustSigma(std::move(samples));
+
+  // The floor: the cells that compete for the maximum.
+  std::vector<CellIndex> competing;
+  int fx0 = x1, fx1 = x0, fy0 = y1, fy1 = y0;
+  for (size_t i = 0; i < region.size(); ++i) {
+    if (disc_depth[i] < raw_max_depth - kFloorSigmas * sigma) continue;
+    competing.push_back(region[i]);
+    fx0 = std::min(fx0, region[i].second);
+    fx1 = std::max(fx1, region[i].second);
+    fy0 = std::min(fy0, region[i].first);
+    fy1 = std::max(fy1, region[i].first);
+  }
+  // Copies on a lattice of half the floor's extent (overlapping copies are still unbiased).
+  const int step = std::max(2, (std::max(fx1 - fx0, fy1 - fy0) + 1) / 2);
+  const int steps = max_shift / step;
+  double sum_maxima = 0.0;
+  int copies = 0;
+  for (int ky = -steps; ky <= steps; ++ky) {
+    for (int kx = -steps; kx <= steps; ++kx) {
+      const int sx = kx * step, sy = ky * step;
+      if ((kx == 0 && ky == 0) || sx * sx + sy * sy > max_shift * max_shift) continue;
+      double maximum = -std::numeric_limits<double>::infinity();
+      int covered = 0;
+      bool on_road = true;
+      for (const auto& [iy, ix] : competing) {
+        if (near_region[at(ix + sx, iy + sy)]) {
+          on_road = false;
+          break;
+        }
+        const double d = road_disc(ix + sx, iy + sy);
+        if (std::isnan(d)) continue;
+        maximum = std::max(maximum, d);
+        ++covered;
+      }
+      if (!on_road || covered < kMinCopyCoverage * static_cast<double>(competing.size())) continue;
+      sum_maxima += maximum;
+      ++copies;
+    }
+  }
+  return copies >= kMinNoiseCopies ? sum_maxima / copies : kNaN;
 }
 
 bool DamageDetector::Final(double x0, double y0, double x1, double y1, double reach_m) const {
@@ -477,6 +637,16 @@ std::vector<DamageCandidate> DamageDetector::Candidates(DamageStats* stats) cons
 
 namespace {
 
+// A CSV field: the number in the stream's current format, or empty for NaN (not estimated).
+struct OptionalNumber {
+  explicit OptionalNumber(double v) : value(v) {}
+  double value;
+};
+std::ostream& operator<<(std::ostream& out, const OptionalNumber& number) {
+  if (!std::isnan(number.value)) out << number.value;
+  return out;
+}
+
 std::string PolygonWkt(const DamageCandidate& candidate, const MapToGeodetic& to_geodetic) {
   std::ostringstream wkt;
   wkt << std::setprecision(12) << "POLYGON((";
@@ -500,7 +670,8 @@ void WriteDamageCsv(const std::string& path, const std::vector<DamageCandidate>&
                     const MapToGeodetic& to_geodetic) {
   std::ostringstream csv;
   csv << "id,centre_latitude_deg,centre_longitude_deg,centre_x_m,centre_y_m,centre_z_m,area_m2,"
-         "max_depth_m,mean_depth_m,num_points,noise_sigma_m,significance,polygon_wkt\n";
+         "max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,significance,"
+         "polygon_wkt\n";
   for (const DamageCandidate& c : candidates) {
     csv << c.id << ",";
     if (to_geodetic) {
@@ -511,7 +682,8 @@ void WriteDamageCsv(const std::string& path, const std::vector<DamageCandidate>&
     }
     csv << std::fixed << std::setprecision(4) << c.centre_in_map.x() << "," << c.centre_in_map.y()
         << "," << c.centre_in_map.z() << "," << std::setprecision(5) << c.area_m2 << ","
-        << c.max_depth_m << "," << c.mean_depth_m << "," << c.num_points << "," << c.noise_sigma_m
+        << c.max_depth_m << "," << OptionalNumber(c.max_depth_noise_m) << "," << c.mean_depth_m
+        << "," << c.num_points << "," << c.noise_sigma_m
         << "," << std::setprecision(2) << c.significance << ",\""
         << std::defaultfloat << PolygonWkt(c, to_geodetic) << "\"\n";
   }
@@ -537,6 +709,9 @@ void WriteDamageGeoJson(const std::string& path, const std::vector<DamageCandida
     properties["centre_longitude_deg"] = centre.longitude_deg;
     properties["area_m2"] = c.area_m2;
     properties["max_depth_m"] = c.max_depth_m;
+    properties["max_depth_noise_m"] = std::isnan(c.max_depth_noise_m)
+                                          ? nlohmann::ordered_json(nullptr)
+                                          : nlohmann::ordered_json(c.max_depth_noise_m);
     properties["mean_depth_m"] = c.mean_depth_m;
     properties["num_points"] = c.num_points;
     properties["noise_sigma_m"] = c.noise_sigma_m;

@@ -8,8 +8,9 @@
 // The detector is a MapPointSink. It keeps the grid cells that hold depressed points (a small
 // share of a road at 2.5-4 m, but 15-17 % at 5.5-7 m), one occupancy bit per cell of the map
 // (for the enclosure test) and a 64-bin histogram of heights above the road per noise block:
-// about 1.3 kB per m^2 plus ~70 B per depressed cell, but only near the part of the map that
-// is not finished yet: fed tile by tile, it decides each region as soon as every tile its
+// about 1.3 kB per m^2 plus ~70 B per depressed cell, and the depth sum and count of every cell
+// for the noise maximum of the max depth (6 B per 2 cm cell: 15 kB per m^2), but only near the
+// part of the map that is not finished yet: fed tile by tile, it decides each region as soon as every tile its
 // tests read from is finished and then forgets that area (docs/mapping.md).
 
 #include <Eigen/Core>
@@ -35,6 +36,11 @@ struct DamageCandidate {
   Eigen::Vector3d centre_in_map = Eigen::Vector3d::Zero();
   double area_m2 = 0.0;
   double max_depth_m = 0.0;   // positive: below the road
+  // What was taken off the deepest disc mean to give max_depth_m: the mean, over copies of
+  // the candidate's floor placed on the intact road nearby, of the deepest disc mean there
+  // (the noise's maximum; DamageOptions::subtract_noise_maximum). NaN: not estimated (the
+  // option is off, or fewer than kMinNoiseCopies copies fit), max_depth_m is the raw maximum.
+  double max_depth_noise_m = std::numeric_limits<double>::quiet_NaN();
   double mean_depth_m = 0.0;  // positive
   int num_points = 0;
   // Local height noise (metres, see DamageOptions::noise_block_m) and mean depth / noise.
@@ -79,6 +85,11 @@ class DamageDetector : public MapPointSink {
   // point by its height change (centimetres) times the horizontal part of the surface
   // normal (a few per cent): millimetres.
   static constexpr double kTileOverhangM = 0.25;
+  // The noise maximum (NoiseMaximum): the floor is the region's cells whose disc depth lies
+  // within kFloorSigmas disc-noise sigmas of the deepest (a cell whose true depth is the
+  // deepest stays in it with > 99 % probability); it needs this many copies on the road.
+  static constexpr double kFloorSigmas = 3.0;
+  static constexpr int kMinNoiseCopies = 4;
 
   // ground_from_map: rows x, y, up of the ground-aligned frame (DepthFusion::ground_from_map).
   DamageDetector(const DamageOptions& options, const Eigen::Matrix3d& ground_from_map);
@@ -109,11 +120,16 @@ class DamageDetector : public MapPointSink {
     Eigen::Vector3d sum_position = Eigen::Vector3d::Zero();
   };
   static constexpr int kChunkShift = 6;  // occupancy and cells in chunks of 64 x 64 cells
+  static constexpr int kChunkCellCount = 1 << (2 * kChunkShift);
   static constexpr int kNoiseBins = 64;
   using Bits = std::bitset<(1 << kChunkShift) * (1 << kChunkShift)>;
   using Histogram = std::array<std::uint32_t, kNoiseBins>;
   struct Chunk {
     Bits occupied;
+    // Every counted point's depth (-height) summed per cell, and the count (saturating): the
+    // intact road's disc means for the noise maximum. Sized on the chunk's first point.
+    std::vector<float> depth_sum;
+    std::vector<std::uint16_t> depth_count;
     std::unordered_map<int, Cell> cells;  // key: (iy & 63) << 6 | (ix & 63)
     int open_cells = 0;                   // cells whose region is not decided
   };
@@ -139,6 +155,11 @@ class DamageDetector : public MapPointSink {
   // `counts`, true with the candidate (id unset) when it is one.
   bool Evaluate(const std::vector<CellIndex>& region, DamageStats* counts,
                 DamageCandidate* candidate) const;
+  // The expected deepest disc mean of noise over the region's floor (the cells whose disc
+  // depth, `disc_depth` in region order, is within kFloorSigmas of `raw_max_depth`), measured
+  // on copies of the floor on the intact road nearby; NaN with fewer than kMinNoiseCopies.
+  double NoiseMaximum(const std::vector<CellIndex>& region, const std::vector<double>& disc_depth,
+                      double raw_max_depth) const;
   // True when every tile that could still put a point within `reach_m` of the ground-frame
   // box [x0, x1] x [y0, y1] has been emitted.
   bool Final(double x0, double y0, double x1, double y1, double reach_m) const;

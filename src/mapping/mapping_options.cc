@@ -147,6 +147,7 @@ nlohmann::ordered_json MappingOptionsToJson(const MappingOptions& options) {
   damage["min_area_m2"] = d.min_area_m2;
   damage["min_observations"] = d.min_observations;
   damage["max_depth_radius_m"] = d.max_depth_radius_m;
+  damage["subtract_noise_maximum"] = d.subtract_noise_maximum;
   damage["border_margin_m"] = d.border_margin_m;
   damage["enclosure_reach_m"] = d.enclosure_reach_m;
   damage["noise_block_m"] = d.noise_block_m;
@@ -229,6 +230,7 @@ void MappingOptionsFromJson(const nlohmann::json& json, const std::string& conte
     r.Read("min_area_m2", &d.min_area_m2);
     r.Read("min_observations", &d.min_observations);
     r.Read("max_depth_radius_m", &d.max_depth_radius_m);
+    r.Read("subtract_noise_maximum", &d.subtract_noise_maximum);
     r.Read("border_margin_m", &d.border_margin_m);
     r.Read("enclosure_reach_m", &d.enclosure_reach_m);
     r.Read("noise_block_m", &d.noise_block_m);

@@ -114,6 +114,11 @@ struct DamageOptions {
   // A candidate's max depth is the deepest of its cells' depths averaged over a disc of this
   // radius (metres): the maximum of raw noisy cells would overstate it by ~2 sigma.
   double max_depth_radius_m = 0.05;
+  // The deepest disc mean still reads deep by the maximum of the disc-level noise over the
+  // floor (+0.3 cm at 5.5 m, +0.7 cm at 7 m: results/mapping_depth_bias.md). true: subtract
+  // the same maximum measured on the intact road next to the candidate (the floor's shape
+  // moved there, DamageCandidate::max_depth_noise_m); false: report the raw maximum.
+  bool subtract_noise_maximum = true;
   // Enclosure: a cell is evidence only when, in each of 8 directions, the map has a point
   // between border_margin_m and border_margin_m + enclosure_reach_m from it (metres;
   // border_margin_m = 0: off). The map's outer rim is biased low (one-sided depth errors, a

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -200,6 +201,47 @@ TEST(DamageTest, NoiseKerbAndMapBorderGiveNoCandidateButPotholesAreFound) {
   }
 }
 
+TEST(DamageTest, MaxDepthHasTheNoiseMaximumTakenOff) {
+  // Flat-floored potholes in correlated noise: the deepest disc mean reads deep by the
+  // noise's maximum over the floor; the same maximum measured on copies of the floor on the
+  // road nearby takes that off. Over several noise draws (fixed seeds) the raw maximum's
+  // mean error is clearly positive and the reported max depth's mean error is near zero.
+  const std::vector<testing::SyntheticPothole> potholes = {
+      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05}, {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+  double sum_raw_error = 0.0, sum_error = 0.0;
+  int n = 0;
+  for (unsigned seed = 1; seed <= 8; ++seed) {
+    const std::vector<MapPoint> map = NoisyStripMap(potholes, 0.006, seed);
+    DamageDetector detector(DamageOptions{}, Eigen::Matrix3d::Identity());
+    detector.Consume(map);
+    DamageOptions raw_options;
+    raw_options.subtract_noise_maximum = false;
+    DamageDetector raw_detector(raw_options, Eigen::Matrix3d::Identity());
+    raw_detector.Consume(map);
+    const std::vector<DamageCandidate> candidates = detector.Candidates();
+    const std::vector<DamageCandidate> raw = raw_detector.Candidates();
+    ASSERT_EQ(candidates.size(), raw.size());
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      for (const testing::SyntheticPothole& pothole : potholes) {
+        if ((candidates[i].centre_in_map.head<2>() - pothole.centre).norm() > 0.1) continue;
+        ASSERT_TRUE(std::isfinite(candidates[i].max_depth_noise_m)) << "seed " << seed;
+        EXPECT_NEAR(candidates[i].max_depth_m + candidates[i].max_depth_noise_m, raw[i].max_depth_m, 1e-12);
+        EXPECT_TRUE(std::isnan(raw[i].max_depth_noise_m));
+        sum_raw_error += raw[i].max_depth_m - pothole.depth_m;
+        sum_error += candidates[i].max_depth_m - pothole.depth_m;
+        ++n;
+      }
+    }
+  }
+  ASSERT_GE(n, 14);
+  const double mean_raw_error = sum_raw_error / n, mean_error = sum_error / n;
+  // Measured: raw +0.81 cm, reported -0.07 cm (16 potholes; the spread of one draw is +-0.6 cm:
+  // the noise is correlated over ~10 cm, so a floor holds only a few independent blobs).
+  EXPECT_GT(mean_raw_error, 0.005);
+  EXPECT_LT(std::abs(mean_error), 0.0025);
+  EXPECT_LT(std::abs(mean_error), 0.3 * mean_raw_error);
+}
+
 TEST(DamageTest, ShallowDepressionInStrongNoiseIsNotSignificant) {
   // The same 3 cm pothole is found in 6 mm noise but not in 15 mm noise (a 7 m flight): the
   // threshold follows the local noise instead of producing a field of noise candidates.
@@ -295,6 +337,8 @@ void ExpectSameCandidates(const std::vector<DamageCandidate>& a, const std::vect
     EXPECT_TRUE(a[i].centre_in_map == b[i].centre_in_map);
     EXPECT_EQ(a[i].area_m2, b[i].area_m2);
     EXPECT_EQ(a[i].max_depth_m, b[i].max_depth_m);
+    EXPECT_TRUE(a[i].max_depth_noise_m == b[i].max_depth_noise_m ||
+                (std::isnan(a[i].max_depth_noise_m) && std::isnan(b[i].max_depth_noise_m)));
     EXPECT_EQ(a[i].mean_depth_m, b[i].mean_depth_m);
     EXPECT_EQ(a[i].num_points, b[i].num_points);
     EXPECT_EQ(a[i].noise_sigma_m, b[i].noise_sigma_m);
@@ -459,7 +503,8 @@ TEST(DamageTest, CsvAndGeoJsonCarryTheCandidates) {
   const std::string csv = testing::ReadTextFile(dir.File("damage.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "id,centre_latitude_deg,centre_longitude_deg,centre_x_m,centre_y_m,centre_z_m,area_m2,"
-            "max_depth_m,mean_depth_m,num_points,noise_sigma_m,significance,polygon_wkt");
+            "max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,significance,"
+            "polygon_wkt");
   EXPECT_NE(csv.find("\n1,22.3364"), std::string::npos) << csv;
   EXPECT_NE(csv.find("POLYGON((114.2655"), std::string::npos) << csv;
 

@@ -138,6 +138,8 @@ TEST(DepthFusionTest, DamageDecidedAsTilesFinishIsThatOfTheWholeMap) {
   EXPECT_TRUE(a.centre_in_map == b.centre_in_map);
   EXPECT_EQ(a.area_m2, b.area_m2);
   EXPECT_EQ(a.max_depth_m, b.max_depth_m);
+  EXPECT_TRUE(a.max_depth_noise_m == b.max_depth_noise_m ||
+              (std::isnan(a.max_depth_noise_m) && std::isnan(b.max_depth_noise_m)));
   EXPECT_EQ(a.mean_depth_m, b.mean_depth_m);
   EXPECT_EQ(a.num_points, b.num_points);
   EXPECT_EQ(a.noise_sigma_m, b.noise_sigma_m);
