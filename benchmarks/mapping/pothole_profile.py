@@ -88,7 +88,10 @@ def profiles(work_dirs, fx_px):
             truth = json.load(open(os.path.join(flight_dir, "groundtruth", "damage.json")))
             surface, _ = read_ply(os.path.join(flight_dir, "groundtruth", "surface.ply"))
             for run, poses in RUNS:
-                score = json.load(open(os.path.join(stretch, run, "damage_score.json")))
+                score_path = os.path.join(stretch, run, "damage_score.json")
+                if not os.path.exists(score_path):  # e.g. a ground-truth-only run
+                    continue
+                score = json.load(open(score_path))
                 detected = {p["id"]: p for p in score["potholes"]
                             if p.get("detected") and p["true_depth_m"] > 0.03}
                 if not detected:
