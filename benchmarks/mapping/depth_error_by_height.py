@@ -8,22 +8,19 @@ than 3 cm, grouped by flight height (read from the benchmark flight names, "_h<m
 """
 import collections
 import glob
-import json
 import os
-import re
 import sys
+
+from benchmark_runs import deep_detections, flight_height_m
 
 
 def main():
     errors = collections.defaultdict(list)
     for work in sys.argv[1:]:
-        for path in sorted(glob.glob(os.path.join(work, "*", "*_on", "damage_score.json"))):
-            flight = os.path.basename(os.path.dirname(os.path.dirname(path)))
-            poses = "ground truth" if os.path.basename(os.path.dirname(path)) == "gt_on" else "VO + BA"
-            match = re.search(r"_h([\d.]+)_", flight)
-            height = float(match.group(1)) if match else 3.0
-            for pothole in json.load(open(path))["potholes"]:
-                if pothole.get("detected") and pothole["true_depth_m"] > 0.03:
+        for stretch in sorted(glob.glob(os.path.join(work, "*"))):
+            height = flight_height_m(os.path.basename(stretch))
+            for _, poses, detected in deep_detections(stretch):
+                for pothole in detected.values():
                     errors[(height, poses)].append(100.0 * pothole["depth_error_m"])
     print("| height m | poses | potholes | mean cm | min cm | max cm |")
     print("|---:|---|---:|---:|---:|---:|")

@@ -21,15 +21,14 @@ The corrected depth is d_max minus that mean.
 import collections
 import csv
 import glob
-import json
 import os
-import re
 import sys
 
 import numpy as np
 from scipy import ndimage
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "mapping"))
+from benchmark_runs import deep_detections, flight_height_m  # noqa: E402
 from plain_ply_reader import read_ply  # noqa: E402
 
 CELL_M = 0.02             # mapping.damage.cell_size_m
@@ -42,14 +41,8 @@ GROW_CELLS = 4
 K_SIGMA = 3.0
 MAX_SHIFT_M = 1.0
 MIN_COPIES = 4
-RUNS = (("gt_on", "ground truth"), ("vo_ba_on", "VO + BA"))
 DISC = [(dx, dy) for dx in range(-DISC_CELLS, DISC_CELLS + 1)
         for dy in range(-DISC_CELLS, DISC_CELLS + 1) if dx * dx + dy * dy <= DISC_CELLS ** 2]
-
-
-def flight_height_m(name):
-    match = re.search(r"_h([\d.]+)_", name)
-    return float(match.group(1)) if match else 3.0
 
 
 def disc_means(sums, counts, min_cells):
@@ -127,17 +120,10 @@ def rows_of(work_dirs):
     rows = []
     for work in work_dirs:
         for stretch in sorted(glob.glob(os.path.join(work, "*"))):
-            for run, poses in RUNS:
-                map_dir = os.path.join(stretch, run)
-                if not os.path.exists(os.path.join(map_dir, "map.ply")):
-                    continue
-                score = json.load(open(os.path.join(map_dir, "damage_score.json")))
+            for map_dir, poses, detected in deep_detections(stretch):
                 candidates = {int(c["id"]): c for c in csv.DictReader(open(os.path.join(map_dir, "damage.csv")))}
-                deep = [p for p in score["potholes"] if p.get("detected") and p["true_depth_m"] > 0.03]
-                if not deep:
-                    continue
                 cloud = load_cloud(os.path.join(map_dir, "map.ply"))
-                for pothole in deep:
+                for pothole in detected.values():
                     candidate = candidates[pothole["largest_candidate"]]
                     centre = (float(candidate["centre_x_m"]), float(candidate["centre_y_m"]))
                     result = noise_maximum(cloud, centre)

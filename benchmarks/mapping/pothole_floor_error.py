@@ -9,34 +9,21 @@ while its max reads deep says the max's excess is the noise's maximum over the f
 import collections
 import glob
 import json
-import math
 import os
-import re
 import sys
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "mapping"))
+from benchmark_runs import deep_detections, flight_height_m, normalised_radius  # noqa: E402
 from plain_ply_reader import read_ply  # noqa: E402
 
 FLOOR_RHO = 0.6  # the synthetic floor is flat inside 0.72 of the ellipse (src/synth/road_scene.cc)
-RUNS = (("gt_on", "ground truth"), ("vo_ba_on", "VO + BA"))
-
-
-def flight_height_m(name):
-    match = re.search(r"_h([\d.]+)_", name)
-    return float(match.group(1)) if match else 3.0
 
 
 def floor_mask(cloud, pothole):
     """Map points within FLOOR_RHO of the pothole's true ellipse."""
-    cx, cy = pothole["centre_enu_m"][:2]
-    a, b = pothole["semi_axes_m"]
-    t = pothole.get("orientation_enu_rad", 0.0)
-    dx, dy = cloud["x"] - cx, cloud["y"] - cy
-    u = (math.cos(t) * dx + math.sin(t) * dy) / a
-    v = (-math.sin(t) * dx + math.cos(t) * dy) / b
-    return np.hypot(u, v) < FLOOR_RHO
+    return normalised_radius(cloud["x"], cloud["y"], pothole) < FLOOR_RHO
 
 
 def main():
@@ -46,13 +33,8 @@ def main():
             stretch = os.path.dirname(flight_dir)
             height = flight_height_m(os.path.basename(stretch))
             truth = json.load(open(os.path.join(flight_dir, "groundtruth", "damage.json")))
-            for run, poses in RUNS:
-                score = json.load(open(os.path.join(stretch, run, "damage_score.json")))
-                detected = {p["id"]: p for p in score["potholes"]
-                            if p.get("detected") and p["true_depth_m"] > 0.03}
-                if not detected:
-                    continue
-                cloud, _ = read_ply(os.path.join(stretch, run, "map.ply"))
+            for run_dir, poses, detected in deep_detections(stretch):
+                cloud, _ = read_ply(os.path.join(run_dir, "map.ply"))
                 for pothole in truth["potholes"]:
                     if pothole["id"] not in detected:
                         continue

@@ -15,36 +15,19 @@ rendered floor is flat inside rho 0.72 with +-10 % gravel on it, src/synth/road_
 import collections
 import glob
 import json
-import math
 import os
-import re
 import sys
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "mapping"))
+from benchmark_runs import deep_detections, flight_height_m, normalised_radius  # noqa: E402
 from plain_ply_reader import read_ply  # noqa: E402
 
 BANDS = ((0.0, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 0.85), (0.85, 1.0))
-RUNS = (("gt_on", "ground truth"), ("vo_ba_on", "VO + BA"))
 NEAR_M = 0.6
 ROAD_RHO = 1.3
 SMALL_PX = 10.0  # smaller semi-axis below this many pixels: a "small" pothole in the summary
-
-
-def flight_height_m(name):
-    match = re.search(r"_h([\d.]+)_", name)
-    return float(match.group(1)) if match else 3.0
-
-
-def normalised_radius(x, y, pothole):
-    cx, cy = pothole["centre_enu_m"][:2]
-    a, b = pothole["semi_axes_m"]
-    t = pothole.get("orientation_enu_rad", 0.0)
-    dx, dy = x - cx, y - cy
-    u = (math.cos(t) * dx + math.sin(t) * dy) / a
-    v = (-math.sin(t) * dx + math.cos(t) * dy) / b
-    return np.hypot(u, v)
 
 
 def near(cloud, pothole):
@@ -87,16 +70,8 @@ def profiles(work_dirs, fx_px):
             height = flight_height_m(name)
             truth = json.load(open(os.path.join(flight_dir, "groundtruth", "damage.json")))
             surface, _ = read_ply(os.path.join(flight_dir, "groundtruth", "surface.ply"))
-            for run, poses in RUNS:
-                score_path = os.path.join(stretch, run, "damage_score.json")
-                if not os.path.exists(score_path):  # e.g. a ground-truth-only run
-                    continue
-                score = json.load(open(score_path))
-                detected = {p["id"]: p for p in score["potholes"]
-                            if p.get("detected") and p["true_depth_m"] > 0.03}
-                if not detected:
-                    continue
-                cloud, _ = read_ply(os.path.join(stretch, run, "map.ply"))
+            for run_dir, poses, detected in deep_detections(stretch):
+                cloud, _ = read_ply(os.path.join(run_dir, "map.ply"))
                 for pothole in truth["potholes"]:
                     if pothole["id"] not in detected:
                         continue
