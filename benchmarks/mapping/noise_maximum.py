@@ -11,7 +11,7 @@ Per detected pothole deeper than 3 cm, on a 2 cm grid of the map's x/y around th
 - sigma_disc: the robust sigma of the disc means of ALL points' depths on the intact road
   within 0.75 m (outside the region grown by 4 cells);
 - the competing floor F: the region's cells whose disc mean is within K sigma_disc of d_max
-  (K = 3: a cell whose true depth is the maximum stays in F with > 99 % probability);
+  (K = 3: the deepest reads 1-2 sigma above the floor, so 84-98 % of the floor cells stay in F);
 - the noise maximum: F's shape translated over the intact road nearby (shifts on a lattice of
   F's extent, up to 1 m, off the grown region, every cell with data), and in each copy the
   largest disc mean of depth; the mean over the copies is what the same maximum reads where

@@ -338,7 +338,8 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
     const double noise_maximum = NoiseMaximum(region, disc_depth, candidate.max_depth_m);
     if (std::isfinite(noise_maximum)) {
       candidate.max_depth_noise_m = noise_maximum;
-      candidate.max_depth_m = std::max(candidate.max_depth_m - noise_maximum, candidate.mean_depth_m);
+      candidate.max_depth_m =
+          std::max(candidate.max_depth_m - noise_maximum, candidate.mean_depth_m);
     }
   }
 
@@ -380,7 +381,8 @@ double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
   const int grow = std::max(1, 2 * disc);
   // Every cell read (a copy's or a sample's disc) lies within reach_m_ of a region cell, so
   // that the early decisions read what a whole-map detector would.
-  const int max_shift = static_cast<int>(std::floor((reach_m_ - options_.max_depth_radius_m) / cell)) - 1;
+  const int max_shift =
+      static_cast<int>(std::floor((reach_m_ - options_.max_depth_radius_m) / cell)) - 1;
   if (max_shift < 2) return kNaN;
 
   // A local window over the region's box and everything within max_shift + disc of it.
@@ -431,7 +433,8 @@ double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
   std::vector<double> samples;
   for (int dy = -max_shift; dy <= max_shift; ++dy) {
     for (int dx = -max_shift; dx <= max_shift; ++dx) {
-      if (dx * dx + dy * dy > max_shift * max_shift || near_region[at(peak_x + dx, peak_y + dy)]) continue;
+      if (dx * dx + dy * dy > max_shift * max_shift) continue;
+      if (near_region[at(peak_x + dx, peak_y + dy)]) continue;
       const double d = road_disc(peak_x + dx, peak_y + dy);
       if (!std::isnan(d)) samples.push_back(d);
     }

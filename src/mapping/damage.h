@@ -10,8 +10,8 @@
 // (for the enclosure test) and a 64-bin histogram of heights above the road per noise block:
 // about 1.3 kB per m^2 plus ~70 B per depressed cell, and the depth sum and count of every cell
 // for the noise maximum of the max depth (6 B per 2 cm cell: 15 kB per m^2), but only near the
-// part of the map that is not finished yet: fed tile by tile, it decides each region as soon as every tile its
-// tests read from is finished and then forgets that area (docs/mapping.md).
+// part of the map that is not finished yet: fed tile by tile, it decides each region as soon
+// as every tile its tests read from is finished and then forgets that area (docs/mapping.md).
 
 #include <Eigen/Core>
 #include <array>
@@ -86,8 +86,9 @@ class DamageDetector : public MapPointSink {
   // normal (a few per cent): millimetres.
   static constexpr double kTileOverhangM = 0.25;
   // The noise maximum (NoiseMaximum): the floor is the region's cells whose disc depth lies
-  // within kFloorSigmas disc-noise sigmas of the deepest (a cell whose true depth is the
-  // deepest stays in it with > 99 % probability); it needs this many copies on the road.
+  // within kFloorSigmas disc-noise sigmas of the deepest. The deepest reads 1-2 sigma above
+  // the true floor, so a floor cell stays in unless its own noise is 1-2 sigma below zero
+  // (it stays with 84-98 % probability). It needs this many copies on the road.
   static constexpr double kFloorSigmas = 3.0;
   static constexpr int kMinNoiseCopies = 4;
 

@@ -207,7 +207,8 @@ TEST(DamageTest, MaxDepthHasTheNoiseMaximumTakenOff) {
   // road nearby takes that off. Over several noise draws (fixed seeds) the raw maximum's
   // mean error is clearly positive and the reported max depth's mean error is near zero.
   const std::vector<testing::SyntheticPothole> potholes = {
-      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05}, {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05},
+      {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
   double sum_raw_error = 0.0, sum_error = 0.0;
   int n = 0;
   for (unsigned seed = 1; seed <= 8; ++seed) {
@@ -225,7 +226,8 @@ TEST(DamageTest, MaxDepthHasTheNoiseMaximumTakenOff) {
       for (const testing::SyntheticPothole& pothole : potholes) {
         if ((candidates[i].centre_in_map.head<2>() - pothole.centre).norm() > 0.1) continue;
         ASSERT_TRUE(std::isfinite(candidates[i].max_depth_noise_m)) << "seed " << seed;
-        EXPECT_NEAR(candidates[i].max_depth_m + candidates[i].max_depth_noise_m, raw[i].max_depth_m, 1e-12);
+        EXPECT_NEAR(candidates[i].max_depth_m + candidates[i].max_depth_noise_m, raw[i].max_depth_m,
+                    1e-12);
         EXPECT_TRUE(std::isnan(raw[i].max_depth_noise_m));
         sum_raw_error += raw[i].max_depth_m - pothole.depth_m;
         sum_error += candidates[i].max_depth_m - pothole.depth_m;
