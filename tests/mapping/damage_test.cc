@@ -390,6 +390,8 @@ TEST(DamageTest, RegionsDecidedTileByTileAreThoseOfTheWholeMap) {
     // Nothing lost, duplicated or changed: the same candidates, bit for bit, and the same
     // regions, all decided before the end.
     ExpectSameCandidates(got, expected);
+    // ... including the max depth's noise maximum, which reads the road around each region.
+    for (const DamageCandidate& c : got) EXPECT_TRUE(std::isfinite(c.max_depth_noise_m)) << c.id;
     EXPECT_EQ(tiled_stats.regions, whole_stats.regions);
     EXPECT_EQ(tiled_stats.rejected_small, whole_stats.rejected_small);
     EXPECT_EQ(tiled_stats.rejected_border, whole_stats.rejected_border);
