@@ -30,6 +30,8 @@ bool Same(const DamageCandidate& a, const DamageCandidate& b) {
          a.max_depth_m == b.max_depth_m &&
          (a.max_depth_noise_m == b.max_depth_noise_m ||
           (std::isnan(a.max_depth_noise_m) && std::isnan(b.max_depth_noise_m))) &&
+         (a.rim_area_m2 == b.rim_area_m2 ||
+          (std::isnan(a.rim_area_m2) && std::isnan(b.rim_area_m2))) &&
          a.mean_depth_m == b.mean_depth_m &&
          a.num_points == b.num_points && a.noise_sigma_m == b.noise_sigma_m &&
          a.significance == b.significance && a.polygon_in_map == b.polygon_in_map;

@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""A rim-to-rim area for the detected potholes, as a prototype (pavemap reports the area deeper
-than the damage threshold): the candidate's region grown over the 8-connected cells whose
-disc mean of all points' depths is at least K sigma_disc (the road's disc-level noise around
-it, as in noise_maximum.py), against the true ellipse's area, over scripts/benchmark_mapping.sh
-work dirs. Prints the median and quartiles of the relative area error for K = 1.5, 2, 3 next
-to those of the reported area_m2.
+"""A rim-to-rim area for the detected potholes: the candidate's region grown over the
+8-connected cells whose disc mean of all points' depths is at least K sigma_disc (the road's
+disc-level noise around it, as in noise_maximum.py; a prototype on the map's x/y grid), against
+the true ellipse's area, over scripts/benchmark_mapping.sh work dirs. Prints the median and
+quartiles of the relative area error for K = 1.5, 2, 3 next to those of the reported area_m2
+and, when damage.csv has it, of pavemap's own rim_area_m2 (K = 3 on the detector's grid).
 
   benchmarks/mapping/rim_extent.py WORK_DIR [WORK_DIR...]
 """
@@ -56,7 +56,7 @@ def summary(errors):
 def main():
     if len(sys.argv) < 2:
         sys.exit(__doc__)
-    reported, extents = [], {k: [] for k in SIGMAS}
+    reported, rim_reported, extents = [], [], {k: [] for k in SIGMAS}
     for work in sys.argv[1:]:
         for stretch in sorted(glob.glob(os.path.join(work, "*"))):
             for run_dir, _, detected in deep_detections(stretch):
@@ -67,6 +67,8 @@ def main():
                     region, road_disc, sigma = region_and_sigma(
                         cloud, (float(c["centre_x_m"]), float(c["centre_y_m"])))
                     reported.append(pothole["area_error_rel"])
+                    if c.get("rim_area_m2"):
+                        rim_reported.append(float(c["rim_area_m2"]) / pothole["true_area_m2"] - 1.0)
                     for k in SIGMAS:
                         area = extent_area_m2(region, road_disc, sigma, k)
                         extents[k].append(area / pothole["true_area_m2"] - 1.0)
@@ -74,6 +76,8 @@ def main():
     print("| area | error against the true ellipse |")
     print("|---|---|")
     print(f"| reported area_m2 (deeper than the threshold) | {summary(reported)} |")
+    if rim_reported:
+        print(f"| reported rim_area_m2 ({len(rim_reported)} with it) | {summary(rim_reported)} |")
     for k in SIGMAS:
         print(f"| region grown while the disc depth >= {k:g} sigma_disc | {summary(extents[k])} |")
 

@@ -334,13 +334,12 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
   candidate.significance = candidate.mean_depth_m / std::max(candidate.noise_sigma_m, 1e-6);
   // The tests above use the raw maximum (their thresholds were set on it); the reported max
   // depth has the noise's own maximum taken off, but is never below the mean depth.
-  if (options_.subtract_noise_maximum) {
-    const double noise_maximum = NoiseMaximum(region, disc_depth, candidate.max_depth_m);
-    if (std::isfinite(noise_maximum)) {
-      candidate.max_depth_noise_m = noise_maximum;
-      candidate.max_depth_m =
-          std::max(candidate.max_depth_m - noise_maximum, candidate.mean_depth_m);
-    }
+  const RoadComparison road = CompareWithRoad(region, disc_depth, candidate.max_depth_m);
+  candidate.rim_area_m2 = road.rim_area_m2;
+  if (options_.subtract_noise_maximum && std::isfinite(road.noise_maximum_m)) {
+    candidate.max_depth_noise_m = road.noise_maximum_m;
+    candidate.max_depth_m =
+        std::max(candidate.max_depth_m - road.noise_maximum_m, candidate.mean_depth_m);
   }
 
   std::vector<cv::Point> hull;
@@ -364,10 +363,11 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
   return true;
 }
 
-double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
-                                    const std::vector<double>& disc_depth,
-                                    double raw_max_depth) const {
+DamageDetector::RoadComparison DamageDetector::CompareWithRoad(
+    const std::vector<CellIndex>& region, const std::vector<double>& disc_depth,
+    double raw_max_depth) const {
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  RoadComparison result;
   constexpr int kMask = (1 << kChunkShift) - 1;
   constexpr int kMinSigmaSamples = 30;
   constexpr double kMinDiscCoverage = 0.75;  // a road disc mean needs this share of its cells
@@ -383,7 +383,7 @@ double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
   // that the early decisions read what a whole-map detector would.
   const int max_shift =
       static_cast<int>(std::floor((reach_m_ - options_.max_depth_radius_m) / cell)) - 1;
-  if (max_shift < 2) return kNaN;
+  if (max_shift < 2) return result;
 
   // A local window over the region's box and everything within max_shift + disc of it.
   int x0 = region.front().second, x1 = x0, y0 = region.front().first, y1 = y0;
@@ -439,8 +439,35 @@ double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
       if (!std::isnan(d)) samples.push_back(d);
     }
   }
-  if (static_cast<int>(samples.size()) < kMinSigmaSamples) return kNaN;
+  if (static_cast<int>(samples.size()) < kMinSigmaSamples) return result;
   const double sigma = RobustSigma(std::move(samples));
+
+  // The rim: breadth-first from the region's cells over the cells deeper than kRimSigmas
+  // sigma, each kept within max_shift of the region cell it was reached from (the reach).
+  {
+    std::vector<int> origin(cell_depth.size(), -1);  // index into `region`
+    std::vector<CellIndex> rim(region);
+    for (size_t i = 0; i < region.size(); ++i) {
+      origin[at(region[i].second, region[i].first)] = static_cast<int>(i);
+    }
+    for (size_t k = 0; k < rim.size(); ++k) {
+      const auto [iy, ix] = rim[k];
+      const int from = origin[at(ix, iy)];
+      const auto [oy, ox] = region[from];
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int cx = ix + dx, cy = iy + dy;
+          if (origin[at(cx, cy)] >= 0) continue;
+          if ((cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > max_shift * max_shift) continue;
+          const double d = road_disc(cx, cy);
+          if (!(d > kRimSigmas * sigma)) continue;  // also NaN
+          origin[at(cx, cy)] = from;
+          rim.emplace_back(cy, cx);
+        }
+      }
+    }
+    result.rim_area_m2 = static_cast<double>(rim.size()) * cell * cell;
+  }
 
   // The floor: the cells that compete for the maximum.
   std::vector<CellIndex> competing;
@@ -480,7 +507,8 @@ double DamageDetector::NoiseMaximum(const std::vector<CellIndex>& region,
       ++copies;
     }
   }
-  return copies >= kMinNoiseCopies ? sum_maxima / copies : kNaN;
+  if (copies >= kMinNoiseCopies) result.noise_maximum_m = sum_maxima / copies;
+  return result;
 }
 
 bool DamageDetector::Final(double x0, double y0, double x1, double y1, double reach_m) const {
@@ -673,8 +701,8 @@ void WriteDamageCsv(const std::string& path, const std::vector<DamageCandidate>&
                     const MapToGeodetic& to_geodetic) {
   std::ostringstream csv;
   csv << "id,centre_latitude_deg,centre_longitude_deg,centre_x_m,centre_y_m,centre_z_m,area_m2,"
-         "max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,significance,"
-         "polygon_wkt\n";
+         "rim_area_m2,max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,"
+         "significance,polygon_wkt\n";
   for (const DamageCandidate& c : candidates) {
     csv << c.id << ",";
     if (to_geodetic) {
@@ -685,7 +713,8 @@ void WriteDamageCsv(const std::string& path, const std::vector<DamageCandidate>&
     }
     csv << std::fixed << std::setprecision(4) << c.centre_in_map.x() << "," << c.centre_in_map.y()
         << "," << c.centre_in_map.z() << "," << std::setprecision(5) << c.area_m2 << ","
-        << c.max_depth_m << "," << OptionalNumber(c.max_depth_noise_m) << "," << c.mean_depth_m
+        << OptionalNumber(c.rim_area_m2) << "," << c.max_depth_m << ","
+        << OptionalNumber(c.max_depth_noise_m) << "," << c.mean_depth_m
         << "," << c.num_points << "," << c.noise_sigma_m
         << "," << std::setprecision(2) << c.significance << ",\""
         << std::defaultfloat << PolygonWkt(c, to_geodetic) << "\"\n";
@@ -711,6 +740,8 @@ void WriteDamageGeoJson(const std::string& path, const std::vector<DamageCandida
     properties["centre_latitude_deg"] = centre.latitude_deg;
     properties["centre_longitude_deg"] = centre.longitude_deg;
     properties["area_m2"] = c.area_m2;
+    properties["rim_area_m2"] = std::isnan(c.rim_area_m2) ? nlohmann::ordered_json(nullptr)
+                                                          : nlohmann::ordered_json(c.rim_area_m2);
     properties["max_depth_m"] = c.max_depth_m;
     properties["max_depth_noise_m"] = std::isnan(c.max_depth_noise_m)
                                           ? nlohmann::ordered_json(nullptr)

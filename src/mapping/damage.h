@@ -34,7 +34,11 @@ namespace pavemap {
 struct DamageCandidate {
   int id = 0;  // 1-based, in a deterministic order (by the region's lowest cell, y then x)
   Eigen::Vector3d centre_in_map = Eigen::Vector3d::Zero();
-  double area_m2 = 0.0;
+  double area_m2 = 0.0;  // the cells deeper than the threshold
+  // Rim to rim: the region grown over the 8-connected cells whose disc-mean depth (all
+  // points) is more than kRimSigmas disc-noise sigmas, i.e. to where the map returns to the
+  // road's noise (results/mapping_area.md). NaN without a noise estimate around the region.
+  double rim_area_m2 = std::numeric_limits<double>::quiet_NaN();
   double max_depth_m = 0.0;   // positive: below the road
   // What was taken off the deepest disc mean to give max_depth_m: the mean, over copies of
   // the candidate's floor placed on the intact road nearby, of the deepest disc mean there
@@ -85,12 +89,15 @@ class DamageDetector : public MapPointSink {
   // point by its height change (centimetres) times the horizontal part of the surface
   // normal (a few per cent): millimetres.
   static constexpr double kTileOverhangM = 0.25;
-  // The noise maximum (NoiseMaximum): the floor is the region's cells whose disc depth lies
+  // The noise maximum (CompareWithRoad): the floor is the region's cells whose disc depth lies
   // within kFloorSigmas disc-noise sigmas of the deepest. The deepest reads 1-2 sigma above
   // the true floor, so a floor cell stays in unless its own noise is 1-2 sigma below zero
   // (it stays with 84-98 % probability). It needs this many copies on the road.
   static constexpr double kFloorSigmas = 3.0;
   static constexpr int kMinNoiseCopies = 4;
+  // DamageCandidate::rim_area_m2 grows the region while the disc-mean depth exceeds this many
+  // disc-noise sigmas (the usual level for "different from the noise").
+  static constexpr double kRimSigmas = 3.0;
 
   // ground_from_map: rows x, y, up of the ground-aligned frame (DepthFusion::ground_from_map).
   DamageDetector(const DamageOptions& options, const Eigen::Matrix3d& ground_from_map);
@@ -156,11 +163,19 @@ class DamageDetector : public MapPointSink {
   // `counts`, true with the candidate (id unset) when it is one.
   bool Evaluate(const std::vector<CellIndex>& region, DamageStats* counts,
                 DamageCandidate* candidate) const;
-  // The expected deepest disc mean of noise over the region's floor (the cells whose disc
-  // depth, `disc_depth` in region order, is within kFloorSigmas of `raw_max_depth`), measured
-  // on copies of the floor on the intact road nearby; NaN with fewer than kMinNoiseCopies.
-  double NoiseMaximum(const std::vector<CellIndex>& region, const std::vector<double>& disc_depth,
-                      double raw_max_depth) const;
+  // What the region is compared with on the intact road around it (CompareWithRoad).
+  struct RoadComparison {
+    // The expected deepest disc mean of noise over the region's floor (the cells whose disc
+    // depth is within kFloorSigmas of the deepest), measured on copies of the floor on the
+    // road nearby; NaN with fewer than kMinNoiseCopies copies.
+    double noise_maximum_m = std::numeric_limits<double>::quiet_NaN();
+    // DamageCandidate::rim_area_m2; NaN (as the above) without a disc-noise estimate.
+    double rim_area_m2 = std::numeric_limits<double>::quiet_NaN();
+  };
+  // `disc_depth`: the region cells' disc depths in region order; `raw_max_depth` their largest.
+  RoadComparison CompareWithRoad(const std::vector<CellIndex>& region,
+                                 const std::vector<double>& disc_depth,
+                                 double raw_max_depth) const;
   // True when every tile that could still put a point within `reach_m` of the ground-frame
   // box [x0, x1] x [y0, y1] has been emitted.
   bool Final(double x0, double y0, double x1, double y1, double reach_m) const;

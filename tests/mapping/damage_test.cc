@@ -244,6 +244,36 @@ TEST(DamageTest, MaxDepthHasTheNoiseMaximumTakenOff) {
   EXPECT_LT(std::abs(mean_error), 0.3 * mean_raw_error);
 }
 
+TEST(DamageTest, RimAreaReachesWhereTheMapReturnsToTheRoad) {
+  // The area deeper than the threshold misses the potholes' sloping walls (the outer 30 % of
+  // the radius here); the rim area grows the region to where the disc depth is back within
+  // the road's noise, close to the whole ellipse.
+  const std::vector<testing::SyntheticPothole> potholes = {
+      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05},
+      {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+  double sum_area_error = 0.0, sum_rim_error = 0.0;
+  int n = 0;
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    DamageDetector detector(DamageOptions{}, Eigen::Matrix3d::Identity());
+    detector.Consume(NoisyStripMap(potholes, 0.002, seed));
+    for (const DamageCandidate& c : detector.Candidates()) {
+      for (const testing::SyntheticPothole& pothole : potholes) {
+        if ((c.centre_in_map.head<2>() - pothole.centre).norm() > 0.1) continue;
+        ASSERT_TRUE(std::isfinite(c.rim_area_m2));
+        const double rim_error = c.rim_area_m2 / pothole.Area() - 1.0;
+        EXPECT_LT(std::abs(rim_error), 0.1) << "seed " << seed;
+        sum_area_error += c.area_m2 / pothole.Area() - 1.0;
+        sum_rim_error += rim_error;
+        ++n;
+      }
+    }
+  }
+  ASSERT_EQ(n, 8);
+  // Measured: area -20 %, rim -1 % on average (each rim within -6 / +3 %).
+  EXPECT_LT(sum_area_error / n, -0.15);
+  EXPECT_LT(std::abs(sum_rim_error / n), 0.05);
+}
+
 TEST(DamageTest, ShallowDepressionInStrongNoiseIsNotSignificant) {
   // The same 3 cm pothole is found in 6 mm noise but not in 15 mm noise (a 7 m flight): the
   // threshold follows the local noise instead of producing a field of noise candidates.
@@ -341,6 +371,8 @@ void ExpectSameCandidates(const std::vector<DamageCandidate>& a, const std::vect
     EXPECT_EQ(a[i].max_depth_m, b[i].max_depth_m);
     EXPECT_TRUE(a[i].max_depth_noise_m == b[i].max_depth_noise_m ||
                 (std::isnan(a[i].max_depth_noise_m) && std::isnan(b[i].max_depth_noise_m)));
+    EXPECT_TRUE(a[i].rim_area_m2 == b[i].rim_area_m2 ||
+                (std::isnan(a[i].rim_area_m2) && std::isnan(b[i].rim_area_m2)));
     EXPECT_EQ(a[i].mean_depth_m, b[i].mean_depth_m);
     EXPECT_EQ(a[i].num_points, b[i].num_points);
     EXPECT_EQ(a[i].noise_sigma_m, b[i].noise_sigma_m);
@@ -391,7 +423,10 @@ TEST(DamageTest, RegionsDecidedTileByTileAreThoseOfTheWholeMap) {
     // regions, all decided before the end.
     ExpectSameCandidates(got, expected);
     // ... including the max depth's noise maximum, which reads the road around each region.
-    for (const DamageCandidate& c : got) EXPECT_TRUE(std::isfinite(c.max_depth_noise_m)) << c.id;
+    for (const DamageCandidate& c : got) {
+      EXPECT_TRUE(std::isfinite(c.max_depth_noise_m)) << c.id;
+      EXPECT_GE(c.rim_area_m2, c.area_m2) << c.id;
+    }
     EXPECT_EQ(tiled_stats.regions, whole_stats.regions);
     EXPECT_EQ(tiled_stats.rejected_small, whole_stats.rejected_small);
     EXPECT_EQ(tiled_stats.rejected_border, whole_stats.rejected_border);
@@ -507,8 +542,8 @@ TEST(DamageTest, CsvAndGeoJsonCarryTheCandidates) {
   const std::string csv = testing::ReadTextFile(dir.File("damage.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "id,centre_latitude_deg,centre_longitude_deg,centre_x_m,centre_y_m,centre_z_m,area_m2,"
-            "max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,significance,"
-            "polygon_wkt");
+            "rim_area_m2,max_depth_m,max_depth_noise_m,mean_depth_m,num_points,noise_sigma_m,"
+            "significance,polygon_wkt");
   EXPECT_NE(csv.find("\n1,22.3364"), std::string::npos) << csv;
   EXPECT_NE(csv.find("POLYGON((114.2655"), std::string::npos) << csv;
 

@@ -140,6 +140,8 @@ TEST(DepthFusionTest, DamageDecidedAsTilesFinishIsThatOfTheWholeMap) {
   EXPECT_EQ(a.max_depth_m, b.max_depth_m);
   EXPECT_TRUE(a.max_depth_noise_m == b.max_depth_noise_m ||
               (std::isnan(a.max_depth_noise_m) && std::isnan(b.max_depth_noise_m)));
+  EXPECT_TRUE(a.rim_area_m2 == b.rim_area_m2 ||
+              (std::isnan(a.rim_area_m2) && std::isnan(b.rim_area_m2)));
   EXPECT_EQ(a.mean_depth_m, b.mean_depth_m);
   EXPECT_EQ(a.num_points, b.num_points);
   EXPECT_EQ(a.noise_sigma_m, b.noise_sigma_m);
