@@ -279,21 +279,19 @@ bool DamageDetector::Evaluate(const std::vector<CellIndex>& region, DamageStats*
   }
   candidate.mean_depth_m = sum_depth / candidate.num_points;
   candidate.centre_in_map = sum_position / candidate.num_points;
-  const int reach = static_cast<int>(std::floor(options_.max_depth_radius_m / options_.cell_size_m));
+  const std::vector<std::pair<int, int>> disc_offsets = DiscOffsets(
+      static_cast<int>(std::floor(options_.max_depth_radius_m / options_.cell_size_m)));
   candidate.max_depth_m = 0.0;
   std::vector<double> disc_depth;  // per region cell, in region order
   disc_depth.reserve(region.size());
   for (const auto& [iy, ix] : region) {
     double sum = 0.0;
     int count = 0;
-    for (int dy = -reach; dy <= reach; ++dy) {
-      for (int dx = -reach; dx <= reach; ++dx) {
-        if (dx * dx + dy * dy > reach * reach) continue;
-        const Cell* cell = FindCell(ix + dx, iy + dy);
-        if (cell == nullptr) continue;
-        sum += cell->sum_depth / cell->num_points;
-        ++count;
-      }
+    for (const auto& [dx, dy] : disc_offsets) {
+      const Cell* cell = FindCell(ix + dx, iy + dy);
+      if (cell == nullptr) continue;
+      sum += cell->sum_depth / cell->num_points;
+      ++count;
     }
     disc_depth.push_back(sum / count);
     candidate.max_depth_m = std::max(candidate.max_depth_m, disc_depth.back());

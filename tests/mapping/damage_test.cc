@@ -201,14 +201,18 @@ TEST(DamageTest, NoiseKerbAndMapBorderGiveNoCandidateButPotholesAreFound) {
   }
 }
 
+// Two flat-floored potholes (walls over the outer 30 % of the radius) on NoisyStripMap's strip.
+std::vector<testing::SyntheticPothole> FlatFlooredPotholes() {
+  return {{Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05},
+          {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+}
+
 TEST(DamageTest, MaxDepthHasTheNoiseMaximumTakenOff) {
   // Flat-floored potholes in correlated noise: the deepest disc mean reads deep by the
   // noise's maximum over the floor; the same maximum measured on copies of the floor on the
   // road nearby takes that off. Over several noise draws (fixed seeds) the raw maximum's
   // mean error is clearly positive and the reported max depth's mean error is near zero.
-  const std::vector<testing::SyntheticPothole> potholes = {
-      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05},
-      {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+  const std::vector<testing::SyntheticPothole> potholes = FlatFlooredPotholes();
   double sum_raw_error = 0.0, sum_error = 0.0;
   int n = 0;
   for (unsigned seed = 1; seed <= 8; ++seed) {
@@ -248,9 +252,7 @@ TEST(DamageTest, RimAreaReachesWhereTheMapReturnsToTheRoad) {
   // The area deeper than the threshold misses the potholes' sloping walls (the outer 30 % of
   // the radius here); the rim area grows the region to where the disc depth is back within
   // the road's noise, close to the whole ellipse.
-  const std::vector<testing::SyntheticPothole> potholes = {
-      {Eigen::Vector2d(1.5, 0.4), 0.30, 0.22, 0.05},
-      {Eigen::Vector2d(4.3, -0.5), 0.26, 0.20, 0.04}};
+  const std::vector<testing::SyntheticPothole> potholes = FlatFlooredPotholes();
   double sum_area_error = 0.0, sum_rim_error = 0.0;
   int n = 0;
   for (unsigned seed = 1; seed <= 4; ++seed) {
