@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
       if (std::fabs(error) > 1.0) continue;  // a wrong match, not a sub-pixel error
       overall.Add(error);
       true_disparity_sum += true_disparity;
-      const double at_level = true_disparity / left_features.level_scale[keypoint.octave];
+      const double at_level = true_disparity / left_features.level_pixel_scale[keypoint.octave][0];
       const int bin = std::min(9, static_cast<int>(10.0 * (at_level - std::floor(at_level))));
       by_fraction[bin].Add(error);
       by_octave[keypoint.octave].Add(error);

@@ -129,6 +129,7 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
   features->keypoints.clear();
   features->pyramid.assign(options_.num_levels, cv::Mat());
   features->level_scale.assign(options_.num_levels, 1.0);
+  features->level_pixel_scale.assign(options_.num_levels, cv::Vec2d(1.0, 1.0));
   std::vector<cv::Mat> level_descriptors;
   features->pyramid[0] = gray;
   for (int level = 1; level < options_.num_levels; ++level) {
@@ -137,6 +138,8 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
     cv::resize(features->pyramid[level - 1], features->pyramid[level], size, 0, 0,
                cv::INTER_LINEAR);
     features->level_scale[level] = scale;
+    features->level_pixel_scale[level] = cv::Vec2d(static_cast<double>(gray.cols) / size.width,
+                                                   static_cast<double>(gray.rows) / size.height);
   }
 
   cv::Ptr<cv::ORB> orb = cv::ORB::create(options_.max_features, 1.2f, 1, kOrbEdgeThreshold, 0, 2,
@@ -243,8 +246,7 @@ void OrbExtractor::Extract(const cv::Mat& gray, FeatureSet* features) const {
     const double scale = features->level_scale[level];
     for (int i = 0; i < static_cast<int>(selected.size()); ++i) {
       cv::KeyPoint keypoint = selected[i];
-      keypoint.pt.x = static_cast<float>(keypoint.pt.x * scale);
-      keypoint.pt.y = static_cast<float>(keypoint.pt.y * scale);
+      keypoint.pt = features->LevelToImage(level, keypoint.pt);
       keypoint.octave = level;
       keypoint.size = static_cast<float>(kPatchSize * scale);
       features->keypoints.push_back(keypoint);

@@ -44,7 +44,22 @@ struct FeatureSet {
   std::vector<cv::KeyPoint> keypoints;
   cv::Mat descriptors;            // CV_8UC1, keypoints.size() x 32
   std::vector<cv::Mat> pyramid;   // the level images (level 0 = the input), for refinement
-  std::vector<double> level_scale;  // scale_factor^level
+  std::vector<double> level_scale;  // scale_factor^level: for tolerances and weights
+  // Full-resolution pixels per pixel of each level along x and y, W / w_l and H / h_l. The level
+  // sizes are rounded (824 / 1.2 = 686.7 -> 687 columns), so these differ from level_scale by
+  // up to 0.1 %: at the far edge of the image that is 0.4 px, and on a disparity as much.
+  std::vector<cv::Vec2d> level_pixel_scale;
+
+  // Full-resolution coordinates of a point given in `level`'s pixels, and back. cv::resize
+  // (INTER_LINEAR) keeps the outer corner of the pixel grid: x + 0.5 = (x_l + 0.5) · W / w_l.
+  cv::Point2d LevelToImage(int level, const cv::Point2d& level_point) const {
+    const cv::Vec2d& scale = level_pixel_scale[level];
+    return {(level_point.x + 0.5) * scale[0] - 0.5, (level_point.y + 0.5) * scale[1] - 0.5};
+  }
+  cv::Point2d ImageToLevel(int level, const cv::Point2d& image_point) const {
+    const cv::Vec2d& scale = level_pixel_scale[level];
+    return {(image_point.x + 0.5) / scale[0] - 0.5, (image_point.y + 0.5) / scale[1] - 0.5};
+  }
 
   int size() const { return static_cast<int>(keypoints.size()); }
 };

@@ -127,16 +127,16 @@ bool ParabolaVertex(float s_minus, float s_zero, float s_plus, float* offset) {
 bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int level, float u_left,
                          float v_left, float u_right_guess, const StereoMatchOptions& options,
                          float* u_right, float* score) {
-  const double scale = left.level_scale[level];
   const cv::Mat& left_image = left.pyramid[level];
   const cv::Mat& right_image = right.pyramid[level];
   const int half = options.refine_half_window;
   const int search = options.refine_search_px;
-  const int ul = cvRound(u_left / scale);
-  const int vl = cvRound(v_left / scale);
+  const cv::Point2d left_at_level = left.ImageToLevel(level, {u_left, v_left});
+  const int ul = cvRound(left_at_level.x);
+  const int vl = cvRound(left_at_level.y);
   // Keep the fractional part of the left position: the refined right u is relative to ul.
-  const double left_offset = u_left / scale - ul;
-  const int ur0 = cvRound(u_right_guess / scale - left_offset);
+  const double left_offset = left_at_level.x - ul;
+  const int ur0 = cvRound(right.ImageToLevel(level, {u_right_guess, v_left}).x - left_offset);
   if (vl - half < 0 || vl + half >= left_image.rows || ul - half < 0 ||
       ul + half >= left_image.cols || ur0 - search - half < 0 ||
       ur0 + search + half >= right_image.cols) {
@@ -181,7 +181,7 @@ bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int le
       }
     }
   }
-  *u_right = static_cast<float>((right_u + left_offset) * scale);
+  *u_right = static_cast<float>(right.LevelToImage(level, {right_u + left_offset, 0.0}).x);
   *score = best_score;
   return true;
 }

@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 #include "features/textured_plane_world.h"
@@ -70,6 +73,54 @@ TEST_F(OrbExtractorTest, IsDeterministic) {
     EXPECT_EQ(a.keypoints[i].pt, b.keypoints[i].pt);
   }
   EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_HAMMING), 0.0);
+}
+
+// The level images are resized to rounded sizes (824 x 449 -> 687 x 374 at 1.2), so a level
+// pixel is not scale_factor^level full-resolution pixels wide. Ramp images x(u, v) = u and
+// y(u, v) = v resized through the same sizes hold, at each level pixel, the full-resolution
+// coordinates of its centre (linear interpolation of a linear function is exact):
+// LevelToImage must give them, ImageToLevel must invert it, and the keypoints must have been
+// placed with it. The nominal x · 1.2^level is up to 0.4 px off at the image's far edge.
+TEST_F(OrbExtractorTest, LevelCoordinatesAreThoseOfTheResizedPixels) {
+  FeatureOptions options;
+  OrbExtractor extractor(options);
+  FeatureSet features;
+  extractor.Extract(left_, &features);
+  ASSERT_EQ(static_cast<int>(features.level_pixel_scale.size()), options.num_levels);
+  cv::Mat ramp_x(left_.size(), CV_64FC1);
+  cv::Mat ramp_y(left_.size(), CV_64FC1);
+  for (int v = 0; v < left_.rows; ++v) {
+    for (int u = 0; u < left_.cols; ++u) {
+      ramp_x.at<double>(v, u) = u;
+      ramp_y.at<double>(v, u) = v;
+    }
+  }
+  double largest_nominal_error = 0.0;
+  for (int level = 1; level < options.num_levels; ++level) {
+    const cv::Size size = features.pyramid[level].size();
+    cv::resize(ramp_x, ramp_x, size, 0, 0, cv::INTER_LINEAR);
+    cv::resize(ramp_y, ramp_y, size, 0, 0, cv::INTER_LINEAR);
+    // Inside the border, where the interpolation never clamps (cv::resize weighs in float).
+    for (int v = 2; v < size.height - 2; ++v) {
+      for (int u = 2; u < size.width - 2; ++u) {
+        const cv::Point2d image = features.LevelToImage(level, cv::Point2d(u, v));
+        ASSERT_NEAR(image.x, ramp_x.at<double>(v, u), 1e-4) << level << " " << u << " " << v;
+        ASSERT_NEAR(image.y, ramp_y.at<double>(v, u), 1e-4) << level << " " << u << " " << v;
+        const cv::Point2d back = features.ImageToLevel(level, image);
+        ASSERT_NEAR(back.x, u, 1e-9);
+        ASSERT_NEAR(back.y, v, 1e-9);
+        largest_nominal_error = std::max(
+            largest_nominal_error, std::abs(u * features.level_scale[level] - ramp_x.at<double>(v, u)));
+      }
+    }
+  }
+  EXPECT_GT(largest_nominal_error, 0.2);  // what the nominal scale would have got wrong
+  // FAST corners lie on whole level pixels: every keypoint is one's image.
+  for (const cv::KeyPoint& keypoint : features.keypoints) {
+    const cv::Point2d at_level = features.ImageToLevel(keypoint.octave, keypoint.pt);
+    EXPECT_NEAR(at_level.x, std::round(at_level.x), 1e-3) << keypoint.octave;
+    EXPECT_NEAR(at_level.y, std::round(at_level.y), 1e-3) << keypoint.octave;
+  }
 }
 
 TEST_F(OrbExtractorTest, SamePointInTheOtherViewHasACloseDescriptor) {
