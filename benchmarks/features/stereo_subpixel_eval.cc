@@ -37,7 +37,7 @@ struct Accumulator {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel] [--parabola | --gaussian]\n", argv[0]);
     return 2;
   }
   const std::string flight = argv[1];
@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
   for (int i = 2; i < argc; ++i) {
     if (std::strcmp(argv[i], "--cancel") == 0) options.cancel_subpixel_bias = true;
     if (std::strcmp(argv[i], "--no-cancel") == 0) options.cancel_subpixel_bias = false;
+    if (std::strcmp(argv[i], "--parabola") == 0) options.gaussian_subpixel_fit = false;
+    if (std::strcmp(argv[i], "--gaussian") == 0) options.gaussian_subpixel_fit = true;
   }
   const pavemap::Calibration calibration =
       pavemap::ReadCalibrationJson(flight + "/calibration.json");
@@ -90,9 +92,10 @@ int main(int argc, char** argv) {
     }
   }
   const double mean_disparity = overall.count > 0 ? true_disparity_sum / overall.count : 0.0;
-  std::printf("%s (cancel_subpixel_bias %s): %ld matches, mean true disparity %.3f px, "
+  std::printf("%s (cancel_subpixel_bias %s, %s fit): %ld matches, mean true disparity %.3f px, "
               "mean error %+.4f px (%+.4f %% of the disparity), rms %.4f px\n",
-              flight.c_str(), options.cancel_subpixel_bias ? "on" : "off", overall.count,
+              flight.c_str(), options.cancel_subpixel_bias ? "on" : "off",
+              options.gaussian_subpixel_fit ? "gaussian" : "parabola", overall.count,
               mean_disparity, overall.Mean(), 100.0 * overall.Mean() / mean_disparity,
               overall.Rms());
   for (int bin = 0; bin < 10; ++bin) {

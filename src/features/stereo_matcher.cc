@@ -112,12 +112,22 @@ float ZnccHalfPixel(const cv::Mat& left, const cv::Mat& right, int ul, int vl, i
   return cross * left_stats.inverse_norm / std::sqrt(variance_sum);
 }
 
-// Offset of the parabola's vertex through three equally spaced scores from the middle one, in
-// sample spacings; false when the middle one is not a strict maximum.
-bool ParabolaVertex(float s_minus, float s_zero, float s_plus, float* offset) {
+// Offset of the peak through three equally spaced scores from the middle one, in sample
+// spacings; false when the middle one is not a strict maximum. `gaussian`: the vertex of the
+// parabola through the scores' logarithms, i.e. of a Gaussian through the scores, where all
+// three are positive (else the parabola's). A correlation peak of band-limited texture is
+// closer to a Gaussian than to a parabola, and the parabola's misfit is what pulls its vertex
+// toward whole pixels (results/subpixel_bias.md).
+bool PeakOffset(float s_minus, float s_zero, float s_plus, bool gaussian, float* offset) {
   const float curvature = s_minus + s_plus - 2.0f * s_zero;
   if (!(curvature < 0.0f) || s_zero < s_minus || s_zero < s_plus) return false;
   *offset = 0.5f * (s_minus - s_plus) / curvature;
+  if (gaussian && s_minus > 0.0f && s_plus > 0.0f) {
+    const float log_minus = std::log(s_minus);
+    const float log_plus = std::log(s_plus);
+    const float log_curvature = log_minus + log_plus - 2.0f * std::log(s_zero);
+    if (log_curvature < 0.0f) *offset = 0.5f * (log_minus - log_plus) / log_curvature;
+  }
   return true;
 }
 
@@ -155,13 +165,12 @@ bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int le
     }
   }
   if (best <= 0 || best >= n - 1 || best_score < options.min_correlation) return false;
-  const float s_minus = scores[best - 1];
-  const float s_zero = scores[best];
-  const float s_plus = scores[best + 1];
-  const float curvature = s_minus + s_plus - 2.0f * s_zero;
-  if (!(curvature < 0.0f)) return false;
-  const float delta = 0.5f * (s_minus - s_plus) / curvature;
-  if (delta < -1.0f || delta > 1.0f) return false;
+  float delta = 0.0f;
+  if (!PeakOffset(scores[best - 1], scores[best], scores[best + 1], options.gaussian_subpixel_fit,
+                  &delta) ||
+      delta < -1.0f || delta > 1.0f) {
+    return false;
+  }
   double right_u = ur0 - search + best + delta;
   if (options.cancel_subpixel_bias) {
     // A parabola through correlation scores pulls the vertex toward whole pixels (pixel
@@ -173,10 +182,10 @@ bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int le
     const int centre = delta >= 0.0f ? ur0 - search + best : ur0 - search + best - 1;
     if (centre - 1 - half >= 0 && centre + 2 + half < right_image.cols) {
       float half_offset = 0.0f;
-      if (ParabolaVertex(ZnccHalfPixel(left_image, right_image, ul, vl, centre - 1, half, left_stats),
-                         ZnccHalfPixel(left_image, right_image, ul, vl, centre, half, left_stats),
-                         ZnccHalfPixel(left_image, right_image, ul, vl, centre + 1, half, left_stats),
-                         &half_offset)) {
+      if (PeakOffset(ZnccHalfPixel(left_image, right_image, ul, vl, centre - 1, half, left_stats),
+                     ZnccHalfPixel(left_image, right_image, ul, vl, centre, half, left_stats),
+                     ZnccHalfPixel(left_image, right_image, ul, vl, centre + 1, half, left_stats),
+                     options.gaussian_subpixel_fit, &half_offset)) {
         right_u = 0.5 * (right_u + (centre + 0.5 + half_offset));
       }
     }
@@ -222,6 +231,7 @@ nlohmann::ordered_json StereoMatchOptionsToJson(const StereoMatchOptions& option
   j["refine_search_px"] = options.refine_search_px;
   j["min_correlation"] = options.min_correlation;
   j["cancel_subpixel_bias"] = options.cancel_subpixel_bias;
+  j["gaussian_subpixel_fit"] = options.gaussian_subpixel_fit;
   return j;
 }
 
@@ -238,6 +248,7 @@ void StereoMatchOptionsFromJson(const nlohmann::json& json, const std::string& c
   reader.Read("refine_search_px", &options->refine_search_px);
   reader.Read("min_correlation", &options->min_correlation);
   reader.Read("cancel_subpixel_bias", &options->cancel_subpixel_bias);
+  reader.Read("gaussian_subpixel_fit", &options->gaussian_subpixel_fit);
   reader.Finish();
 }
 

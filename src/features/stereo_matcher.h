@@ -38,11 +38,14 @@ struct StereoMatchOptions {
   // Smallest zero-mean normalised cross-correlation of an accepted match (wrong positions in
   // random texture score about 0.5, true ones above 0.9).
   double min_correlation = 0.8;
-  // Average the parabola's sub-pixel estimate with the same fit on the right image shifted by
-  // half a pixel, which cancels the parabola's pull toward whole pixels. Off: it leaves a
-  // larger whole-flight mean disparity error at 3-4 px disparities, and the trajectory's scale
-  // follows that mean, not the locking pattern (results/subpixel_bias.md).
-  bool cancel_subpixel_bias = false;
+  // Average the sub-pixel estimate with the same fit on the right image shifted by half a
+  // pixel, whose pull toward whole pixels is mirrored (Shimizu & Okutomi 2003).
+  bool cancel_subpixel_bias = true;
+  // Fit the sub-pixel peak as a Gaussian (a parabola through the scores' logarithms) instead of
+  // a parabola. With the cancellation the per-level mean disparity errors are <= 0.009 px on
+  // the benchmark flights (parabola alone: up to 0.041 px, i.e. 1.3 % of a 3 px disparity,
+  // a depth bias by pyramid level that the trajectory's scale follows; results/subpixel_bias.md).
+  bool gaussian_subpixel_fit = true;
 
   void Check() const;
 };

@@ -104,7 +104,8 @@ TEST_F(StereoMatcherTest, WrongPriorRejectsRatherThanInvents) {
 
 // Mean signed disparity error of the level-0 matches on a level plane seen from the height
 // that gives a true disparity of `disparity_px` everywhere.
-double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias) {
+double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias,
+                                  bool gaussian_subpixel_fit) {
   const StereoRig rig;
   testing::TexturedPlaneWorld world(rig, 5);
   const double altitude_m = rig.fx * rig.baseline_m / disparity_px;
@@ -119,6 +120,7 @@ double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias
   extractor.Extract(right_image, &right);
   StereoMatchOptions options;
   options.cancel_subpixel_bias = cancel_subpixel_bias;
+  options.gaussian_subpixel_fit = gaussian_subpixel_fit;
   std::vector<float> u_right;
   MatchStereo(left, right, cv::Mat(), rig, options, &u_right);
   double sum = 0.0;
@@ -138,16 +140,32 @@ double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias
 // fractional disparity of .3 it errs low, at .7 high. The half-pixel-shifted second fit
 // cancels most of it.
 TEST(StereoMatcherSubpixelBiasTest, HalfPixelFitCancelsPixelLocking) {
-  const double locked_low = MeanSignedErrorAtDisparity(6.3, false);
-  const double locked_high = MeanSignedErrorAtDisparity(6.7, false);
-  const double cancelled_low = MeanSignedErrorAtDisparity(6.3, true);
-  const double cancelled_high = MeanSignedErrorAtDisparity(6.7, true);
+  const double locked_low = MeanSignedErrorAtDisparity(6.3, false, false);
+  const double locked_high = MeanSignedErrorAtDisparity(6.7, false, false);
+  const double cancelled_low = MeanSignedErrorAtDisparity(6.3, true, false);
+  const double cancelled_high = MeanSignedErrorAtDisparity(6.7, true, false);
   std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, cancelled %+.4f / %+.4f\n",
               locked_low, locked_high, cancelled_low, cancelled_high);
   EXPECT_LT(locked_low, -0.01);
   EXPECT_GT(locked_high, 0.01);
   EXPECT_LT(std::fabs(cancelled_low), 0.4 * std::fabs(locked_low));
   EXPECT_LT(std::fabs(cancelled_high), 0.4 * std::fabs(locked_high));
+}
+
+// The Gaussian fit (the default) pulls far less toward whole pixels than the parabola, on the
+// same matches.
+TEST(StereoMatcherSubpixelBiasTest, GaussianFitPullsLessTowardWholePixels) {
+  const double parabola_low = MeanSignedErrorAtDisparity(6.3, false, false);
+  const double parabola_high = MeanSignedErrorAtDisparity(6.7, false, false);
+  const double gaussian_low = MeanSignedErrorAtDisparity(6.3, false, true);
+  const double gaussian_high = MeanSignedErrorAtDisparity(6.7, false, true);
+  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, gaussian %+.4f / %+.4f\n",
+              parabola_low, parabola_high, gaussian_low, gaussian_high);
+  EXPECT_LT(parabola_low, -0.01);
+  EXPECT_GT(parabola_high, 0.01);
+  EXPECT_LT(std::fabs(gaussian_low), 0.5 * std::fabs(parabola_low));
+  EXPECT_LT(std::fabs(gaussian_high), 0.5 * std::fabs(parabola_high));
+  EXPECT_TRUE(StereoMatchOptions{}.gaussian_subpixel_fit);
 }
 
 TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
