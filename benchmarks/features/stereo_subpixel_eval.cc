@@ -37,7 +37,10 @@ struct Accumulator {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel] [--parabola | --gaussian]\n", argv[0]);
+    std::fprintf(stderr,
+                 "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]"
+                 " [--parabola | --gaussian]\n",
+                 argv[0]);
     return 2;
   }
   const std::string flight = argv[1];

@@ -2,10 +2,10 @@
 
 // Stereo matching of the left image's features along the rectified row: descriptor distance
 // against the right image's features, the dense disparity (when given) as a prior that
-// narrows the search, and a subpixel refinement by patch correlation (zero-mean NCC + parabola; optionally with the
-// parabola's pixel-locking bias cancelled by a half-pixel-shifted second fit) at the
-// feature's pyramid level. The result gives every matched feature its right-image u, hence
-// its depth.
+// narrows the search, and a subpixel refinement by patch correlation at the feature's pyramid
+// level (zero-mean NCC; the peak fitted as a Gaussian or a parabola, with its pull toward whole
+// pixels cancelled by a half-pixel-shifted second fit). The result gives every matched
+// feature its right-image u, hence its depth.
 
 #include <nlohmann/json_fwd.hpp>
 

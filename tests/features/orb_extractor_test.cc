@@ -109,8 +109,9 @@ TEST_F(OrbExtractorTest, LevelCoordinatesAreThoseOfTheResizedPixels) {
         const cv::Point2d back = features.ImageToLevel(level, image);
         ASSERT_NEAR(back.x, u, 1e-9);
         ASSERT_NEAR(back.y, v, 1e-9);
-        largest_nominal_error = std::max(
-            largest_nominal_error, std::abs(u * features.level_scale[level] - ramp_x.at<double>(v, u)));
+        const double nominal_x = u * features.level_scale[level];
+        largest_nominal_error =
+            std::max(largest_nominal_error, std::abs(nominal_x - ramp_x.at<double>(v, u)));
       }
     }
   }
