@@ -136,35 +136,50 @@ double MeanSignedErrorAtDisparity(double disparity_px, bool cancel_subpixel_bias
   return count > 0 ? sum / count : 0.0;
 }
 
+// Mean signed errors at the fractional disparities .3 and .7 (6.3 and 6.7 px).
+struct LockingErrors {
+  double low = 0.0;
+  double high = 0.0;
+};
+
+LockingErrors LockingErrorsOf(bool cancel_subpixel_bias, bool gaussian_subpixel_fit) {
+  return {MeanSignedErrorAtDisparity(6.3, cancel_subpixel_bias, gaussian_subpixel_fit),
+          MeanSignedErrorAtDisparity(6.7, cancel_subpixel_bias, gaussian_subpixel_fit)};
+}
+
 // A parabola through correlation scores pulls the estimate toward whole pixels: at a
-// fractional disparity of .3 it errs low, at .7 high. The half-pixel-shifted second fit
-// cancels most of it.
-TEST(StereoMatcherSubpixelBiasTest, HalfPixelFitCancelsPixelLocking) {
-  const double locked_low = MeanSignedErrorAtDisparity(6.3, false, false);
-  const double locked_high = MeanSignedErrorAtDisparity(6.7, false, false);
-  const double cancelled_low = MeanSignedErrorAtDisparity(6.3, true, false);
-  const double cancelled_high = MeanSignedErrorAtDisparity(6.7, true, false);
-  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, cancelled %+.4f / %+.4f\n",
-              locked_low, locked_high, cancelled_low, cancelled_high);
-  EXPECT_LT(locked_low, -0.01);
-  EXPECT_GT(locked_high, 0.01);
-  EXPECT_LT(std::fabs(cancelled_low), 0.4 * std::fabs(locked_low));
-  EXPECT_LT(std::fabs(cancelled_high), 0.4 * std::fabs(locked_high));
+// fractional disparity of .3 it errs low, at .7 high. Measured once for the tests below.
+class StereoMatcherSubpixelBiasTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { parabola_ = LockingErrorsOf(false, false); }
+  static LockingErrors parabola_;
+};
+LockingErrors StereoMatcherSubpixelBiasTest::parabola_;
+
+TEST_F(StereoMatcherSubpixelBiasTest, ParabolaPullsTowardWholePixels) {
+  EXPECT_LT(parabola_.low, -0.01);
+  EXPECT_GT(parabola_.high, 0.01);
+}
+
+// The half-pixel-shifted second fit cancels most of the parabola's pull.
+TEST_F(StereoMatcherSubpixelBiasTest, HalfPixelFitCancelsPixelLocking) {
+  const LockingErrors cancelled = LockingErrorsOf(true, false);
+  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, "
+              "cancelled %+.4f / %+.4f\n",
+              parabola_.low, parabola_.high, cancelled.low, cancelled.high);
+  EXPECT_LT(std::fabs(cancelled.low), 0.4 * std::fabs(parabola_.low));
+  EXPECT_LT(std::fabs(cancelled.high), 0.4 * std::fabs(parabola_.high));
 }
 
 // The Gaussian fit (the default) pulls far less toward whole pixels than the parabola, on the
 // same matches.
-TEST(StereoMatcherSubpixelBiasTest, GaussianFitPullsLessTowardWholePixels) {
-  const double parabola_low = MeanSignedErrorAtDisparity(6.3, false, false);
-  const double parabola_high = MeanSignedErrorAtDisparity(6.7, false, false);
-  const double gaussian_low = MeanSignedErrorAtDisparity(6.3, false, true);
-  const double gaussian_high = MeanSignedErrorAtDisparity(6.7, false, true);
-  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, gaussian %+.4f / %+.4f\n",
-              parabola_low, parabola_high, gaussian_low, gaussian_high);
-  EXPECT_LT(parabola_low, -0.01);
-  EXPECT_GT(parabola_high, 0.01);
-  EXPECT_LT(std::fabs(gaussian_low), 0.5 * std::fabs(parabola_low));
-  EXPECT_LT(std::fabs(gaussian_high), 0.5 * std::fabs(parabola_high));
+TEST_F(StereoMatcherSubpixelBiasTest, GaussianFitPullsLessTowardWholePixels) {
+  const LockingErrors gaussian = LockingErrorsOf(false, true);
+  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, "
+              "gaussian %+.4f / %+.4f\n",
+              parabola_.low, parabola_.high, gaussian.low, gaussian.high);
+  EXPECT_LT(std::fabs(gaussian.low), 0.5 * std::fabs(parabola_.low));
+  EXPECT_LT(std::fabs(gaussian.high), 0.5 * std::fabs(parabola_.high));
   EXPECT_TRUE(StereoMatchOptions{}.gaussian_subpixel_fit);
 }
 
