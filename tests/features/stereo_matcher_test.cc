@@ -152,6 +152,15 @@ LockingErrors LockingErrorsOf(bool cancel_subpixel_bias, bool gaussian_subpixel_
 class StereoMatcherSubpixelBiasTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { parabola_ = LockingErrorsOf(false, false); }
+
+  // Both of `variant`'s errors are under `ratio` times the parabola's.
+  static void ExpectSmallerPull(const char* name, const LockingErrors& variant, double ratio) {
+    std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, %s %+.4f / %+.4f\n",
+                parabola_.low, parabola_.high, name, variant.low, variant.high);
+    EXPECT_LT(std::fabs(variant.low), ratio * std::fabs(parabola_.low)) << name;
+    EXPECT_LT(std::fabs(variant.high), ratio * std::fabs(parabola_.high)) << name;
+  }
+
   static LockingErrors parabola_;
 };
 LockingErrors StereoMatcherSubpixelBiasTest::parabola_;
@@ -163,23 +172,13 @@ TEST_F(StereoMatcherSubpixelBiasTest, ParabolaPullsTowardWholePixels) {
 
 // The half-pixel-shifted second fit cancels most of the parabola's pull.
 TEST_F(StereoMatcherSubpixelBiasTest, HalfPixelFitCancelsPixelLocking) {
-  const LockingErrors cancelled = LockingErrorsOf(true, false);
-  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, "
-              "cancelled %+.4f / %+.4f\n",
-              parabola_.low, parabola_.high, cancelled.low, cancelled.high);
-  EXPECT_LT(std::fabs(cancelled.low), 0.4 * std::fabs(parabola_.low));
-  EXPECT_LT(std::fabs(cancelled.high), 0.4 * std::fabs(parabola_.high));
+  ExpectSmallerPull("cancelled", LockingErrorsOf(true, false), 0.4);
 }
 
 // The Gaussian fit (the default) pulls far less toward whole pixels than the parabola, on the
 // same matches.
 TEST_F(StereoMatcherSubpixelBiasTest, GaussianFitPullsLessTowardWholePixels) {
-  const LockingErrors gaussian = LockingErrorsOf(false, true);
-  std::printf("mean signed error at 6.3 / 6.7 px: parabola %+.4f / %+.4f, "
-              "gaussian %+.4f / %+.4f\n",
-              parabola_.low, parabola_.high, gaussian.low, gaussian.high);
-  EXPECT_LT(std::fabs(gaussian.low), 0.5 * std::fabs(parabola_.low));
-  EXPECT_LT(std::fabs(gaussian.high), 0.5 * std::fabs(parabola_.high));
+  ExpectSmallerPull("gaussian", LockingErrorsOf(false, true), 0.5);
   EXPECT_TRUE(StereoMatchOptions{}.gaussian_subpixel_fit);
 }
 
