@@ -67,6 +67,9 @@ BaLinearSolver ParseBaLinearSolver(const std::string& name, const std::string& c
 void BaOptions::Check() const {
   RequirePositive("reprojection_loss_scale", reprojection_loss_scale);
   RequireNonNegative("normal_weight", normal_weight);
+  if (!(normal_test_max_chi2_per_dof >= 1.0)) {
+    Invalid("normal_test_max_chi2_per_dof", "a number >= 1", normal_test_max_chi2_per_dof);
+  }
   RequirePositive("normal_loss_scale", normal_loss_scale);
   if (!(pyramid_scale_factor >= 1.0)) Invalid("pyramid_scale_factor", "a number >= 1", pyramid_scale_factor);
   RequirePositive("chi2_stereo", chi2_stereo);
@@ -102,6 +105,8 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["reprojection_loss_scale"] = options.reprojection_loss_scale;
   j["normal_weight"] = options.normal_weight;
   j["normal_weight_mode"] = ToString(options.normal_weight_mode);
+  j["normal_test"] = options.normal_test;
+  j["normal_test_max_chi2_per_dof"] = options.normal_test_max_chi2_per_dof;
   j["normal_loss_scale"] = options.normal_loss_scale;
   j["pyramid_scale_factor"] = options.pyramid_scale_factor;
   j["reject_outliers"] = options.reject_outliers;
@@ -139,6 +144,8 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
   if (reader.Read("normal_weight_mode", &name)) {
     options->normal_weight_mode = ParseNormalWeightMode(name, context + ": field 'normal_weight_mode'");
   }
+  reader.Read("normal_test", &options->normal_test);
+  reader.Read("normal_test_max_chi2_per_dof", &options->normal_test_max_chi2_per_dof);
   reader.Read("normal_loss_scale", &options->normal_loss_scale);
   reader.Read("pyramid_scale_factor", &options->pyramid_scale_factor);
   reader.Read("reject_outliers", &options->reject_outliers);

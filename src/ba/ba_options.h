@@ -46,6 +46,17 @@ struct BaOptions {
   // correlated model error deserves; normal_weight is then used only when there are too few
   // keyframes for an estimate (and 0 still means no normal terms). kFixed: λ = normal_weight.
   NormalWeightMode normal_weight_mode = NormalWeightMode::kAuto;
+  // Test first whether the flight's frame normals agree with its images under one n_w
+  // (ba/normal_consistency.h): an image-only BA, then the normals' χ² against it per degree
+  // of freedom. At most normal_test_max_chi2_per_dof, the BA with the normal factor follows;
+  // above it (a road that bends away from n_w by more than the images' own tilt
+  // uncertainty), the image-only BA is the result. Off: the factor is always used, as in the
+  // paper. Only with normal_weight > 0.
+  bool normal_test = true;
+  // The normals' disagreement with the images may be at most this many times what their
+  // own white noise explains (see normal_consistency.h for why it is not a significance
+  // level).
+  double normal_test_max_chi2_per_dof = 3.0;
   // Huber scale of the normal residual, whose norm is about the angle in radians.
   double normal_loss_scale = 0.035;
   // Ratio between pyramid levels of the features (features.scale_factor): an observation at

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "ba/cost_functions.h"
+#include "ba/disjoint_sets.h"
 #include "ba/pose_parameterization.h"
 #include "core/timer.h"
 
@@ -54,29 +55,6 @@ bool ChiSquare(const StereoRig& rig, const StereoObservation& observation,
   return true;
 }
 
-class DisjointSets {
- public:
-  explicit DisjointSets(int size) : parent_(size) { std::iota(parent_.begin(), parent_.end(), 0); }
-  int Find(int i) {
-    while (parent_[i] != i) {
-      parent_[i] = parent_[parent_[i]];
-      i = parent_[i];
-    }
-    return i;
-  }
-  // The smaller root wins, so a group's root is its earliest frame.
-  void Union(int a, int b) {
-    a = Find(a);
-    b = Find(b);
-    if (a == b) return;
-    if (b < a) std::swap(a, b);
-    parent_[b] = a;
-  }
-
- private:
-  std::vector<int> parent_;
-};
-
 // The correction world_new_from_world_old of a frame optimised from `old_cam_from_world`.
 Rigid3d Correction(const Rigid3d& new_cam_from_world, const Rigid3d& old_cam_from_world) {
   return new_cam_from_world.Inverse() * old_cam_from_world;
@@ -112,6 +90,7 @@ class FullBaRun {
     BaSummary summary;
     summary.normal_in_world_before = map_->normal_in_world.normalized();
     ChooseNormalWeight(&summary);
+    summary.normal_factor_used = normal_weight_ > 0.0;
     RejectBehindCamera(&summary);
     const int segment_min = options_.segment_min_keyframes;
     if (segment_min > 0 && static_cast<int>(config_.frames().size()) >= segment_min) {
@@ -1035,6 +1014,11 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   j["normal_weight_used"] = summary.normal_weight_used;
   j["normal_sigma_deg"] = summary.normal_sigma_deg;
   j["normal_tau_keyframes"] = summary.normal_tau;
+  if (summary.normal_test_ran) {
+    j["normal_test"] = summary.normal_test;
+    j["normal_test"]["time_with_image_only_ba_s"] = summary.normal_test_time_s;
+  }
+  j["normal_factor_used"] = summary.normal_factor_used;
   j["frames_refined"] = summary.num_frames_refined;
   j["frames_interpolated"] = summary.num_frames_interpolated;
   j["frame_outliers_removed"] = summary.num_frame_outliers_removed;

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "ba/ba_options.h"
+#include "ba/normal_consistency.h"
 #include "ba/sparse_map.h"
 
 namespace pavemap {
@@ -116,6 +117,12 @@ struct BaSummary {
   double normal_weight_used = 0.0;
   double normal_sigma_deg = 0.0;
   double normal_tau = 0.0;
+  // BaOptions::normal_test (run by RunBa): whether it ran, its result, the time of the
+  // image-only BA and the test, and whether the normal factor was used in the end.
+  bool normal_test_ran = false;
+  NormalConsistency normal_test;
+  double normal_test_time_s = 0.0;
+  bool normal_factor_used = false;
 
   // Re-estimation of the other frames.
   int num_frames_refined = 0;       // pose-only optimised

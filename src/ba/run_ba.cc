@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "ba/normal_consistency.h"
 #include "ba/sparse_map_io.h"
 #include "core/error.h"
 #include "io/atomic_write.h"
@@ -29,19 +30,21 @@ class FileObservationSource : public ObservationSource {
   SparseMapObservationReader reader_;
 };
 
-// Solves over the keyframes with only their observations in memory, and writes the
-// optimised map by streaming the input's observations again, without the rejected ones.
-// Results and bytes are those of the in-memory Solve + WriteSparseMap (tested).
-BaSummary SolveStreamed(const BundleAdjuster& adjuster, const std::string& input,
-                        const std::string& output, SparseMap* map) {
-  std::vector<char> rejected;
-  BaSummary summary;
-  {
-    FileObservationSource source(input);
-    summary = adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, &source, &rejected);
-  }
+// Solves over the keyframes with only their observations in memory (the others streamed
+// from the input file for the non-keyframe re-estimation); `rejected` flags the input's
+// observations the BA rejected, for WriteStreamed.
+BaSummary SolveStreamed(const BundleAdjuster& adjuster, const std::string& input, SparseMap* map,
+                        std::vector<char>* rejected) {
+  FileObservationSource source(input);
+  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, &source, rejected);
+}
+
+// Writes the optimised map by streaming the input's observations again, without the
+// rejected ones. Bytes are those of the in-memory Solve + WriteSparseMap (tested).
+void WriteStreamed(const std::string& input, const std::string& output, const SparseMap& map,
+                   const std::vector<char>& rejected) {
   const uint64_t kept = static_cast<uint64_t>(std::count(rejected.begin(), rejected.end(), 0));
-  SparseMapWriter writer(output, *map, kept);
+  SparseMapWriter writer(output, map, kept);
   SparseMapObservationReader reader(input);
   std::vector<StereoObservation> chunk;
   uint64_t index = 0;
@@ -51,7 +54,67 @@ BaSummary SolveStreamed(const BundleAdjuster& adjuster, const std::string& input
     }
   }
   writer.Commit();
+}
+
+// One full BA of `map` with `options`, streamed or in memory (see RunBa).
+BaSummary SolveMap(const BaOptions& options, const std::string& input, bool streamed,
+                   SparseMap* map, std::vector<char>* rejected) {
+  const BundleAdjuster adjuster(options);
+  if (streamed) return SolveStreamed(adjuster, input, map, rejected);
+  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map);
+}
+
+// BaOptions::normal_test: the image-only BA of `map`, the test on its result, and then
+// either that BA's result (the normals disagree with the images) or the BA with the normal
+// factor of the input map. Fills the summary's test fields.
+BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input,
+                              bool streamed, SparseMap* map, std::vector<char>* rejected) {
+  BaOptions image_only = options;
+  image_only.normal_weight = 0.0;
+  SparseMap tested = *map;
+  std::vector<char> tested_rejected;
+  BaSummary image_only_summary = SolveMap(image_only, input, streamed, &tested, &tested_rejected);
+  const double image_only_time_s = image_only_summary.total_time_s;
+  NormalConsistencyOptions test_options;
+  test_options.segment_keyframes = options.segment_keyframes;
+  test_options.function_tolerance = options.function_tolerance;
+  test_options.pyramid_scale_factor = options.pyramid_scale_factor;
+  const NormalConsistency test = TestNormalConsistency(tested, test_options);
+  // A map too small to test gets the factor, as the method has it.
+  const bool use_normals =
+      !test.valid || test.chi2_per_dof <= options.normal_test_max_chi2_per_dof;
+  BaSummary summary;
+  if (use_normals) {
+    summary = SolveMap(options, input, streamed, map, rejected);
+  } else {
+    *map = std::move(tested);
+    *rejected = std::move(tested_rejected);
+    summary = std::move(image_only_summary);
+  }
+  summary.normal_test_ran = true;
+  summary.normal_test = test;
+  summary.normal_factor_used = use_normals;
+  summary.normal_test_time_s = image_only_time_s + test.time_s;
+  // The image-only BA is the result when the factor is left out, an extra cost otherwise.
+  summary.total_time_s += use_normals ? summary.normal_test_time_s : test.time_s;
   return summary;
+}
+
+void LogNormalTest(const BaSummary& summary) {
+  const NormalConsistency& test = summary.normal_test;
+  if (!test.valid) {
+    LOG(INFO) << "ba: normal test: too few keyframes with ground normals to test; the normal "
+                 "factor is used as configured";
+    return;
+  }
+  LOG(INFO) << "ba: normal test: chi2 " << test.chi2 << " over " << test.dof << " dof = "
+            << test.chi2_per_dof << " per dof (sigma_px " << test.sigma_px << ", sigma_n "
+            << test.sigma_normal_deg << " deg, " << test.num_segments << " segment(s), "
+            << test.time_s << " s): "
+            << (summary.normal_factor_used
+                    ? "the frame normals agree with the images, the normal factor is used"
+                    : "the frame normals disagree with the images (the road is not one plane "
+                      "at the VO's precision), the normal factor is left out");
 }
 
 }  // namespace
@@ -93,13 +156,19 @@ BaSummary RunBa(const BaRunOptions& options) {
               << " landmarks, " << info.num_observations << " observations from " << input
               << "; options " << BaOptionsToJson(options.ba).dump();
   }
-  const BundleAdjuster adjuster(options.ba);
   const std::string output = (directory / kOptimisedSparseMapFileName).string();
+  const bool streamed = info.observations_in_frame_order;
+  std::vector<char> rejected;
   BaSummary summary;
-  if (info.observations_in_frame_order) {
-    summary = SolveStreamed(adjuster, input, output, &map);
+  if (options.ba.normal_weight > 0.0 && options.ba.normal_test) {
+    summary = SolveWithNormalTest(options.ba, input, streamed, &map, &rejected);
+    if (options.verbose) LogNormalTest(summary);
   } else {
-    summary = adjuster.Solve(BaProblemConfig::AllKeyframes(map), &map);
+    summary = SolveMap(options.ba, input, streamed, &map, &rejected);
+  }
+  if (streamed) {
+    WriteStreamed(input, output, map, rejected);
+  } else {
     WriteSparseMap(output, map);
   }
   WriteTumTrajectory((directory / "keyframes.tum").string(), MapTrajectory(map, true));

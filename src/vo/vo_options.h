@@ -17,10 +17,16 @@ struct VoOptions {
   StereoMatchOptions stereo;
 
   // --- Normal factor (paper Eq. 7–8) ---
-  // λ: weight of the ground-normal residual against the reprojection residuals. 0 turns the
-  // method into the plain stereo VO (the ablation baseline). About 1 / σ_n² for a frame
-  // normal good to σ_n ≈ 0.5°.
-  double normal_weight = 10000.0;
+  // λ: weight of the ground-normal residual against the reprojection residuals. 0 is the
+  // plain stereo VO. About 1 / σ_n² for a frame normal good to σ_n ≈ 0.5° (10000, with
+  // kAuto below: the paper's VO). Off (0) by default: the VO would commit to one n_w from
+  // its first Δ keyframes before anything can tell whether the road is one plane, and on
+  // the curved benchmark roads that cost 6–83 % of ATE after the full BA
+  // (results/accuracy.md, "paper" method); the full BA applies the factor where its
+  // consistency test finds the normals agree with the images (BaOptions::normal_test), and
+  // on the planar flights that was as good or better than the factor in both stages
+  // (results/normal_test.md). The frame normals are measured and kept in the map either way.
+  double normal_weight = 0.0;
   // Huber scale of the normal residual (its norm is about the angle in radians).
   double normal_huber = 0.035;
   // Δ: n_w is optimised with the first this many keyframes that carry a valid normal, then

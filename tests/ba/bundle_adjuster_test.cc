@@ -258,14 +258,8 @@ TEST(BundleAdjuster, AutomaticNormalWeightFollowsTheNormalsAgreement) {
   // exactly: the residuals against one n_w are correlated, so λ drops by orders of
   // magnitude instead of forcing every keyframe's attitude onto the mean normal.
   SyntheticBaWorld curved = MakeSyntheticBaWorld(world_options);
+  testing::BendRoadNormals(1.0, &curved.map);
   const int n = static_cast<int>(curved.map.frames.size());
-  for (int i = 0; i < n; ++i) {
-    const double angle = (2.0 * i / (n - 1) - 1.0) * kDeg;
-    MapFrame& frame = curved.map.frames[i];
-    frame.ground.normal_in_cam =
-        frame.cam_from_world.rotation * (Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()) *
-                                         (frame.cam_from_world.rotation.inverse() * frame.ground.normal_in_cam));
-  }
   const BaSummary bent = BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(curved.map), &curved.map);
   EXPECT_GT(bent.normal_tau, 5.0);
   EXPECT_LT(bent.normal_weight_used, 0.01 * flat.normal_weight_used);

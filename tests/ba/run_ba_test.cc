@@ -75,6 +75,71 @@ TEST(RunBa, WritesOptimisedMapTrajectoriesAndReport) {
   }
 }
 
+// 40 keyframes with a non-keyframe between each two (so the streamed path runs), over a
+// plane; `bend_deg` > 0 bends the measured road normal along the flight by ±bend_deg.
+SparseMap NormalTestWorldMap(double bend_deg) {
+  testing::SyntheticBaWorldOptions options;
+  options.num_keyframes = 40;
+  options.frames_between_keyframes = 1;
+  SparseMap map = testing::MakeSyntheticBaWorld(options).map;
+  if (bend_deg > 0.0) testing::BendRoadNormals(bend_deg, &map);
+  return map;
+}
+
+BaSummary RunBaOn(const SparseMap& map, const testing::TempDir& dir, const BaOptions& ba) {
+  WriteSparseMap(dir.File(kSparseMapFileName), map);
+  BaRunOptions options;
+  options.directory = dir.path();
+  options.ba = ba;
+  options.verbose = false;
+  return RunBa(options);
+}
+
+TEST(RunBa, NormalTestLeavesTheFactorOutWhereTheRoadBends) {
+  const SparseMap bent = NormalTestWorldMap(1.0);
+  testing::TempDir tested_dir;
+  const BaSummary tested = RunBaOn(bent, tested_dir, BaOptions{});
+  EXPECT_TRUE(tested.normal_test_ran);
+  ASSERT_TRUE(tested.normal_test.valid);
+  EXPECT_GT(tested.normal_test.chi2_per_dof, BaOptions{}.normal_test_max_chi2_per_dof);
+  EXPECT_FALSE(tested.normal_factor_used);
+  EXPECT_EQ(tested.num_normal_residuals, 0);
+  // The result is the image-only BA's, to the byte.
+  BaOptions image_only;
+  image_only.normal_weight = 0.0;
+  testing::TempDir plain_dir;
+  const BaSummary plain = RunBaOn(bent, plain_dir, image_only);
+  EXPECT_FALSE(plain.normal_test_ran);
+  EXPECT_FALSE(plain.normal_factor_used);
+  EXPECT_TRUE(testing::ReadTextFile(tested_dir.File(kOptimisedSparseMapFileName)) ==
+              testing::ReadTextFile(plain_dir.File(kOptimisedSparseMapFileName)));
+  EXPECT_EQ(testing::ReadTextFile(tested_dir.File("trajectory.tum")),
+            testing::ReadTextFile(plain_dir.File("trajectory.tum")));
+  const nlohmann::json report = ReadJsonFile(tested_dir.File("ba_report.json"));
+  EXPECT_FALSE(report["summary"]["normal_factor_used"].get<bool>());
+  EXPECT_GT(report["summary"]["normal_test"]["chi2_per_dof"].get<double>(), 3.0);
+}
+
+TEST(RunBa, NormalTestKeepsTheFactorOnAPlane) {
+  const SparseMap plane = NormalTestWorldMap(0.0);
+  testing::TempDir tested_dir;
+  const BaSummary tested = RunBaOn(plane, tested_dir, BaOptions{});
+  EXPECT_TRUE(tested.normal_test_ran);
+  EXPECT_LT(tested.normal_test.chi2_per_dof, BaOptions{}.normal_test_max_chi2_per_dof);
+  EXPECT_TRUE(tested.normal_factor_used);
+  EXPECT_EQ(tested.num_normal_residuals, 40);
+  // The same BA as without the test (both start from the input map).
+  BaOptions untested;
+  untested.normal_test = false;
+  testing::TempDir untested_dir;
+  const BaSummary direct = RunBaOn(plane, untested_dir, untested);
+  EXPECT_FALSE(direct.normal_test_ran);
+  EXPECT_TRUE(direct.normal_factor_used);
+  EXPECT_TRUE(testing::ReadTextFile(tested_dir.File(kOptimisedSparseMapFileName)) ==
+              testing::ReadTextFile(untested_dir.File(kOptimisedSparseMapFileName)));
+  EXPECT_GT(tested.total_time_s, tested.normal_test_time_s);
+}
+
 TEST(RunBa, MissingOrCorruptMapIsAnInputErrorNamingIt) {
   testing::TempDir dir;
   BaRunOptions options;

@@ -162,6 +162,21 @@ inline SyntheticBaWorld MakeSyntheticBaWorld(const SyntheticBaWorldOptions& opti
   return world;
 }
 
+// A road whose normal bends along the flight (a vertical curve) by -max_deg at the first
+// frame to +max_deg at the last, measured exactly: each frame's n_k is turned about the world
+// x axis (conjugated by the frame's map rotation).
+inline void BendRoadNormals(double max_deg, SparseMap* map) {
+  const int n = static_cast<int>(map->frames.size());
+  for (int i = 0; i < n; ++i) {
+    const double angle = (2.0 * i / (n - 1) - 1.0) * max_deg * M_PI / 180.0;
+    MapFrame& frame = map->frames[i];
+    frame.ground.normal_in_cam =
+        frame.cam_from_world.rotation *
+        (Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()) *
+         (frame.cam_from_world.rotation.inverse() * frame.ground.normal_in_cam));
+  }
+}
+
 // Roll/pitch error of an estimated cam_from_world against the truth: the angle between the
 // true up vector seen from the two cameras (yaw about the up axis does not change it).
 inline double TiltErrorRad(const Rigid3d& estimate, const Rigid3d& truth,

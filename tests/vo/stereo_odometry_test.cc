@@ -76,6 +76,13 @@ class SyntheticFlight {
   std::vector<Rigid3d> poses_;
 };
 
+// The VO of the paper: the normal factor on (the default VO is the plain stereo VO, λ = 0).
+VoOptions PaperVoOptions() {
+  VoOptions options;
+  options.normal_weight = 10000.0;
+  return options;
+}
+
 TEST(StereoOdometryTest, TwoFramesRecoverTheKnownMotion) {
   SyntheticFlight flight(2, 5);
   StereoOdometry vo(flight.rig(), VoOptions{});
@@ -91,9 +98,11 @@ TEST(StereoOdometryTest, TwoFramesRecoverTheKnownMotion) {
   EXPECT_GT(vo.report().frames[1].inliers, 200);
 }
 
-TEST(StereoOdometryTest, TenFramesRecoverTheKnownPoses) {
+class TenFrameWorld : public ::testing::TestWithParam<bool> {};
+
+TEST_P(TenFrameWorld, TrackingRecoversTheKnownPoses) {
   SyntheticFlight flight(10, 9);
-  StereoOdometry vo(flight.rig(), VoOptions{});
+  StereoOdometry vo(flight.rig(), GetParam() ? PaperVoOptions() : VoOptions{});
   for (int k = 0; k < 10; ++k) EXPECT_TRUE(vo.Track(flight.Frame(k))) << k;
   ASSERT_EQ(vo.map().frames.size(), 10u);
   EXPECT_TRUE(vo.report().gaps.empty());
@@ -111,7 +120,10 @@ TEST(StereoOdometryTest, TenFramesRecoverTheKnownPoses) {
   }
   EXPECT_EQ(vo.Trajectory().size(), 10u);
   EXPECT_GE(vo.KeyframeTrajectory().size(), 1u);
+  EXPECT_EQ(vo.report().normal_weight > 0.0, GetParam());
 }
+
+INSTANTIATE_TEST_SUITE_P(PlainAndWithNormalFactor, TenFrameWorld, ::testing::Bool());
 
 TEST(StereoOdometryTest, GlobalNormalConvergesToAKnownTilt) {
   // The first camera is tilted 6° from nadir, so n_w (in the first camera's frame) is tilted
@@ -119,7 +131,7 @@ TEST(StereoOdometryTest, GlobalNormalConvergesToAKnownTilt) {
   // Δ keyframes must land closer to the truth than the first frame's noisy normal.
   const int num_frames = 45;
   SyntheticFlight flight(num_frames, 21);
-  VoOptions options;
+  VoOptions options = PaperVoOptions();
   options.keyframe_max_frames = 3;  // many keyframes quickly
   options.normal_window_keyframes = 10;
   StereoOdometry vo(flight.rig(), options);

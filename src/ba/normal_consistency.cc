@@ -1,0 +1,283 @@
+#include "ba/normal_consistency.h"
+
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <unordered_map>
+#include <vector>
+
+#include "ba/cost_functions.h"
+#include "ba/disjoint_sets.h"
+#include "ba/normal_weight.h"
+#include "ba/pose_parameterization.h"
+#include "core/timer.h"
+
+namespace pavemap {
+namespace {
+
+// Fewer keyframes with normals than this: no test (the χ² approximation and σ_n need them).
+constexpr int kMinKeyframes = 10;
+
+double Median(std::vector<double> values) {
+  const size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  return values[mid];
+}
+
+// Σ of the squared residuals of `blocks` (Ceres' cost is half of it).
+double SumOfSquares(ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& blocks) {
+  if (blocks.empty()) return 0.0;
+  ceres::Problem::EvaluateOptions evaluate;
+  evaluate.residual_blocks = blocks;
+  evaluate.apply_loss_function = false;
+  double cost = 0.0;
+  problem->Evaluate(evaluate, &cost, nullptr, nullptr, nullptr);
+  return 2.0 * cost;
+}
+
+// Returns the number of iterations.
+int SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& options) {
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+  if (solver_options.sparse_linear_algebra_library_type == ceres::NO_SPARSE) {
+    solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
+    solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
+  }
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = 1;  // deterministic, as the full BA (BaOptions::deterministic)
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, problem, &summary);
+  return summary.num_successful_steps + summary.num_unsuccessful_steps;
+}
+
+// σ of the white part of the normal residuals: consecutive keyframes' residuals differ by
+// their measurement noise (twice its variance) and hardly by the road's bend or the VO's
+// drift between them. Robust (MAD of the components); not floored.
+double WhiteNormalSigma(const std::vector<Eigen::Vector2d>& residuals) {
+  std::vector<double> magnitudes;
+  for (size_t k = 1; k < residuals.size(); ++k) {
+    const Eigen::Vector2d difference = residuals[k] - residuals[k - 1];
+    magnitudes.push_back(std::abs(difference.x()));
+    magnitudes.push_back(std::abs(difference.y()));
+  }
+  return 1.4826 * Median(magnitudes) / std::sqrt(2.0);
+}
+
+// One segment's test: its keyframes' poses, the landmarks they see and n_w, copied and
+// solved twice (images alone, then with the normals). Fills the segment's terms of `result`
+// (added to what is there); false when the segment is too small to test.
+class SegmentTest {
+ public:
+  SegmentTest(const SparseMap& map, const std::vector<int>& keyframes,
+              const std::vector<std::vector<int>>& observations_of_frame,
+              const NormalConsistencyOptions& options)
+      : map_(map), keyframes_(keyframes), observations_of_frame_(observations_of_frame),
+        options_(options) {}
+
+  bool Run(NormalConsistency* result) {
+    BuildReprojection();
+    std::vector<int> normal_frames;  // local indices
+    for (size_t i = 0; i < keyframes_.size(); ++i) {
+      if (map_.frames[keyframes_[i]].ground.valid) normal_frames.push_back(static_cast<int>(i));
+    }
+    if (static_cast<int>(normal_frames.size()) < kMinKeyframes || reprojection_dof_ <= 0) {
+      return false;
+    }
+    // x0: the image-only optimum (the input is close to it after a BA; polished so that the
+    // test compares two optima of one problem).
+    result->image_only_iterations += SolveInPlace(&problem_, options_);
+    const double reprojection_x0 = SumOfSquares(&problem_, reprojection_blocks_);
+    const double sigma_px = std::sqrt(reprojection_x0 / reprojection_dof_);
+
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int i : normal_frames) {
+      sum += poses_[i].rotation.toRotationMatrix().transpose() * NormalInCam(i).normalized();
+    }
+    normal_in_world_ = sum.normalized();
+    std::vector<Eigen::Vector2d> residuals;
+    for (int i : normal_frames) {
+      residuals.push_back(NormalResidual(poses_[i].rotation.toRotationMatrix(), normal_in_world_,
+                                         NormalInCam(i)));
+    }
+    const double measured_sigma_normal = WhiteNormalSigma(residuals);
+    const double sigma_normal = std::max(measured_sigma_normal, kMinNormalSigmaRad);
+
+    // x1: images and normals, each whitened (the normals' weight relative to the pixels' σ).
+    AddUnitVectorParameterBlock(&problem_, &normal_in_world_);
+    std::vector<ceres::ResidualBlockId> normal_blocks;
+    for (int i : normal_frames) {
+      normal_blocks.push_back(problem_.AddResidualBlock(
+          GroundNormalCost::Create(NormalInCam(i), sigma_px / sigma_normal), nullptr,
+          Rotation(&poses_[i]), normal_in_world_.data()));
+    }
+    result->joint_iterations += SolveInPlace(&problem_, options_);
+    const double sigma_px2 = sigma_px * sigma_px;
+    const double increase =
+        (SumOfSquares(&problem_, reprojection_blocks_) - reprojection_x0) / sigma_px2;
+    const double remaining = SumOfSquares(&problem_, normal_blocks) / sigma_px2;
+
+    const int keyframes = static_cast<int>(normal_frames.size());
+    result->num_keyframes += keyframes;
+    result->num_reprojection_residuals += static_cast<int>(reprojection_blocks_.size());
+    result->reprojection_increase += increase;
+    result->normal_remaining += remaining;
+    result->dof += 2 * keyframes - 2;  // n_w's two degrees of freedom are estimated
+    // The segments' σ, weighted by their keyframes (reported, not used).
+    result->sigma_px += sigma_px * keyframes;
+    result->sigma_normal_deg += sigma_normal * 180.0 / M_PI * keyframes;
+    result->measured_sigma_normal_deg += measured_sigma_normal * 180.0 / M_PI * keyframes;
+    ++result->num_segments;
+    return true;
+  }
+
+ private:
+  const Eigen::Vector3d& NormalInCam(int i) const {
+    return map_.frames[keyframes_[i]].ground.normal_in_cam;
+  }
+
+  // The reprojection residuals of the segment's keyframes on copies of their poses and
+  // landmarks; the gauge is the earliest keyframe of each group connected by landmarks.
+  void BuildReprojection() {
+    const int num = static_cast<int>(keyframes_.size());
+    poses_.reserve(num);
+    for (int frame_id : keyframes_) poses_.push_back(map_.frames[frame_id].cam_from_world);
+    std::unordered_map<int, int> local_landmark;
+    std::vector<int> landmark_first_frame;
+    DisjointSets groups(num);
+    int components = 0;
+    for (int i = 0; i < num; ++i) {
+      for (int o : observations_of_frame_[keyframes_[i]]) {
+        const StereoObservation& observation = map_.observations[o];
+        const auto [it, inserted] =
+            local_landmark.emplace(observation.landmark_id, static_cast<int>(points_.size()));
+        if (inserted) {
+          points_.push_back(map_.landmarks[observation.landmark_id].point_in_world);
+          landmark_first_frame.push_back(i);
+        } else {
+          groups.Union(landmark_first_frame[it->second], i);
+        }
+      }
+    }
+    // Both copies are complete before any residual block points into them.
+    for (int i = 0; i < num; ++i) {
+      Rigid3d* pose = &poses_[i];
+      for (int o : observations_of_frame_[keyframes_[i]]) {
+        const StereoObservation& observation = map_.observations[o];
+        double* point = points_[local_landmark.at(observation.landmark_id)].data();
+        const double sqrt_weight =
+            PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor);
+        ceres::CostFunction* cost =
+            observation.has_right
+                ? StereoReprojectionCost::Create(map_.rig, observation.measurement, sqrt_weight)
+                : MonoReprojectionCost::Create(map_.rig, observation.measurement.head<2>(),
+                                               sqrt_weight);
+        AddPoseParameterBlocks(&problem_, pose);
+        reprojection_blocks_.push_back(problem_.AddResidualBlock(
+            cost, nullptr, Rotation(pose), Translation(pose), point));
+        components += observation.has_right ? 3 : 2;
+      }
+    }
+    std::vector<char> group_fixed(num, 0);
+    int free_frames = 0;
+    for (int i = 0; i < num; ++i) {
+      if (observations_of_frame_[keyframes_[i]].empty()) continue;
+      char& fixed = group_fixed[groups.Find(i)];
+      if (fixed) {
+        ++free_frames;
+      } else {
+        fixed = 1;
+        SetPoseConstant(&problem_, &poses_[i]);
+      }
+    }
+    reprojection_dof_ =
+        components - 6 * free_frames - 3 * static_cast<int>(points_.size());
+  }
+
+  const SparseMap& map_;
+  const std::vector<int>& keyframes_;
+  const std::vector<std::vector<int>>& observations_of_frame_;
+  const NormalConsistencyOptions& options_;
+  ceres::Problem problem_;
+  std::vector<Rigid3d> poses_;
+  std::vector<Eigen::Vector3d> points_;
+  Eigen::Vector3d normal_in_world_ = Eigen::Vector3d(0, 0, -1);
+  std::vector<ceres::ResidualBlockId> reprojection_blocks_;
+  int reprojection_dof_ = 0;
+};
+
+// The keyframes with observations in time order, cut into consecutive segments of at most
+// `length` (0: one segment); a short remainder joins the segment before it.
+std::vector<std::vector<int>> Segments(const std::vector<int>& keyframes, int length) {
+  std::vector<std::vector<int>> segments;
+  const int num = static_cast<int>(keyframes.size());
+  if (length <= 0 || num <= length) return {keyframes};
+  for (int start = 0; start < num; start += length) {
+    const int end = std::min(num, start + length);
+    if (!segments.empty() && end - start < length / 2) {
+      segments.back().insert(segments.back().end(), keyframes.begin() + start,
+                             keyframes.begin() + end);
+    } else {
+      segments.emplace_back(keyframes.begin() + start, keyframes.begin() + end);
+    }
+  }
+  return segments;
+}
+
+}  // namespace
+
+NormalConsistency TestNormalConsistency(const SparseMap& map,
+                                        const NormalConsistencyOptions& options) {
+  Timer timer;
+  NormalConsistency result;
+  std::vector<std::vector<int>> observations_of_frame(map.frames.size());
+  for (size_t o = 0; o < map.observations.size(); ++o) {
+    const StereoObservation& observation = map.observations[o];
+    if (!map.frames[observation.frame_id].is_keyframe) continue;
+    if (!map.landmarks[observation.landmark_id].valid) continue;
+    observations_of_frame[observation.frame_id].push_back(static_cast<int>(o));
+  }
+  std::vector<int> keyframes;
+  for (size_t f = 0; f < map.frames.size(); ++f) {
+    if (!observations_of_frame[f].empty()) keyframes.push_back(static_cast<int>(f));
+  }
+  for (const std::vector<int>& segment : Segments(keyframes, options.segment_keyframes)) {
+    SegmentTest(map, segment, observations_of_frame, options).Run(&result);
+  }
+  if (result.num_segments > 0) {
+    result.valid = true;
+    result.sigma_px /= result.num_keyframes;
+    result.sigma_normal_deg /= result.num_keyframes;
+    result.measured_sigma_normal_deg /= result.num_keyframes;
+    result.chi2 = result.reprojection_increase + result.normal_remaining;
+    result.chi2_per_dof = result.chi2 / result.dof;
+  }
+  result.time_s = timer.ElapsedSeconds();
+  return result;
+}
+
+void to_json(nlohmann::ordered_json& j, const NormalConsistency& result) {
+  j = nlohmann::ordered_json{
+      {"valid", result.valid},
+      {"num_segments", result.num_segments},
+      {"num_keyframes", result.num_keyframes},
+      {"num_reprojection_residuals", result.num_reprojection_residuals},
+      {"sigma_px", result.sigma_px},
+      {"sigma_normal_deg", result.sigma_normal_deg},
+      {"measured_sigma_normal_deg", result.measured_sigma_normal_deg},
+      {"chi2", result.chi2},
+      {"dof", result.dof},
+      {"chi2_per_dof", result.chi2_per_dof},
+      {"reprojection_increase", result.reprojection_increase},
+      {"normal_remaining", result.normal_remaining},
+      {"image_only_iterations", result.image_only_iterations},
+      {"joint_iterations", result.joint_iterations},
+      {"time_s", result.time_s},
+  };
+}
+
+}  // namespace pavemap
