@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The accuracy benchmark in the paper's format (Tables I and II, on our synthetic flights):
 # plain stereo VO + full BA with λ = 0 (the ORB-SLAM2-like baseline, "lambda0") against the
-# default λ ("ours"), ATE and RDE against the ground-truth poses and against the noisy GPS.
-# Writes results/accuracy.md and results/accuracy.json.
+# defaults ("ours": the plain VO, then the full BA with the normal factor where its
+# consistency test accepts it) and against the paper's method as published ("paper": the
+# factor in the VO and in the full BA, no test), ATE and RDE against the ground-truth poses
+# and against the noisy GPS. Writes results/accuracy.md and results/accuracy.json.
 #
 #   scripts/benchmark_accuracy.sh [options]
 #     --build DIR        build directory holding pipelines/pavemap (default: build)
@@ -19,8 +21,9 @@
 #     --threads N        threads per run (default 0 = all cores; results do not depend on it)
 #     --output NAME      results/NAME.md and results/NAME.json (default: accuracy)
 #     --pavemap PATH     use this pavemap binary (e.g. a frozen copy) instead of BUILD's
-#     --methods A,B      run only these methods (default lambda0,ours); with fewer than both
-#                        the runs are made but nothing is evaluated (fill WORK/runs first)
+#     --methods A,B      run only these methods (default lambda0,paper,ours); without both
+#                        lambda0 and ours the runs are made but nothing is evaluated (fill
+#                        WORK/runs first); paper may be left out of the tables
 #     --ours-set K=V     extra override for "ours" (repeatable), e.g. vo.normal_weight=1000
 # The textures come from ../shared/data/textures when it exists (procedural otherwise).
 set -euo pipefail
@@ -38,7 +41,7 @@ only=""
 threads=0
 output=accuracy
 pavemap=""
-methods="lambda0,ours"
+methods="lambda0,paper,ours"
 ours_sets=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -55,7 +58,7 @@ while [[ $# -gt 0 ]]; do
     --pavemap) pavemap="$2"; shift 2 ;;
     --methods) methods="$2"; shift 2 ;;
     --ours-set) ours_sets+=" --set $2"; shift 2 ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
     *) echo "benchmark_accuracy.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -89,8 +92,10 @@ if [[ -n "$vo_max_frames" && $stages -eq 0 ]]; then
   echo "--vo-max-frames needs --stages" >&2; exit 2
 fi
 
-# 2. Runs: the two methods differ only in λ (VO and full BA alike).
-declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0" [ours]="$ours_sets")
+# 2. Runs: the methods differ only in where the normal factor is used.
+declare -A method_sets=([lambda0]="--set vo.normal_weight=0 --set ba.normal_weight=0"
+                        [paper]="--set vo.normal_weight=10000 --set ba.normal_test=false"
+                        [ours]="$ours_sets")
 IFS=, read -r -a run_methods <<< "$methods"
 for flight in "${flight_dirs[@]}"; do
   name="$(basename "$flight")"
@@ -116,10 +121,10 @@ for flight in "${flight_dirs[@]}"; do
     ln -sf "$vo_trajectory" "$out/vo_only.tum"
     ln -sf "$ba_trajectory" "$out/full_ba.tum"
   done
-  [[ ${#run_methods[@]} -eq 2 ]] || continue
-  # 3. Evaluation of all four trajectories against the ground truth and against the GPS.
+  [[ ",$methods," == *",lambda0,"* && ",$methods," == *",ours,"* ]] || continue
+  # 3. Evaluation of every method's two trajectories against the ground truth and the GPS.
   estimates=()
-  for method in lambda0 ours; do
+  for method in "${run_methods[@]}"; do
     estimates+=(--estimate "${method}_vo=$work/runs/$name/$method/vo_only.tum")
     estimates+=(--estimate "${method}=$work/runs/$name/$method/full_ba.tum")
   done
@@ -132,15 +137,19 @@ for flight in "${flight_dirs[@]}"; do
   fi
 done
 
-[[ ${#run_methods[@]} -eq 2 ]] || exit 0
+[[ ",$methods," == *",lambda0,"* && ",$methods," == *",ours,"* ]] || exit 0
 # 4. Tables in the paper's layout, the target checks, and the JSON they came from.
-OURS_SETS="$ours_sets" python3 - "$work" "$output" "$command_log" "$stages" "${flight_dirs[@]}" <<'PY'
+OURS_SETS="$ours_sets" METHODS="$methods" python3 - "$work" "$output" "$command_log" "$stages" "${flight_dirs[@]}" <<'PY'
 import datetime, json, math, os, subprocess, sys
 
 work, output, command_log, stages = sys.argv[1:5]
 flights = sys.argv[5:]
-methods = [("lambda0_vo", "λ=0 VO only"), ("lambda0", "λ=0 + full BA (baseline)"),
-           ("ours_vo", "ours VO only"), ("ours", "ours + full BA")]
+labels = {"lambda0_vo": "λ=0 VO only", "lambda0": "λ=0 + full BA (baseline)",
+          "paper_vo": "paper VO only", "paper": "paper + full BA",
+          "ours_vo": "ours VO only", "ours": "ours + full BA"}
+run = os.environ["METHODS"].split(",")
+methods = [(m + suffix, labels[m + suffix]) for m in ("lambda0", "paper", "ours") if m in run
+           for suffix in ("_vo", "")]
 
 def read_tum(path):
     rows = []
@@ -172,6 +181,12 @@ for flight in flights:
                                         "ate_vertical": e["metrics"]["ate_vertical"],
                                         "samples": e["association"]["used"]}
                             for e in metrics["estimates"]}
+    for report_path in (os.path.join(work, "runs", name, "ours", "vo", "ba_report.json"),
+                        os.path.join(work, "runs", name, "ours", "ba", "ba_report.json")):
+        if os.path.exists(report_path):
+            summary = json.load(open(report_path))["summary"]
+            entry["ours_normal_test"] = {"chi2_per_dof": summary.get("normal_test", {}).get("chi2_per_dof"),
+                                         "factor_used": summary.get("normal_factor_used")}
     data["flights"].append(entry)
 
 def stat(entry, reference, method, metric, key):
@@ -213,6 +228,7 @@ for e in data["flights"]:
     d = e["distance_m"]
     rows.append(f"| {e['name']} | {d:.1f} | " + " | ".join(f"{pct(ate(e, m), d):.3f}" for m, _ in methods) +
                 f" | {100 * (1 - ate(e, 'ours') / ate(e, 'lambda0')):+.1f} | " +
+                (f"{100 * (1 - ate(e, 'paper') / ate(e, 'lambda0')):+.1f} | " if "paper" in run else "") +
                 " / ".join(f"{stat(e, 'groundtruth', m, 'ate_vertical', 'rmse'):.4f}" for m, _ in methods) + " |")
 flights_ok = [e for e in data["flights"] if "groundtruth" in e]
 if flights_ok:
@@ -254,14 +270,25 @@ out = [f"# Accuracy: normal factor vs λ = 0, VO alone vs full BA", "",
        f"Produced by `scripts/benchmark_accuracy.sh` (commands below; raw numbers in `results/{output}.json`); do not edit by hand.", "",
        f"- date (UTC) {data['provenance']['date_utc']}, commit {commit}{' (working tree had uncommitted changes of other modules)' if dirty else ''}",
        f"- machine: {nproc} cores, {cpu}; load average at the end {' '.join(load)} (accuracy does not depend on load)",
-       f"- mode: {data['provenance']['mode']}; methods: λ = 0 for VO and BA (`--set vo.normal_weight=0 --set ba.normal_weight=0`) vs the defaults" + (f" with `{os.environ.get('OURS_SETS', '').strip()}`" if os.environ.get('OURS_SETS', '').strip() else "") + "",
+       f"- mode: {data['provenance']['mode']}; methods: λ = 0 for VO and BA (`--set vo.normal_weight=0 --set ba.normal_weight=0`), "
+       + ("the paper's method (`--set vo.normal_weight=10000 --set ba.normal_test=false`: the factor in the VO and the full BA, no test), " if "paper" in run else "")
+       + "and ours, the defaults" + (f" with `{os.environ.get('OURS_SETS', '').strip()}`" if os.environ.get('OURS_SETS', '').strip() else "") + " (the plain VO, then the full BA with the factor where its normal test accepts it)",
        f"- ATE: horizontal, after SE(3) Umeyama alignment; RDE: Δ = 20 samples (paper §IV-C); `pavemap evaluate`", ""]
 if checks:
     out += ["## Targets (issue 6), against the ground truth", "", "| target | met | measured |", "|---|---|---|"]
     out += [f"| {t} | {'yes' if ok else '**no**'} | {s} |" for t, ok, s in checks]
     out += ["", "| Flight | distance (m) | " + " | ".join(f"{label} ATE RMSE (% of distance)" for _, label in methods) +
-            " | ours vs λ=0 (% lower) | z (vertical) RMSE " + " / ".join(label for _, label in methods) + " (m) |",
-            "|---|---:|" + "---:|" * (len(methods) + 2)] + rows + [""]
+            " | ours vs λ=0 (% lower) | " + ("paper vs λ=0 (% lower) | " if "paper" in run else "") +
+            "z (vertical) RMSE " + " / ".join(label for _, label in methods) + " (m) |",
+            "|---|---:|" + "---:|" * (len(methods) + 2 + ("paper" in run))] + rows + [""]
+tests = [(e["name"], e["ours_normal_test"]) for e in data["flights"] if "ours_normal_test" in e]
+if tests:
+    out += ["## The normal test of ours (BaOptions::normal_test; ba_report.json)", "",
+            "| Flight | χ² / dof of the normals against the image-only BA | normal factor used |",
+            "|---|---:|---|"]
+    out += [f"| {n} | {t['chi2_per_dof']:.2f} | {'yes' if t['factor_used'] else 'no'} |"
+            if t["chi2_per_dof"] is not None else f"| {n} | – | {'yes' if t['factor_used'] else 'no'} |"
+            for n, t in tests] + [""]
 out += ["## Against the ground-truth poses", ""]
 out += table("groundtruth", "ate_horizontal", "ATE (horizontal)")
 out += table("groundtruth", "rde", "RDE")
