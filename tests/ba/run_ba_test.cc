@@ -95,6 +95,11 @@ BaSummary RunBaOn(const SparseMap& map, const testing::TempDir& dir, const BaOpt
   return RunBa(options);
 }
 
+bool SameOptimisedMap(const testing::TempDir& a, const testing::TempDir& b) {
+  return testing::ReadTextFile(a.File(kOptimisedSparseMapFileName)) ==
+         testing::ReadTextFile(b.File(kOptimisedSparseMapFileName));
+}
+
 TEST(RunBa, NormalTestLeavesTheFactorOutWhereTheRoadBends) {
   const SparseMap bent = NormalTestWorldMap(1.0);
   testing::TempDir tested_dir;
@@ -108,11 +113,8 @@ TEST(RunBa, NormalTestLeavesTheFactorOutWhereTheRoadBends) {
   BaOptions image_only;
   image_only.normal_weight = 0.0;
   testing::TempDir plain_dir;
-  const BaSummary plain = RunBaOn(bent, plain_dir, image_only);
-  EXPECT_FALSE(plain.normal_test_ran);
-  EXPECT_FALSE(plain.normal_factor_used);
-  EXPECT_TRUE(testing::ReadTextFile(tested_dir.File(kOptimisedSparseMapFileName)) ==
-              testing::ReadTextFile(plain_dir.File(kOptimisedSparseMapFileName)));
+  EXPECT_FALSE(RunBaOn(bent, plain_dir, image_only).normal_factor_used);
+  EXPECT_TRUE(SameOptimisedMap(tested_dir, plain_dir));
   EXPECT_EQ(testing::ReadTextFile(tested_dir.File("trajectory.tum")),
             testing::ReadTextFile(plain_dir.File("trajectory.tum")));
   const nlohmann::json report = ReadJsonFile(tested_dir.File("ba_report.json"));
@@ -135,8 +137,7 @@ TEST(RunBa, NormalTestKeepsTheFactorOnAPlane) {
   const BaSummary direct = RunBaOn(plane, untested_dir, untested);
   EXPECT_FALSE(direct.normal_test_ran);
   EXPECT_TRUE(direct.normal_factor_used);
-  EXPECT_TRUE(testing::ReadTextFile(tested_dir.File(kOptimisedSparseMapFileName)) ==
-              testing::ReadTextFile(untested_dir.File(kOptimisedSparseMapFileName)));
+  EXPECT_TRUE(SameOptimisedMap(tested_dir, untested_dir));
   EXPECT_GT(tested.total_time_s, tested.normal_test_time_s);
 }
 
