@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
 #include <vector>
@@ -27,19 +28,14 @@ double Median(std::vector<double> values) {
   return values[mid];
 }
 
-// Σ of the squared residuals of `blocks` (Ceres' cost is half of it).
-double SumOfSquares(ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& blocks) {
-  if (blocks.empty()) return 0.0;
-  ceres::Problem::EvaluateOptions evaluate;
-  evaluate.residual_blocks = blocks;
-  evaluate.apply_loss_function = false;
-  double cost = 0.0;
-  problem->Evaluate(evaluate, &cost, nullptr, nullptr, nullptr);
-  return 2.0 * cost;
-}
+struct SolveResult {
+  int iterations = 0;
+  double sum_of_squares = 0.0;  // of every residual at the end (Ceres' cost is half of it)
+};
 
-// Returns the number of iterations.
-int SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& options) {
+// The final cost comes from the solver: Problem::Evaluate over a subset of blocks builds a
+// new program each time, which on a 300-keyframe segment costs as much as an iteration.
+SolveResult SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& options) {
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
   if (solver_options.sparse_linear_algebra_library_type == ceres::NO_SPARSE) {
@@ -57,7 +53,8 @@ int SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& option
   solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, problem, &summary);
-  return summary.num_successful_steps + summary.num_unsuccessful_steps;
+  return {summary.num_successful_steps + summary.num_unsuccessful_steps,
+          2.0 * summary.final_cost};
 }
 
 // σ of the white part of the normal residuals: consecutive keyframes' residuals differ by
@@ -82,7 +79,7 @@ class SegmentTest {
               const std::vector<std::vector<int>>& observations_of_frame,
               const NormalConsistencyOptions& options)
       : map_(map), keyframes_(keyframes), observations_of_frame_(observations_of_frame),
-        options_(options) {}
+        options_(options), problem_(ProblemOptions()) {}
 
   bool Run(NormalConsistency* result) {
     BuildReprojection();
@@ -95,8 +92,9 @@ class SegmentTest {
     }
     // x0: the image-only optimum (the input is close to it after a BA; polished so that the
     // test compares two optima of one problem).
-    result->image_only_iterations += SolveInPlace(&problem_, options_);
-    const double reprojection_x0 = SumOfSquares(&problem_, reprojection_blocks_);
+    const SolveResult image_only = SolveInPlace(&problem_, options_);
+    result->image_only_iterations += image_only.iterations;
+    const double reprojection_x0 = image_only.sum_of_squares;
     const double sigma_px = std::sqrt(reprojection_x0 / reprojection_dof_);
 
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -114,21 +112,29 @@ class SegmentTest {
 
     // x1: images and normals, each whitened (the normals' weight relative to the pixels' σ).
     AddUnitVectorParameterBlock(&problem_, &normal_in_world_);
-    std::vector<ceres::ResidualBlockId> normal_blocks;
+    std::vector<const ceres::CostFunction*> normal_costs;  // owned by cost_functions_
     for (int i : normal_frames) {
-      normal_blocks.push_back(problem_.AddResidualBlock(
-          GroundNormalCost::Create(NormalInCam(i), sigma_px / sigma_normal), nullptr,
-          Rotation(&poses_[i]), normal_in_world_.data()));
+      ceres::CostFunction* cost =
+          Own(GroundNormalCost::Create(NormalInCam(i), sigma_px / sigma_normal));
+      problem_.AddResidualBlock(cost, nullptr, Rotation(&poses_[i]), normal_in_world_.data());
+      normal_costs.push_back(cost);
     }
-    result->joint_iterations += SolveInPlace(&problem_, options_);
+    const SolveResult joint = SolveInPlace(&problem_, options_);
+    result->joint_iterations += joint.iterations;
     const double sigma_px2 = sigma_px * sigma_px;
-    const double increase =
-        (SumOfSquares(&problem_, reprojection_blocks_) - reprojection_x0) / sigma_px2;
-    const double remaining = SumOfSquares(&problem_, normal_blocks) / sigma_px2;
+    double normal_sum = 0.0;
+    for (size_t k = 0; k < normal_frames.size(); ++k) {
+      const double* parameters[] = {Rotation(&poses_[normal_frames[k]]), normal_in_world_.data()};
+      double residual[2];
+      normal_costs[k]->Evaluate(parameters, residual, nullptr);
+      normal_sum += residual[0] * residual[0] + residual[1] * residual[1];
+    }
+    const double remaining = normal_sum / sigma_px2;
+    const double increase = (joint.sum_of_squares - normal_sum - reprojection_x0) / sigma_px2;
 
     const int keyframes = static_cast<int>(normal_frames.size());
     result->num_keyframes += keyframes;
-    result->num_reprojection_residuals += static_cast<int>(reprojection_blocks_.size());
+    result->num_reprojection_residuals += num_reprojection_blocks_;
     result->reprojection_increase += increase;
     result->normal_remaining += remaining;
     result->dof += 2 * keyframes - 2;  // n_w's two degrees of freedom are estimated
@@ -141,6 +147,20 @@ class SegmentTest {
   }
 
  private:
+  // As the full BA's: the cost functions owned here, not in a per-block hash set of the
+  // problem, and no per-block checks (the blocks are distinct by construction).
+  static ceres::Problem::Options ProblemOptions() {
+    ceres::Problem::Options options;
+    options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    options.disable_all_safety_checks = true;
+    return options;
+  }
+
+  ceres::CostFunction* Own(ceres::CostFunction* cost) {
+    cost_functions_.emplace_back(cost);
+    return cost;
+  }
+
   const Eigen::Vector3d& NormalInCam(int i) const {
     return map_.frames[keyframes_[i]].ground.normal_in_cam;
   }
@@ -182,8 +202,8 @@ class SegmentTest {
                 : MonoReprojectionCost::Create(map_.rig, observation.measurement.head<2>(),
                                                sqrt_weight);
         AddPoseParameterBlocks(&problem_, pose);
-        reprojection_blocks_.push_back(problem_.AddResidualBlock(
-            cost, nullptr, Rotation(pose), Translation(pose), point));
+        problem_.AddResidualBlock(Own(cost), nullptr, Rotation(pose), Translation(pose), point);
+        ++num_reprojection_blocks_;
         components += observation.has_right ? 3 : 2;
       }
     }
@@ -207,11 +227,13 @@ class SegmentTest {
   const std::vector<int>& keyframes_;
   const std::vector<std::vector<int>>& observations_of_frame_;
   const NormalConsistencyOptions& options_;
+  // Declared before the problem, so they outlive it.
+  std::vector<std::unique_ptr<ceres::CostFunction>> cost_functions_;
   ceres::Problem problem_;
   std::vector<Rigid3d> poses_;
   std::vector<Eigen::Vector3d> points_;
   Eigen::Vector3d normal_in_world_ = Eigen::Vector3d(0, 0, -1);
-  std::vector<ceres::ResidualBlockId> reprojection_blocks_;
+  int num_reprojection_blocks_ = 0;
   int reprojection_dof_ = 0;
 };
 

@@ -23,7 +23,7 @@
 // test at any usual level rejects deviations far too small to matter, and σ_n from
 // consecutive keyframes misses the part of n_k's error that overlapping footprints share
 // (the same asphalt), so on a plane χ² / dof sits somewhat above 1 (measured 1.2–1.9 on the
-// planar flights at 2.5–3 m of results/normal_test.md; 11.7–28.1 on the curved roads).
+// planar flights at 2.5–3 m of results/normal_test.md; 11.7–28.0 on the curved roads).
 
 #include <nlohmann/json_fwd.hpp>
 
