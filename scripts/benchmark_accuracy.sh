@@ -237,7 +237,8 @@ if flights_ok:
     mean_reduction = sum(reductions) / len(reductions)
     never_worse = all(r >= 0 for r in reductions)
     rde_lower = sum(rde(e, "ours") for e in flights_ok) < sum(rde(e, "lambda0") for e in flights_ok)
-    rde_lower_each = sum(rde(e, "ours") <= rde(e, "lambda0") for e in flights_ok)
+    rde_lower_each = sum(rde(e, "ours") < rde(e, "lambda0") for e in flights_ok)
+    rde_equal_each = sum(rde(e, "ours") == rde(e, "lambda0") for e in flights_ok)
     ba_helps = [(e["name"], ate(e, "ours") < ate(e, "ours_vo"), ate(e, "lambda0") < ate(e, "lambda0_vo"))
                 for e in flights_ok]
     checks = [
@@ -248,7 +249,7 @@ if flights_ok:
         ("ours not worse than λ = 0 on any flight", never_worse,
          ", ".join(f"{100 * r:+.1f} %" for r in reductions)),
         ("RDE lower with the normal factor (mean over flights)", rde_lower,
-         f"lower on {rde_lower_each}/{len(flights_ok)} flights"),
+         f"lower on {rde_lower_each}/{len(flights_ok)} flights, equal on {rde_equal_each}"),
         ("full BA lowers ATE vs VO alone on every flight (ours)", all(b for _, b, _ in ba_helps),
          ", ".join(f"{n}: {'yes' if b else 'no'}" for n, b, _ in ba_helps)),
         ("full BA lowers ATE vs VO alone on every flight (λ = 0)", all(b for _, _, b in ba_helps),
