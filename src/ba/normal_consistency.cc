@@ -33,8 +33,8 @@ struct SolveResult {
   double sum_of_squares = 0.0;  // of every residual at the end (Ceres' cost is half of it)
 };
 
-// The final cost comes from the solver: Problem::Evaluate over a subset of blocks builds a
-// new program each time, which on a 300-keyframe segment costs as much as an iteration.
+// The final cost comes from the solver (Problem::Evaluate over a subset of the blocks would
+// build a new program over them on every call).
 SolveResult SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& options) {
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
@@ -45,8 +45,8 @@ SolveResult SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions
   solver_options.max_num_iterations = options.max_iterations;
   // Both solves start at or next to their optimum (x0 after a BA; x1 from x0 with new terms
   // that are nearly linear in the attitudes), where Powell's dogleg takes Gauss–Newton steps
-  // and Levenberg–Marquardt's damping only slows them: measured, 3–7 dogleg iterations
-  // against 9–48 LM iterations to the same χ² (within 0.1 %) on four flights.
+  // and Levenberg–Marquardt's damping only slows them: measured on five flights, 3–8 dogleg
+  // iterations (24 on the worst) against 9–48 LM iterations to the same χ² (within 0.3 %).
   solver_options.trust_region_strategy_type = ceres::DOGLEG;
   solver_options.num_threads = 1;  // deterministic, as the full BA (BaOptions::deterministic)
   solver_options.function_tolerance = options.function_tolerance;
@@ -85,7 +85,9 @@ class SegmentTest {
     BuildReprojection();
     std::vector<int> normal_frames;  // local indices
     for (size_t i = 0; i < keyframes_.size(); ++i) {
-      if (map_.frames[keyframes_[i]].ground.valid) normal_frames.push_back(static_cast<int>(i));
+      if (observed_[i] && map_.frames[keyframes_[i]].ground.valid) {
+        normal_frames.push_back(static_cast<int>(i));
+      }
     }
     if (static_cast<int>(normal_frames.size()) < kMinKeyframes || reprojection_dof_ <= 0) {
       return false;
@@ -165,23 +167,36 @@ class SegmentTest {
     return map_.frames[keyframes_[i]].ground.normal_in_cam;
   }
 
-  // The reprojection residuals of the segment's keyframes on copies of their poses and
-  // landmarks; the gauge is the earliest keyframe of each group connected by landmarks.
+  // The reprojection residuals of the segment's keyframes on copies of their poses and of
+  // the landmarks at least two of them see (as the full BA's min_landmark_keyframes: a point
+  // seen once is fitted exactly and constrains no pose, and a monocular one has no depth);
+  // the gauge is the earliest keyframe of each group connected by landmarks.
   void BuildReprojection() {
     const int num = static_cast<int>(keyframes_.size());
     poses_.reserve(num);
     for (int frame_id : keyframes_) poses_.push_back(map_.frames[frame_id].cam_from_world);
+    std::unordered_map<int, int> last_seen_by;  // landmark → local keyframe, while counting
+    std::unordered_map<int, int> num_seen_by;
+    for (int i = 0; i < num; ++i) {
+      for (int o : observations_of_frame_[keyframes_[i]]) {
+        const int landmark = map_.observations[o].landmark_id;
+        const auto [it, inserted] = last_seen_by.emplace(landmark, i);
+        if (inserted || it->second != i) ++num_seen_by[landmark];
+        it->second = i;
+      }
+    }
     std::unordered_map<int, int> local_landmark;
     std::vector<int> landmark_first_frame;
     DisjointSets groups(num);
     int components = 0;
     for (int i = 0; i < num; ++i) {
       for (int o : observations_of_frame_[keyframes_[i]]) {
-        const StereoObservation& observation = map_.observations[o];
+        const int landmark = map_.observations[o].landmark_id;
+        if (num_seen_by[landmark] < 2) continue;
         const auto [it, inserted] =
-            local_landmark.emplace(observation.landmark_id, static_cast<int>(points_.size()));
+            local_landmark.emplace(landmark, static_cast<int>(points_.size()));
         if (inserted) {
-          points_.push_back(map_.landmarks[observation.landmark_id].point_in_world);
+          points_.push_back(map_.landmarks[landmark].point_in_world);
           landmark_first_frame.push_back(i);
         } else {
           groups.Union(landmark_first_frame[it->second], i);
@@ -189,11 +204,15 @@ class SegmentTest {
       }
     }
     // Both copies are complete before any residual block points into them.
+    observed_.assign(num, 0);
     for (int i = 0; i < num; ++i) {
       Rigid3d* pose = &poses_[i];
       for (int o : observations_of_frame_[keyframes_[i]]) {
         const StereoObservation& observation = map_.observations[o];
-        double* point = points_[local_landmark.at(observation.landmark_id)].data();
+        const auto local = local_landmark.find(observation.landmark_id);
+        if (local == local_landmark.end()) continue;
+        observed_[i] = 1;
+        double* point = points_[local->second].data();
         const double sqrt_weight =
             PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor);
         ceres::CostFunction* cost =
@@ -210,7 +229,7 @@ class SegmentTest {
     std::vector<char> group_fixed(num, 0);
     int free_frames = 0;
     for (int i = 0; i < num; ++i) {
-      if (observations_of_frame_[keyframes_[i]].empty()) continue;
+      if (!observed_[i]) continue;
       char& fixed = group_fixed[groups.Find(i)];
       if (fixed) {
         ++free_frames;
@@ -233,6 +252,7 @@ class SegmentTest {
   std::vector<Rigid3d> poses_;
   std::vector<Eigen::Vector3d> points_;
   Eigen::Vector3d normal_in_world_ = Eigen::Vector3d(0, 0, -1);
+  std::vector<char> observed_;  // keyframes with a residual in the problem
   int num_reprojection_blocks_ = 0;
   int reprojection_dof_ = 0;
 };

@@ -85,6 +85,8 @@ BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input
       !test.valid || test.chi2_per_dof <= options.normal_test_max_chi2_per_dof;
   BaSummary summary;
   if (use_normals) {
+    tested = SparseMap();  // not needed any more: free it before the second BA
+    tested_rejected = {};
     summary = SolveMap(options, input, streamed, map, rejected);
   } else {
     *map = std::move(tested);
