@@ -71,8 +71,8 @@ double WhiteNormalSigma(const std::vector<Eigen::Vector2d>& residuals) {
 }
 
 // One segment's test: its keyframes' poses, the landmarks they see and n_w, copied and
-// solved twice (images alone, then with the normals). Fills the segment's terms of `result`
-// (added to what is there); false when the segment is too small to test.
+// solved twice (images alone, then with the normals). Adds the segment's terms to `result`;
+// a segment too small to test adds nothing.
 class SegmentTest {
  public:
   SegmentTest(const SparseMap& map, const std::vector<int>& keyframes,
@@ -81,7 +81,7 @@ class SegmentTest {
       : map_(map), keyframes_(keyframes), observations_of_frame_(observations_of_frame),
         options_(options), problem_(ProblemOptions()) {}
 
-  bool Run(NormalConsistency* result) {
+  void Run(NormalConsistency* result) {
     BuildReprojection();
     std::vector<int> normal_frames;  // local indices
     for (size_t i = 0; i < keyframes_.size(); ++i) {
@@ -90,7 +90,7 @@ class SegmentTest {
       }
     }
     if (static_cast<int>(normal_frames.size()) < kMinKeyframes || reprojection_dof_ <= 0) {
-      return false;
+      return;
     }
     // x0: the image-only optimum (the input is close to it after a BA; polished so that the
     // test compares two optima of one problem).
@@ -145,7 +145,6 @@ class SegmentTest {
     result->sigma_normal_deg += sigma_normal * 180.0 / M_PI * keyframes;
     result->measured_sigma_normal_deg += measured_sigma_normal * 180.0 / M_PI * keyframes;
     ++result->num_segments;
-    return true;
   }
 
  private:
