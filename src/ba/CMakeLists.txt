@@ -7,6 +7,7 @@ pavemap_add_library(NAME pavemap_ba
     normal_consistency.cc
     normal_weight.cc
     pose_parameterization.cc
+    schur_ordering.cc
     run_ba.cc
     sparse_map_io.cc
   PUBLIC_LINK_LIBS pavemap_core pavemap_io Ceres::ceres)

@@ -17,6 +17,7 @@
 #include "ba/cost_functions.h"
 #include "ba/disjoint_sets.h"
 #include "ba/pose_parameterization.h"
+#include "ba/schur_ordering.h"
 #include "core/timer.h"
 
 namespace pavemap {
@@ -288,6 +289,7 @@ class FullBaRun {
       total->termination = part.termination;
     }
     total->usable = total->usable && part.usable;
+    if (part.schur_structure != total->schur_structure) total->schur_structure = "mixed";
   }
 
   // The mean over the problem keyframes with a normal term of R_kᵀ n_k: the least-squares
@@ -408,6 +410,7 @@ class FullBaRun {
     int num_mono = 0;
     DisjointSets groups(static_cast<int>(map_->frames.size()));
     std::vector<int> landmark_first_frame(map_->landmarks.size(), -1);
+    std::vector<double*> problem_landmarks;  // for the Schur ordering
     for (size_t i = 0; i < map_->observations.size(); ++i) {
       const StereoObservation& observation = map_->observations[i];
       if (rejected_[i] || !problem_config.HasFrame(observation.frame_id)) continue;
@@ -435,6 +438,7 @@ class FullBaRun {
       int& first = landmark_first_frame[observation.landmark_id];
       if (first < 0) {
         first = observation.frame_id;
+        problem_landmarks.push_back(landmark.point_in_world.data());
       } else {
         groups.Union(first, observation.frame_id);
       }
@@ -538,6 +542,12 @@ class FullBaRun {
     // gradient sums add in scheduling order (see BaOptions::deterministic).
     solver_options.num_threads =
         options_.deterministic ? 1 : EffectiveThreads(options_.num_threads);
+    std::vector<double*> last;
+    if (problem.HasParameterBlock(map_->normal_in_world.data())) {
+      last.push_back(map_->normal_in_world.data());
+    }
+    solver_options.linear_solver_ordering =
+        LandmarksFirstOrdering(problem, problem_landmarks, last);
     solver_options.max_num_iterations = options_.max_num_iterations;
     solver_options.function_tolerance = options_.function_tolerance;
     solver_options.gradient_tolerance = options_.gradient_tolerance;
@@ -554,6 +564,7 @@ class FullBaRun {
     solve_summary->time_s = ceres_summary.total_time_in_seconds;
     solve_summary->termination = TerminationName(ceres_summary.termination_type);
     solve_summary->usable = ceres_summary.IsSolutionUsable();
+    solve_summary->schur_structure = ceres_summary.schur_structure_used;
     if (summary != nullptr) {
       summary->linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
       summary->ceres_threads = solver_options.num_threads;
@@ -964,6 +975,7 @@ nlohmann::ordered_json SolveToJson(const BaSolveSummary& solve) {
   j["time_s"] = solve.time_s;
   j["termination"] = solve.termination;
   j["usable"] = solve.usable;
+  j["schur_structure"] = solve.schur_structure;
   return j;
 }
 

@@ -80,6 +80,9 @@ struct BaSolveSummary {
   double time_s = 0.0;
   std::string termination;  // Ceres' termination type, e.g. "CONVERGENCE"
   bool usable = false;      // Ceres' IsSolutionUsable()
+  // Block sizes "row,e,f" of the Schur eliminator Ceres used ("d" = dynamic; see
+  // schur_ordering.h for why this should read 3,3,3). Segments that differ: "mixed".
+  std::string schur_structure;
 };
 
 struct BaSummary {

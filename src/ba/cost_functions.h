@@ -152,8 +152,14 @@ class StereoReprojectionPoseOnlyCost {
   const double sqrt_weight_;
 };
 
-// Monocular reprojection (a feature without a right match): residual (u_l, v), blocks
+// Monocular reprojection (a feature without a right match): residual (u_l, v, 0), blocks
 // rotation (4), translation (3), point_in_world (3). χ² threshold for 2 dof: 5.991.
+// The third residual is always zero: it costs nothing and carries no information, but it
+// makes every landmark row of a BA three residuals tall, as the stereo ones are. Ceres' Schur
+// eliminator has fixed-size kernels only for uniform row/landmark/pose block sizes (here
+// 3, 3, 3); one mixed-height row sends the whole problem to the dynamic kernels, which
+// allocate per block and took twice the linear-solver time (measured on a 235-keyframe
+// flight: 0.097 s against 0.178 s per iteration).
 class MonoReprojectionCost {
  public:
   MonoReprojectionCost(const StereoRig& rig, const Eigen::Vector2d& measurement,
@@ -162,7 +168,7 @@ class MonoReprojectionCost {
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                      double sqrt_weight = 1.0) {
-    return new ceres::AutoDiffCostFunction<MonoReprojectionCost, 2, 4, 3, 3>(
+    return new ceres::AutoDiffCostFunction<MonoReprojectionCost, 3, 4, 3, 3>(
         new MonoReprojectionCost(rig, measurement, sqrt_weight));
   }
 
@@ -174,6 +180,7 @@ class MonoReprojectionCost {
       return false;
     }
     internal::MonoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    residuals[2] = T(0.0);
     return true;
   }
 
@@ -215,6 +222,62 @@ class MonoReprojectionPoseOnlyCost {
   const internal::StereoIntrinsics intrinsics_;
   const Eigen::Vector2d measurement_;
   const Eigen::Vector3d point_in_world_;
+  const double sqrt_weight_;
+};
+
+// The stereo (u_l, v, u_r) or monocular (u_l, v, 0, padded as MonoReprojectionCost's)
+// reprojection with the pose as its rotation and its camera centre in the world
+// (RotationAndCentre of pose_parameterization.h): blocks rotation (4), centre_in_world (3),
+// point_in_world (3), point_in_cam = R (point_in_world − centre). The residuals of
+// StereoReprojectionCost / MonoReprojectionCost with t = −R centre, but a rotation step
+// turns the camera about its own centre instead of about the world origin. With
+// cam_from_world's translation a 0.01 rad step of a keyframe 100 m from the origin moves the
+// camera by 1 m unless the translation follows, so a solve that re-tilts many keyframes is
+// far from linear in that layout (measured on the normal test's joint solve: step quality
+// 0.5–0.7 and six iterations, against 0.98–1.0 and four here).
+class ReprojectionFromCentreCost {
+ public:
+  // measurement = (u_left, v, u_right), or (u_left, v) for a monocular observation.
+  static ceres::CostFunction* CreateStereo(const StereoRig& rig,
+                                           const Eigen::Vector3d& measurement,
+                                           double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(
+        new ReprojectionFromCentreCost(rig, measurement, true, sqrt_weight));
+  }
+  static ceres::CostFunction* CreateMono(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                                         double sqrt_weight = 1.0) {
+    return new ceres::AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(
+        new ReprojectionFromCentreCost(rig, Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
+                                       false, sqrt_weight));
+  }
+
+  ReprojectionFromCentreCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                             bool has_right, double sqrt_weight = 1.0)
+      : intrinsics_(rig), measurement_(measurement), has_right_(has_right),
+        sqrt_weight_(sqrt_weight) {}
+
+  template <typename T>
+  bool operator()(const T* rotation, const T* centre_in_world, const T* point_in_world,
+                  T* residuals) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> cam_from_world_rotation(rotation);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> centre(centre_in_world);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> point(point_in_world);
+    const Eigen::Matrix<T, 3, 1> point_in_cam = cam_from_world_rotation * (point - centre);
+    if (!(point_in_cam(2) > T(1e-9))) return false;
+    if (has_right_) {
+      internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    } else {
+      internal::MonoResidual(intrinsics_, Eigen::Vector2d(measurement_.head<2>()), sqrt_weight_,
+                             point_in_cam, residuals);
+      residuals[2] = T(0.0);
+    }
+    return true;
+  }
+
+ private:
+  const internal::StereoIntrinsics intrinsics_;
+  const Eigen::Vector3d measurement_;
+  const bool has_right_;
   const double sqrt_weight_;
 };
 

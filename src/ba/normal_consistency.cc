@@ -14,6 +14,7 @@
 #include "ba/disjoint_sets.h"
 #include "ba/normal_weight.h"
 #include "ba/pose_parameterization.h"
+#include "ba/schur_ordering.h"
 #include "core/timer.h"
 
 namespace pavemap {
@@ -35,13 +36,21 @@ struct SolveResult {
 
 // The final cost comes from the solver (Problem::Evaluate over a subset of the blocks would
 // build a new program over them on every call).
-SolveResult SolveInPlace(ceres::Problem* problem, const NormalConsistencyOptions& options) {
+SolveResult SolveInPlace(ceres::Problem* problem, std::vector<Eigen::Vector3d>* points,
+                         Eigen::Vector3d* normal_in_world,
+                         const NormalConsistencyOptions& options) {
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
   if (solver_options.sparse_linear_algebra_library_type == ceres::NO_SPARSE) {
     solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
     solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
   }
+  std::vector<double*> landmarks;
+  landmarks.reserve(points->size());
+  for (Eigen::Vector3d& point : *points) landmarks.push_back(point.data());
+  std::vector<double*> last;
+  if (problem->HasParameterBlock(normal_in_world->data())) last.push_back(normal_in_world->data());
+  solver_options.linear_solver_ordering = LandmarksFirstOrdering(*problem, landmarks, last);
   solver_options.max_num_iterations = options.max_iterations;
   // Both solves start at or next to their optimum (x0 after a BA; x1 from x0 with new terms
   // that are nearly linear in the attitudes), where Powell's dogleg takes Gauss–Newton steps
@@ -94,20 +103,20 @@ class SegmentTest {
     }
     // x0: the image-only optimum (the input is close to it after a BA; polished so that the
     // test compares two optima of one problem).
-    const SolveResult image_only = SolveInPlace(&problem_, options_);
+    const SolveResult image_only = SolveInPlace(&problem_, &points_, &normal_in_world_, options_);
     result->image_only_iterations += image_only.iterations;
     const double reprojection_x0 = image_only.sum_of_squares;
     const double sigma_px = std::sqrt(reprojection_x0 / reprojection_dof_);
 
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     for (int i : normal_frames) {
-      sum += poses_[i].rotation.toRotationMatrix().transpose() * NormalInCam(i).normalized();
+      sum += poses_[i].cam_from_world_rotation.conjugate() * NormalInCam(i).normalized();
     }
     normal_in_world_ = sum.normalized();
     std::vector<Eigen::Vector2d> residuals;
     for (int i : normal_frames) {
-      residuals.push_back(NormalResidual(poses_[i].rotation.toRotationMatrix(), normal_in_world_,
-                                         NormalInCam(i)));
+      residuals.push_back(NormalResidual(poses_[i].cam_from_world_rotation.toRotationMatrix(),
+                                         normal_in_world_, NormalInCam(i)));
     }
     const double measured_sigma_normal = WhiteNormalSigma(residuals);
     const double sigma_normal = std::max(measured_sigma_normal, kMinNormalSigmaRad);
@@ -121,7 +130,7 @@ class SegmentTest {
       problem_.AddResidualBlock(cost, nullptr, Rotation(&poses_[i]), normal_in_world_.data());
       normal_costs.push_back(cost);
     }
-    const SolveResult joint = SolveInPlace(&problem_, options_);
+    const SolveResult joint = SolveInPlace(&problem_, &points_, &normal_in_world_, options_);
     result->joint_iterations += joint.iterations;
     const double sigma_px2 = sigma_px * sigma_px;
     double normal_sum = 0.0;
@@ -173,7 +182,7 @@ class SegmentTest {
   void BuildReprojection() {
     const int num = static_cast<int>(keyframes_.size());
     poses_.reserve(num);
-    for (int frame_id : keyframes_) poses_.push_back(map_.frames[frame_id].cam_from_world);
+    for (int frame_id : keyframes_) poses_.emplace_back(map_.frames[frame_id].cam_from_world);
     std::unordered_map<int, int> last_seen_by;  // landmark → local keyframe, while counting
     std::unordered_map<int, int> num_seen_by;
     for (int i = 0; i < num; ++i) {
@@ -205,7 +214,7 @@ class SegmentTest {
     // Both copies are complete before any residual block points into them.
     observed_.assign(num, 0);
     for (int i = 0; i < num; ++i) {
-      Rigid3d* pose = &poses_[i];
+      RotationAndCentre* pose = &poses_[i];
       for (int o : observations_of_frame_[keyframes_[i]]) {
         const StereoObservation& observation = map_.observations[o];
         const auto local = local_landmark.find(observation.landmark_id);
@@ -216,11 +225,12 @@ class SegmentTest {
             PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor);
         ceres::CostFunction* cost =
             observation.has_right
-                ? StereoReprojectionCost::Create(map_.rig, observation.measurement, sqrt_weight)
-                : MonoReprojectionCost::Create(map_.rig, observation.measurement.head<2>(),
-                                               sqrt_weight);
+                ? ReprojectionFromCentreCost::CreateStereo(map_.rig, observation.measurement,
+                                                           sqrt_weight)
+                : ReprojectionFromCentreCost::CreateMono(
+                      map_.rig, observation.measurement.head<2>(), sqrt_weight);
         AddPoseParameterBlocks(&problem_, pose);
-        problem_.AddResidualBlock(Own(cost), nullptr, Rotation(pose), Translation(pose), point);
+        problem_.AddResidualBlock(Own(cost), nullptr, Rotation(pose), Centre(pose), point);
         ++num_reprojection_blocks_;
         components += observation.has_right ? 3 : 2;
       }
@@ -248,7 +258,9 @@ class SegmentTest {
   // Declared before the problem, so they outlive it.
   std::vector<std::unique_ptr<ceres::CostFunction>> cost_functions_;
   ceres::Problem problem_;
-  std::vector<Rigid3d> poses_;
+  // Camera-centre layout: the joint solve re-tilts every keyframe, which is nearly linear
+  // about each camera's centre and far from it about the world origin.
+  std::vector<RotationAndCentre> poses_;
   std::vector<Eigen::Vector3d> points_;
   Eigen::Vector3d normal_in_world_ = Eigen::Vector3d(0, 0, -1);
   std::vector<char> observed_;  // keyframes with a residual in the problem

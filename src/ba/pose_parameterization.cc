@@ -22,6 +22,21 @@ void SetPoseConstant(ceres::Problem* problem, Rigid3d* cam_from_world) {
   problem->SetParameterBlockConstant(Translation(cam_from_world));
 }
 
+void AddPoseParameterBlocks(ceres::Problem* problem, RotationAndCentre* pose) {
+  double* rotation = Rotation(pose);
+  if (!problem->HasParameterBlock(rotation)) {
+    pose->cam_from_world_rotation.normalize();
+    problem->AddParameterBlock(rotation, 4, new ceres::EigenQuaternionManifold);
+  }
+  problem->AddParameterBlock(Centre(pose), 3);
+}
+
+void SetPoseConstant(ceres::Problem* problem, RotationAndCentre* pose) {
+  AddPoseParameterBlocks(problem, pose);
+  problem->SetParameterBlockConstant(Rotation(pose));
+  problem->SetParameterBlockConstant(Centre(pose));
+}
+
 void AddUnitVectorParameterBlock(ceres::Problem* problem, Eigen::Vector3d* unit_vector) {
   if (problem->HasParameterBlock(unit_vector->data())) return;
   unit_vector->normalize();

@@ -8,6 +8,7 @@
 // The global ground normal n_w is a 3-vector on ceres::SphereManifold<3>.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "core/rigid3d.h"
 
@@ -25,6 +26,23 @@ inline double* Translation(Rigid3d* cam_from_world) { return cam_from_world->tra
 void AddPoseParameterBlocks(ceres::Problem* problem, Rigid3d* cam_from_world);
 // Holds both blocks of a pose constant (the gauge keyframe, keyframes outside a window).
 void SetPoseConstant(ceres::Problem* problem, Rigid3d* cam_from_world);
+// The camera-centre layout of a pose, for ReprojectionFromCentreCost: the same rotation block
+// and the camera centre in the world instead of the translation. A copy, not the map's
+// storage (the normal test solves on copies).
+struct RotationAndCentre {
+  explicit RotationAndCentre(const Rigid3d& cam_from_world)
+      : cam_from_world_rotation(cam_from_world.rotation),
+        centre_in_world(-(cam_from_world.rotation.conjugate() * cam_from_world.translation)) {}
+  Eigen::Quaterniond cam_from_world_rotation;
+  Eigen::Vector3d centre_in_world;
+};
+inline double* Rotation(RotationAndCentre* pose) {
+  return pose->cam_from_world_rotation.coeffs().data();
+}
+inline double* Centre(RotationAndCentre* pose) { return pose->centre_in_world.data(); }
+void AddPoseParameterBlocks(ceres::Problem* problem, RotationAndCentre* pose);
+void SetPoseConstant(ceres::Problem* problem, RotationAndCentre* pose);
+
 // Adds n_w on the unit sphere; it is normalised first, as the manifold requires.
 void AddUnitVectorParameterBlock(ceres::Problem* problem, Eigen::Vector3d* unit_vector);
 

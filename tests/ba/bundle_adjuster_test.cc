@@ -219,6 +219,33 @@ TEST(BundleAdjuster, NormalFactorRestoresTiltOfKeyframeThatReprojectionCannot) {
   }
 }
 
+TEST(BundleAdjuster, SolvesOnTheFixedSizeSchurKernels) {
+  // Stereo and monocular observations and the normal factor with n_w free: every landmark row
+  // three residuals tall and n_w kept out of the eliminated set, so Ceres runs its 3,3,3
+  // kernels (a 2-row mono residual or an eliminated n_w gives a "d" here and twice the
+  // linear-solver time).
+  SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  int mono = 0;
+  for (size_t i = 0; i < world.map.observations.size(); i += 5, ++mono) {
+    world.map.observations[i].has_right = false;
+  }
+  ASSERT_GT(mono, 10);
+  // A few gross outliers, so that the second solve (after the χ² rejection) runs too.
+  for (size_t i = 1; i < world.map.observations.size(); i += 97) {
+    world.map.observations[i].measurement.x() += 25.0;
+  }
+  BaOptions options;
+  options.normal_weight = BaOptions{}.normal_weight;
+  ASSERT_GT(options.normal_weight, 0.0);
+  const BaSummary summary =
+      BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  ASSERT_GT(summary.num_mono_residuals, 0);
+  ASSERT_GT(summary.num_normal_residuals, 0);
+  ASSERT_GT(summary.num_outliers_removed, 0);
+  EXPECT_EQ(summary.first_solve.schur_structure, "3,3,3");
+  EXPECT_EQ(summary.second_solve.schur_structure, "3,3,3");
+}
+
 TEST(BundleAdjuster, NormalInWorldRecoversKnownGroundTilt) {
   SyntheticBaWorldOptions world_options;
   world_options.ground_tilt_deg = 5.0;

@@ -122,7 +122,7 @@ TEST(MonoReprojectionCost, MatchesStereoLeftResidualsAndGradientChecker) {
   Rigid3d cam_from_world = SomeCamFromWorld();
   const Eigen::Vector3d point_in_world(0.1, -0.4, 5.0);
   const Eigen::Vector3d stereo(420.0, 210.0, 400.0);
-  double stereo_residuals[3], mono_residuals[2];
+  double stereo_residuals[3], mono_residuals[3];
   ASSERT_TRUE(StereoReprojectionCost(rig, stereo)(Rotation(&cam_from_world),
                                                   Translation(&cam_from_world),
                                                   point_in_world.data(), stereo_residuals));
@@ -131,6 +131,7 @@ TEST(MonoReprojectionCost, MatchesStereoLeftResidualsAndGradientChecker) {
       mono_residuals));
   EXPECT_DOUBLE_EQ(stereo_residuals[0], mono_residuals[0]);
   EXPECT_DOUBLE_EQ(stereo_residuals[1], mono_residuals[1]);
+  EXPECT_EQ(mono_residuals[2], 0.0);  // the padding row (uniform Schur blocks)
 
   ceres::EigenQuaternionManifold quaternion;
   std::unique_ptr<ceres::CostFunction> cost(
@@ -142,6 +143,41 @@ TEST(MonoReprojectionCost, MatchesStereoLeftResidualsAndGradientChecker) {
       MonoReprojectionPoseOnlyCost::Create(rig, stereo.head<2>(), point_in_world, 0.8));
   ExpectGradientsCorrect(*pose_only, {&quaternion, nullptr},
                          {Rotation(&cam_from_world), Translation(&cam_from_world)});
+}
+
+TEST(ReprojectionFromCentreCost, MatchesTheTranslationLayoutAndGradientChecker) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  RotationAndCentre rotation_and_centre(cam_from_world);
+  EXPECT_TRUE((cam_from_world * rotation_and_centre.centre_in_world).isZero(1e-12));
+  const Eigen::Vector3d point_in_world(0.1, -0.4, 5.0);
+  const Eigen::Vector3d stereo(420.0, 210.0, 400.0);
+  double expected[3], residuals[3];
+  ASSERT_TRUE(StereoReprojectionCost(rig, stereo, 0.7)(Rotation(&cam_from_world),
+                                                       Translation(&cam_from_world),
+                                                       point_in_world.data(), expected));
+  ASSERT_TRUE(ReprojectionFromCentreCost(rig, stereo, true, 0.7)(
+      Rotation(&rotation_and_centre), Centre(&rotation_and_centre), point_in_world.data(),
+      residuals));
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(residuals[i], expected[i], 1e-9);
+  ASSERT_TRUE(MonoReprojectionCost(rig, stereo.head<2>(), 0.7)(
+      Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data(),
+      expected));
+  ASSERT_TRUE(ReprojectionFromCentreCost(rig, stereo, false, 0.7)(
+      Rotation(&rotation_and_centre), Centre(&rotation_and_centre), point_in_world.data(),
+      residuals));
+  for (int i = 0; i < 2; ++i) EXPECT_NEAR(residuals[i], expected[i], 1e-9);
+  EXPECT_EQ(residuals[2], 0.0);
+
+  ceres::EigenQuaternionManifold quaternion;
+  for (const bool has_right : {true, false}) {
+    std::unique_ptr<ceres::CostFunction> cost(
+        has_right ? ReprojectionFromCentreCost::CreateStereo(rig, stereo, 0.8)
+                  : ReprojectionFromCentreCost::CreateMono(rig, stereo.head<2>(), 0.8));
+    ExpectGradientsCorrect(*cost, {&quaternion, nullptr, nullptr},
+                           {Rotation(&rotation_and_centre), Centre(&rotation_and_centre),
+                            point_in_world.data()});
+  }
 }
 
 TEST(TangentBasis, OrthonormalAndOrthogonalToNormal) {
