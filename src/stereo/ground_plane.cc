@@ -5,6 +5,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <sstream>
@@ -116,91 +117,136 @@ void ComputeMetricResiduals(const std::vector<DisparitySample>& samples,
   plane->rms_px = std::sqrt(sum_px / n);
 }
 
-// The photometric refinement of RefinePlanePhotometric over the textured grid pixels for which
-// keep(u, v, plane disparity) holds.
-template <typename Keep>
-bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, const StereoRig& rig,
-                       const StereoOptions& options, GroundPlane* plane, const Keep& keep) {
-  if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
-  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
-  // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
-  cv::Mat left, right, gradient_right;
-  left_gray.convertTo(left, CV_32F);
-  right_gray.convertTo(right, CV_32F);
-  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
-  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
-  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
-  cv::Mat gradient_left;
-  cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
-
-  Eigen::Vector3d coefficients = DisparityCoefficientsFromPlane(plane->normal_in_cam,
-                                                                plane->distance_m, rig);
-  // Pixels: a grid over the left image, textured along x, and agreeing with the plane.
+// Gauss–Newton alignment of the left pixels with the right image warped through the
+// plane-induced disparity a*u + b*v + c, with a gain and bias between the two images, Huber on
+// the intensity residual. The state is (a, b, c, gain, bias) and the robust scale.
+class PhotometricPlaneFit {
+ public:
   struct Pixel {
     float u, v, intensity;
+    int cell;  // index of the pixel's cell for the off-plane test
   };
-  std::vector<Pixel> pixels;
-  const int stride = std::max(1, options.plane_sample_stride * options.plane_downsample);
-  constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
-  for (int v = 2; v < left.rows - 2; v += stride) {
-    for (int u = 2; u < left.cols - 2; u += stride) {
-      if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
-      const double expected = coefficients(0) * u + coefficients(1) * v + coefficients(2);
-      if (!keep(u, v, expected)) continue;
-      pixels.push_back({static_cast<float>(u), static_cast<float>(v), left.at<float>(v, u)});
-    }
-  }
-  if (pixels.size() < 200) return false;
 
-  double gain = 1.0, bias = 0.0;
-  double scale = -1.0;  // robust residual scale, fixed after the first iteration
-  double initial_cost = -1.0, cost = 0.0;
-  const Eigen::Vector3d start = coefficients;
-  // Per pixel of an iteration: the warped right intensity and its x-gradient.
+  PhotometricPlaneFit(const cv::Mat& right, const cv::Mat& gradient_right,
+                      std::vector<Pixel> pixels, const Eigen::Vector3d& coefficients)
+      : right_(right), gradient_right_(gradient_right), pixels_(std::move(pixels)),
+        active_(pixels_.size(), 1), coefficients_(coefficients) {}
+
+  const Eigen::Vector3d& coefficients() const { return coefficients_; }
+  const std::vector<Pixel>& pixels() const { return pixels_; }
+  int NumActive() const { return static_cast<int>(std::count(active_.begin(), active_.end(), 1)); }
+  void Deactivate(size_t pixel) { active_[pixel] = 0; }
+
+  // Up to `iterations` steps over the active pixels; false when too few of them fall inside
+  // the right image or the step is not finite. first_cost / last_cost: the mean robust cost
+  // at the first and last linearisation point of this call.
+  bool Solve(int iterations, const StereoRig& rig, double* first_cost, double* last_cost) {
+    *first_cost = -1.0;
+    for (int iteration = 0; iteration < iterations; ++iteration) {
+      Warp();
+      if (warped_.size() < 100) return false;
+      if (scale_ < 0.0) scale_ = RobustScale();
+      Eigen::Matrix<double, 5, 1> step;
+      const double cost = NormalEquationsStep(&step);
+      if (*first_cost < 0.0) *first_cost = cost;
+      *last_cost = cost;
+      if (!step.allFinite()) return false;
+      coefficients_ += step.head<3>();
+      gain_ += step(3);
+      bias_ += step(4);
+      if (std::abs(step(2)) + std::abs(step(0)) * rig.width + std::abs(step(1)) * rig.height <
+          1e-4) {
+        break;
+      }
+    }
+    return true;
+  }
+
+  // A cell's own alignment against the current plane: the disparity offset that would align
+  // its active pixels (one Gauss–Newton step in c alone) and that offset's information
+  // Σ w s² / scale² (1 / variance), at the cell's mean pixel.
+  struct CellOffset {
+    double u = 0.0, v = 0.0;
+    double offset_px = 0.0;
+    double information = 0.0;  // 0: no textured pixel in the cell
+  };
+  std::vector<CellOffset> CellOffsets(int num_cells) {
+    Warp();
+    std::vector<double> sum_ss(num_cells, 0.0), sum_sr(num_cells, 0.0);
+    std::vector<double> sum_u(num_cells, 0.0), sum_v(num_cells, 0.0);
+    std::vector<int> count(num_cells, 0);
+    const double huber = 1.345 * scale_;
+    for (const Sample& w : warped_) {
+      const Pixel& p = pixels_[w.pixel];
+      const double r = gain_ * w.value + bias_ - p.intensity;
+      const double weight = std::abs(r) <= huber ? 1.0 : huber / std::abs(r);
+      const double slope = -gain_ * w.slope;
+      sum_ss[p.cell] += weight * slope * slope;
+      sum_sr[p.cell] += weight * slope * r;
+      sum_u[p.cell] += p.u;
+      sum_v[p.cell] += p.v;
+      ++count[p.cell];
+    }
+    std::vector<CellOffset> cells(num_cells);
+    for (int c = 0; c < num_cells; ++c) {
+      if (sum_ss[c] <= 0.0) continue;
+      cells[c] = {sum_u[c] / count[c], sum_v[c] / count[c], -sum_sr[c] / sum_ss[c],
+                  sum_ss[c] / (scale_ * scale_)};
+    }
+    return cells;
+  }
+
+ private:
   struct Sample {
     float value, slope;
     int pixel;
   };
-  std::vector<Sample> warped;
-  warped.reserve(pixels.size());
-  std::vector<float> residuals;
-  residuals.reserve(pixels.size());
-  for (int iteration = 0; iteration < options.photometric_iterations; ++iteration) {
-    warped.clear();
-    for (size_t k = 0; k < pixels.size(); ++k) {
-      const Pixel& p = pixels[k];
-      const double d = coefficients(0) * p.u + coefficients(1) * p.v + coefficients(2);
+
+  // The right image and its x-gradient at each active pixel's plane-induced match.
+  void Warp() {
+    warped_.clear();
+    for (size_t k = 0; k < pixels_.size(); ++k) {
+      if (!active_[k]) continue;
+      const Pixel& p = pixels_[k];
+      const double d = coefficients_(0) * p.u + coefficients_(1) * p.v + coefficients_(2);
       const float x = static_cast<float>(p.u - d);
-      if (!(x >= 0.0f && x < right.cols - 1)) continue;
-      warped.push_back({Bilinear(right, x, p.v), Bilinear(gradient_right, x, p.v),
-                        static_cast<int>(k)});
+      if (!(x >= 0.0f && x < right_.cols - 1)) continue;
+      warped_.push_back({Bilinear(right_, x, p.v), Bilinear(gradient_right_, x, p.v),
+                         static_cast<int>(k)});
     }
-    if (warped.size() < 100) return false;
-    if (scale < 0.0) {
-      residuals.clear();
-      for (const Sample& w : warped) {
-        residuals.push_back(
-            static_cast<float>(std::abs(gain * w.value + bias - pixels[w.pixel].intensity)));
-      }
-      std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
-      scale = std::max(0.5, 1.4826 * residuals[residuals.size() / 2]);
+  }
+
+  // Robust σ of the intensity residuals (MAD), fixed after the first iteration.
+  double RobustScale() const {
+    std::vector<float> residuals;
+    residuals.reserve(warped_.size());
+    for (const Sample& w : warped_) {
+      residuals.push_back(
+          static_cast<float>(std::abs(gain_ * w.value + bias_ - pixels_[w.pixel].intensity)));
     }
-    const double huber = 1.345 * scale;
-    // Normal equations of the Huber-weighted Gauss-Newton step in (a, b, c, gain, bias): the
-    // Jacobian row is (s u, s v, s, value, 1) with s = -gain * slope, so the symmetric 5x5
-    // Hessian has 15 distinct sums (accumulated directly, no per-pixel 5x5 products).
+    std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2,
+                     residuals.end());
+    return std::max(0.5, 1.4826 * residuals[residuals.size() / 2]);
+  }
+
+  // Normal equations of the Huber-weighted Gauss–Newton step in (a, b, c, gain, bias): the
+  // Jacobian row is (s u, s v, s, value, 1) with s = -gain * slope, so the symmetric 5x5
+  // Hessian has 15 distinct sums (accumulated directly, no per-pixel 5x5 products). Returns
+  // the mean robust cost at the current state.
+  double NormalEquationsStep(Eigen::Matrix<double, 5, 1>* step) const {
+    const double huber = 1.345 * scale_;
     double h_uu = 0, h_uv = 0, h_u = 0, h_vv = 0, h_v = 0, h_1 = 0;
     double h_uI = 0, h_vI = 0, h_I = 0, h_u1 = 0, h_v1 = 0, h_11 = 0;
     double h_II = 0, h_Ib = 0, h_bb = 0;
     double g_u = 0, g_v = 0, g_1 = 0, g_I = 0, g_b = 0;
-    cost = 0.0;
-    for (const Sample& w : warped) {
-      const Pixel& p = pixels[w.pixel];
-      const double r = gain * w.value + bias - p.intensity;
+    double cost = 0.0;
+    for (const Sample& w : warped_) {
+      const Pixel& p = pixels_[w.pixel];
+      const double r = gain_ * w.value + bias_ - p.intensity;
       const double abs_r = std::abs(r);
       const double weight = abs_r <= huber ? 1.0 : huber / abs_r;
       cost += abs_r <= huber ? 0.5 * r * r : huber * (abs_r - 0.5 * huber);
-      const double sl = -gain * w.slope;
+      const double sl = -gain_ * w.slope;
       const double u = p.u, v = p.v, value = w.value;
       const double ws = weight * sl, wss = ws * sl;
       h_uu += wss * u * u;
@@ -233,23 +279,152 @@ bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, cons
         h_u1, h_v1, h_11, h_Ib, h_bb;
     Eigen::Matrix<double, 5, 1> gradient;
     gradient << g_u, g_v, g_1, g_I, g_b;
-    cost /= warped.size();
-    if (initial_cost < 0.0) initial_cost = cost;
-    const Eigen::Matrix<double, 5, 1> step = -hessian.ldlt().solve(gradient);
-    if (!step.allFinite()) return false;
-    coefficients += step.head<3>();
-    gain += step(3);
-    bias += step(4);
-    if (std::abs(step(2)) + std::abs(step(0)) * rig.width + std::abs(step(1)) * rig.height < 1e-4) {
-      break;
+    *step = -hessian.ldlt().solve(gradient);
+    return cost / warped_.size();
+  }
+
+  const cv::Mat& right_;
+  const cv::Mat& gradient_right_;
+  const std::vector<Pixel> pixels_;
+  std::vector<char> active_;
+  Eigen::Vector3d coefficients_;
+  double gain_ = 1.0, bias_ = 0.0;
+  double scale_ = -1.0;
+  std::vector<Sample> warped_;
+};
+
+// Drops the pixels of cells whose own alignment disagrees with the road's plane (a kerb, a
+// verge, a shoulder that falls away, a parked car: whatever is not the carriageway but was
+// close enough in disparity to pass the seed's threshold). The plane of all pixels is a
+// compromise that such a region has already tilted, so the cells are judged against a least-
+// median-of-squares plane through their own offsets (each offset whitened by its standard
+// error, so the test adapts to texture and noise): the plane that half the cells agree with
+// best, found from `draws` deterministic triples. Cells beyond max_sigma times the robust
+// spread about it are dropped. Returns the share of pixels dropped (0 when none, or when more
+// than half would be: then there is no dominant plane to keep).
+double DropOffPlaneCells(int num_cells, double max_sigma, unsigned seed,
+                         PhotometricPlaneFit* fit) {
+  std::vector<PhotometricPlaneFit::CellOffset> cells = fit->CellOffsets(num_cells);
+  std::vector<int> textured;
+  for (int c = 0; c < num_cells; ++c) {
+    if (cells[c].information > 0.0) textured.push_back(c);
+  }
+  const int n = static_cast<int>(textured.size());
+  if (n < 20) return 0.0;
+  const auto scores = [&](const Eigen::Vector3d& correction, std::vector<double>* z) {
+    z->clear();
+    for (int c : textured) {
+      const auto& cell = cells[c];
+      const double predicted = correction(0) * cell.u + correction(1) * cell.v + correction(2);
+      z->push_back(std::abs(cell.offset_px - predicted) * std::sqrt(cell.information));
+    }
+  };
+  std::mt19937 random(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  constexpr int kDraws = 64;
+  double best_median = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d best = Eigen::Vector3d::Zero();
+  std::vector<double> z;
+  for (int draw = 0; draw < kDraws; ++draw) {
+    Eigen::Matrix3d a;
+    Eigen::Vector3d b;
+    for (int row = 0; row < 3; ++row) {
+      const auto& cell = cells[textured[pick(random)]];
+      a.row(row) << cell.u, cell.v, 1.0;
+      b(row) = cell.offset_px;
+    }
+    // Near-collinear triples (or a repeated cell) say nothing about the slopes.
+    if (std::abs(a.determinant()) < 1e3) continue;
+    const Eigen::Vector3d correction = a.partialPivLu().solve(b);
+    scores(correction, &z);
+    std::nth_element(z.begin(), z.begin() + n / 2, z.end());
+    if (z[n / 2] < best_median) {
+      best_median = z[n / 2];
+      best = correction;
     }
   }
-  // Accept only a small, cost-reducing correction of the SGBM plane: a large jump means the
+  if (!std::isfinite(best_median)) return 0.0;
+  // The LMedS scale: median |z| of a unit normal is 0.6745; the factor corrects the small-sample
+  // bias of the minimised median (Rousseeuw & Leroy). Not below 1: the offsets' own noise.
+  const double sigma = std::max(1.0, 1.4826 * (1.0 + 5.0 / (n - 3)) * best_median);
+  std::vector<char> off_plane(num_cells, 0);
+  scores(best, &z);
+  for (int i = 0; i < n; ++i) off_plane[textured[i]] = z[i] > max_sigma * sigma;
+  const std::vector<PhotometricPlaneFit::Pixel>& pixels = fit->pixels();
+  std::vector<size_t> dropped;
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    if (off_plane[pixels[k].cell]) dropped.push_back(k);
+  }
+  const double share = static_cast<double>(dropped.size()) / pixels.size();
+  if (dropped.empty() || share > 0.5) return 0.0;
+  for (size_t k : dropped) fit->Deactivate(k);
+  return share;
+}
+
+// The photometric refinement of RefinePlanePhotometric over the textured grid pixels for which
+// keep(u, v, plane disparity) holds.
+template <typename Keep>
+bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, const StereoRig& rig,
+                       const StereoOptions& options, GroundPlane* plane, const Keep& keep) {
+  if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
+  CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
+  // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
+  cv::Mat left, right, gradient_right;
+  left_gray.convertTo(left, CV_32F);
+  right_gray.convertTo(right, CV_32F);
+  cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
+  cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
+  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
+  cv::Mat gradient_left;
+  cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
+
+  const Eigen::Vector3d start =
+      DisparityCoefficientsFromPlane(plane->normal_in_cam, plane->distance_m, rig);
+  // Pixels: a grid over the left image, textured along x, and agreeing with the plane.
+  std::vector<PhotometricPlaneFit::Pixel> pixels;
+  const int stride = std::max(1, options.plane_sample_stride * options.plane_downsample);
+  const int cell_px = std::max(1, options.plane_off_plane_cell_px);
+  const int cells_x = left.cols / cell_px + 1;
+  const int num_cells = cells_x * (left.rows / cell_px + 1);
+  constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
+  for (int v = 2; v < left.rows - 2; v += stride) {
+    for (int u = 2; u < left.cols - 2; u += stride) {
+      if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
+      const double expected = start(0) * u + start(1) * v + start(2);
+      if (!keep(u, v, expected)) continue;
+      pixels.push_back({static_cast<float>(u), static_cast<float>(v), left.at<float>(v, u),
+                        v / cell_px * cells_x + u / cell_px});
+    }
+  }
+  if (pixels.size() < 200) return false;
+
+  PhotometricPlaneFit fit(right, gradient_right, std::move(pixels), start);
+  double initial_cost = 0.0, cost = 0.0;
+  if (!fit.Solve(options.photometric_iterations, rig, &initial_cost, &cost)) return false;
+  // Accept only a small, cost-reducing correction of the seed plane: a large jump means the
   // alignment slid into a neighbouring texture period.
-  const double corner_change =
-      std::abs(coefficients(2) - start(2)) + std::abs(coefficients(0) - start(0)) * rig.width +
-      std::abs(coefficients(1) - start(1)) * rig.height;
-  if (!(cost <= initial_cost) || corner_change > 2.0 * options.ransac_threshold + 0.5) return false;
+  const auto corner_change = [&](const Eigen::Vector3d& coefficients) {
+    return std::abs(coefficients(2) - start(2)) +
+           std::abs(coefficients(0) - start(0)) * rig.width +
+           std::abs(coefficients(1) - start(1)) * rig.height;
+  };
+  const double max_corner_change = 2.0 * options.ransac_threshold + 0.5;
+  if (!(cost <= initial_cost) || corner_change(fit.coefficients()) > max_corner_change) {
+    return false;
+  }
+  Eigen::Vector3d coefficients = fit.coefficients();
+  if (options.plane_off_plane_max_sigma > 0.0 &&
+      DropOffPlaneCells(num_cells, options.plane_off_plane_max_sigma,
+                        static_cast<unsigned>(options.ransac_seed), &fit) > 0.0) {
+    // The road's plane alone, from the plane of all pixels; kept only if it converges to a
+    // cost-reducing step that stays near the seed.
+    double refit_initial_cost = 0.0, refit_cost = 0.0;
+    if (fit.Solve(options.photometric_iterations, rig, &refit_initial_cost, &refit_cost) &&
+        refit_cost <= refit_initial_cost &&
+        corner_change(fit.coefficients()) <= max_corner_change) {
+      coefficients = fit.coefficients();
+    }
+  }
   Eigen::Vector3d normal;
   double distance = 0.0;
   if (!PlaneFromDisparityCoefficients(coefficients, rig, &normal, &distance)) return false;

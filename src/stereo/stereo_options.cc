@@ -115,6 +115,8 @@ void StereoOptions::Check() const {
     Invalid("ransac_confidence", "a probability in (0, 1]");
   }
   RequireRange("photometric_iterations", photometric_iterations, 0, 100);
+  RequireRange("plane_off_plane_cell_px", plane_off_plane_cell_px, 4, 512);
+  RequireRange("plane_off_plane_max_sigma", plane_off_plane_max_sigma, 0, 100);
   RequireRange("min_valid_ratio", min_valid_ratio, 0.0, 1.0);
   RequireRange("min_inlier_ratio", min_inlier_ratio, 0.0, 1.0);
   if (!(max_rms_px > 0.0)) Invalid("max_rms_px", "a positive number");
@@ -173,6 +175,8 @@ nlohmann::ordered_json StereoOptionsToJson(const StereoOptions& o) {
   j["ransac_seed"] = o.ransac_seed;
   j["plane_photometric_refinement"] = o.plane_photometric_refinement;
   j["photometric_iterations"] = o.photometric_iterations;
+  j["plane_off_plane_cell_px"] = o.plane_off_plane_cell_px;
+  j["plane_off_plane_max_sigma"] = o.plane_off_plane_max_sigma;
   j["min_valid_ratio"] = o.min_valid_ratio;
   j["min_inlier_ratio"] = o.min_inlier_ratio;
   j["max_rms_px"] = o.max_rms_px;
@@ -221,6 +225,8 @@ void StereoOptionsFromJson(const nlohmann::json& json, const std::string& contex
   reader.Read("ransac_seed", &o->ransac_seed);
   reader.Read("plane_photometric_refinement", &o->plane_photometric_refinement);
   reader.Read("photometric_iterations", &o->photometric_iterations);
+  reader.Read("plane_off_plane_cell_px", &o->plane_off_plane_cell_px);
+  reader.Read("plane_off_plane_max_sigma", &o->plane_off_plane_max_sigma);
   reader.Read("min_valid_ratio", &o->min_valid_ratio);
   reader.Read("min_inlier_ratio", &o->min_inlier_ratio);
   reader.Read("max_rms_px", &o->max_rms_px);

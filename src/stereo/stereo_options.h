@@ -141,6 +141,15 @@ struct StereoOptions {
   // Removes the SGBM sub-pixel bias that limits the normal at small disparities.
   bool plane_photometric_refinement = true;
   int photometric_iterations = 10;
+  // After the photometric refinement, cells of plane_off_plane_cell_px pixels whose own
+  // alignment puts them off the plane by more than plane_off_plane_max_sigma times the
+  // robust spread of all cells' offsets (z-scores of a one-parameter disparity shift) are
+  // dropped and the plane is refined again on the rest (0 = off). What it removes is what
+  // a road's footprint holds besides the carriageway at 4–7 m: kerbs, verges, shoulders that
+  // fall away, within the seed's 1 px threshold there but tilting n_k by tenths of a degree
+  // (results/normal_test.md, session 21).
+  int plane_off_plane_cell_px = 32;
+  double plane_off_plane_max_sigma = 3.0;
   // Validity: frames outside these bounds get valid = false with the reason.
   double min_valid_ratio = 0.2;    // valid disparity pixels / image pixels
   double min_inlier_ratio = 0.7;   // plane inliers / valid samples

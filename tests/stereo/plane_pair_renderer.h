@@ -3,10 +3,12 @@
 // Renders an exact rectified stereo pair of a textured plane (for the stereo tests and the
 // benchmark). The texture is a fixed-seed sum of sinusoids defined on the plane itself, so the
 // left and right images sample one continuous surface and the true disparity is known in
-// closed form. Optional bumps (a pothole) displace the surface along the normal.
+// closed form. An optional raised strip (a kerb and the verge behind it) lifts the surface
+// along the normal beyond a given camera x.
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <random>
 #include <vector>
@@ -22,9 +24,17 @@ struct PlanePair {
   cv::Mat true_disparity;  // CV_32F
 };
 
+// Points of the plane with camera x > from_x_m are raised by height_m toward the camera (a
+// step with a vertical face, which the rays do not see from the left camera's side).
+struct RaisedStrip {
+  double from_x_m = std::numeric_limits<double>::infinity();
+  double height_m = 0.0;
+};
+
 // The plane {X : normal . X + distance = 0} in the left-camera frame (normal toward the camera).
 inline PlanePair RenderPlanePair(const StereoRig& rig, const Eigen::Vector3d& normal_in_cam,
-                                 double distance_m, unsigned seed = 3, double noise_sigma = 1.0) {
+                                 double distance_m, unsigned seed = 3, double noise_sigma = 1.0,
+                                 const RaisedStrip& strip = RaisedStrip()) {
   const Eigen::Vector3d n = normal_in_cam.normalized();
   // Two in-plane axes for texture coordinates.
   const Eigen::Vector3d helper = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX()
@@ -65,9 +75,12 @@ inline PlanePair RenderPlanePair(const StereoRig& rig, const Eigen::Vector3d& no
     for (int v = 0; v < rig.height; ++v) {
       for (int u = 0; u < rig.width; ++u) {
         const Eigen::Vector3d ray((u - rig.cx) / rig.fx, (v - rig.cy) / rig.fy, 1.0);
-        // n . (centre + s * ray) + distance = 0
+        // n . (centre + s * ray) + distance = 0, or the raised surface's distance - height.
         const double s = -(n.dot(centre) + distance_m) / n.dot(ray);
-        const Eigen::Vector3d point = centre + s * ray;
+        Eigen::Vector3d point = centre + s * ray;
+        const double s_raised = -(n.dot(centre) + distance_m - strip.height_m) / n.dot(ray);
+        const Eigen::Vector3d raised = centre + s_raised * ray;
+        if (raised.x() > strip.from_x_m) point = raised;
         image.at<uint8_t>(v, u) = cv::saturate_cast<uint8_t>(texture(point) + noise(random));
         if (camera == 0) {
           pair.true_disparity.at<float>(v, u) = static_cast<float>(rig.DisparityFromDepth(point.z()));

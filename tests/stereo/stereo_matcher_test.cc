@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 
 #include "stereo/plane_pair_renderer.h"
@@ -189,6 +190,41 @@ TEST_F(StereoMatcherTest, ColorInputGivesSameDisparityAsGray) {
 }
 
 // Bad frames: never an exception, an invalid plane with the reason.
+// What the footprint holds besides the carriageway at 4–7 m: a 12 cm raised verge over the
+// right quarter of the image, 5 m below the camera. It is 0.1 px of disparity there, inside the
+// sparse seed's 1 px threshold, and tilts the plane of all pixels; the off-plane cell test
+// drops it. On the plane alone the test changes the normal by next to nothing.
+TEST(StereoMatcherOffPlaneTest, RaisedVergeBesideTheRoadDoesNotTiltTheGroundNormal) {
+  const StereoRig rig;
+  const Eigen::Vector3d normal = TiltedNormal(5.0, 0.0);
+  testing::RaisedStrip verge;
+  verge.from_x_m = 2.4;
+  verge.height_m = 0.12;
+  StereoOptions without_test;
+  without_test.plane_off_plane_max_sigma = 0.0;
+  for (const double height : {0.0, verge.height_m}) {
+    testing::RaisedStrip strip = verge;
+    strip.height_m = height;
+    const testing::PlanePair pair = RenderPlanePair(rig, normal, 5.0, 5, 1.0, strip);
+    const GroundPlane all = StereoMatcher(rig, without_test).ComputeGroundPlane(pair.left, pair.right);
+    const GroundPlane road = StereoMatcher(rig, StereoOptions()).ComputeGroundPlane(pair.left, pair.right);
+    ASSERT_TRUE(all.valid) << all.invalid_reason;
+    ASSERT_TRUE(road.valid) << road.invalid_reason;
+    EXPECT_EQ(road.seed, PlaneSeed::kSparse);
+    const double error_all = AngleDeg(all.normal_in_cam, normal);
+    const double error_road = AngleDeg(road.normal_in_cam, normal);
+    std::printf("verge %.2f m: normal error %.3f deg (all pixels), %.3f deg (off-plane test)\n",
+                height, error_all, error_road);
+    EXPECT_LT(error_road, 0.1) << "verge " << height;
+    if (height > 0.0) {
+      EXPECT_GT(error_all, 0.3);
+      EXPECT_NEAR(road.distance_m, 5.0, 0.01);
+    } else {
+      EXPECT_LT(std::abs(error_road - error_all), 0.05);
+    }
+  }
+}
+
 TEST(StereoMatcherInvalidTest, BadFramesGiveInvalidPlane) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   const cv::Mat good(449, 824, CV_8UC1, cv::Scalar(100));
