@@ -147,8 +147,10 @@ struct StereoOptions {
   // dropped and the plane is refined again on the rest (0 = off). What it removes is what
   // a road's footprint holds besides the carriageway at 4–7 m: kerbs, verges, shoulders that
   // fall away, within the seed's 1 px threshold there but tilting n_k by tenths of a degree
-  // (results/normal_test.md, session 21).
-  int plane_off_plane_cell_px = 32;
+  // (results/normal_test.md, session 21). The cell size trades the offset's noise (∝ 1/size)
+  // against how closely the dropped region follows the kerb line: 64 px gave lower n_k errors
+  // than 32 or 128 on all three planar twins compared (3, 4 and 5.5 m).
+  int plane_off_plane_cell_px = 64;
   double plane_off_plane_max_sigma = 3.0;
   // Validity: frames outside these bounds get valid = false with the reason.
   double min_valid_ratio = 0.2;    // valid disparity pixels / image pixels

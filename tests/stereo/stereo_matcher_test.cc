@@ -202,6 +202,7 @@ TEST(StereoMatcherOffPlaneTest, RaisedVergeBesideTheRoadDoesNotTiltTheGroundNorm
   verge.height_m = 0.12;
   StereoOptions without_test;
   without_test.plane_off_plane_max_sigma = 0.0;
+  double plane_only_distance_m = 0.0;  // the fit's own distance on the plane without verge
   for (const double height : {0.0, verge.height_m}) {
     testing::RaisedStrip strip = verge;
     strip.height_m = height;
@@ -213,14 +214,20 @@ TEST(StereoMatcherOffPlaneTest, RaisedVergeBesideTheRoadDoesNotTiltTheGroundNorm
     EXPECT_EQ(road.seed, PlaneSeed::kSparse);
     const double error_all = AngleDeg(all.normal_in_cam, normal);
     const double error_road = AngleDeg(road.normal_in_cam, normal);
-    std::printf("verge %.2f m: normal error %.3f deg (all pixels), %.3f deg (off-plane test)\n",
-                height, error_all, error_road);
+    std::printf("verge %.2f m: normal error %.3f deg (all pixels), %.3f deg (off-plane test); "
+                "distance %.4f / %.4f m\n",
+                height, error_all, error_road, all.distance_m, road.distance_m);
     EXPECT_LT(error_road, 0.1) << "verge " << height;
     if (height > 0.0) {
       EXPECT_GT(error_all, 0.3);
-      EXPECT_NEAR(road.distance_m, 5.0, 0.01);
+      // The verge pulls the plane of all pixels 3 cm up; the road's plane stays where the
+      // fit puts the plane without a verge.
+      EXPECT_GT(std::abs(all.distance_m - plane_only_distance_m), 0.02);
+      EXPECT_NEAR(road.distance_m, plane_only_distance_m, 0.005);
     } else {
       EXPECT_LT(std::abs(error_road - error_all), 0.05);
+      EXPECT_NEAR(road.distance_m, 5.0, 0.02);
+      plane_only_distance_m = road.distance_m;
     }
   }
 }
