@@ -134,7 +134,6 @@ class PhotometricPlaneFit {
 
   const Eigen::Vector3d& coefficients() const { return coefficients_; }
   const std::vector<Pixel>& pixels() const { return pixels_; }
-  int NumActive() const { return static_cast<int>(std::count(active_.begin(), active_.end(), 1)); }
   void Deactivate(size_t pixel) { active_[pixel] = 0; }
 
   // Up to `iterations` steps over the active pixels; false when too few of them fall inside
