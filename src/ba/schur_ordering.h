@@ -28,7 +28,7 @@ class Problem;
 namespace pavemap {
 
 // `landmarks` and `last` are blocks of `problem` (repeats allowed); every other block of it
-// goes between them.
+// goes between them. Null (Ceres' automatic ordering) when no landmark is free.
 std::shared_ptr<ceres::ParameterBlockOrdering> LandmarksFirstOrdering(
     const ceres::Problem& problem, const std::vector<double*>& landmarks,
     const std::vector<double*>& last = {});

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "ba/pose_parameterization.h"
+#include "ba/schur_ordering.h"
 #include "core/rigid3d.h"
 #include "core/stereo_rig.h"
 
@@ -287,6 +288,36 @@ TEST(Manifolds, SphereInvariantsHold) {
     for (int i = 0; i < 2; ++i) delta(i) = 0.3 * gauss(rng);
     EXPECT_THAT_MANIFOLD_INVARIANTS_HOLD(manifold, x, delta, y, 1e-9);
   }
+}
+
+TEST(LandmarksFirstOrdering, EliminatesTheLandmarksAndPutsTheLastBlocksLast) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  Eigen::Vector3d points[2] = {Eigen::Vector3d(0.1, -0.4, 5.0), Eigen::Vector3d(-0.3, 0.2, 4.0)};
+  Eigen::Vector3d normal_in_world(0.0, 0.0, -1.0);
+  ceres::Problem problem;
+  AddPoseParameterBlocks(&problem, &cam_from_world);
+  for (Eigen::Vector3d& point : points) {
+    const Eigen::Vector3d measurement = rig.ProjectStereo(cam_from_world * point);
+    problem.AddResidualBlock(StereoReprojectionCost::Create(rig, measurement), nullptr,
+                             Rotation(&cam_from_world), Translation(&cam_from_world),
+                             point.data());
+  }
+  AddUnitVectorParameterBlock(&problem, &normal_in_world);
+  problem.AddResidualBlock(GroundNormalCost::Create(Eigen::Vector3d(0.0, 0.1, -1.0)), nullptr,
+                           Rotation(&cam_from_world), normal_in_world.data());
+  const std::vector<double*> landmarks = {points[0].data(), points[1].data()};
+  const auto ordering = LandmarksFirstOrdering(problem, landmarks, {normal_in_world.data()});
+  ASSERT_NE(ordering, nullptr);
+  EXPECT_EQ(ordering->NumElements(), problem.NumParameterBlocks());
+  EXPECT_EQ(ordering->GroupId(points[0].data()), 0);
+  EXPECT_EQ(ordering->GroupId(points[1].data()), 0);
+  EXPECT_EQ(ordering->GroupId(Rotation(&cam_from_world)), 1);
+  EXPECT_EQ(ordering->GroupId(Translation(&cam_from_world)), 1);
+  EXPECT_EQ(ordering->GroupId(normal_in_world.data()), 2);
+  // No free landmark: nothing to eliminate by hand, Ceres chooses.
+  for (Eigen::Vector3d& point : points) problem.SetParameterBlockConstant(point.data());
+  EXPECT_EQ(LandmarksFirstOrdering(problem, landmarks), nullptr);
 }
 
 TEST(PoseParameterization, PoseOnlySolveRecoversPerturbedPose) {
