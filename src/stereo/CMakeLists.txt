@@ -4,6 +4,7 @@ pavemap_add_library(NAME pavemap_stereo
   SRCS
     disparity_run.cc
     ground_plane.cc
+    spline_rows.cc
     motion_stereo.cc
     stereo_io.cc
     stereo_matcher.cc

@@ -10,6 +10,8 @@
 #include <random>
 #include <sstream>
 
+#include "stereo/spline_rows.h"
+
 namespace pavemap {
 namespace {
 
@@ -88,17 +90,6 @@ void OrientTowardCamera(Eigen::Vector3d* normal, double* offset) {
   }
 }
 
-float Bilinear(const cv::Mat& image, float x, float y) {
-  const int x0 = static_cast<int>(x);
-  const int y0 = static_cast<int>(y);
-  const float fx = x - x0;
-  const float fy = y - y0;
-  const float* row0 = image.ptr<float>(y0);
-  const float* row1 = image.ptr<float>(y0 + 1);
-  return (1.0f - fy) * ((1.0f - fx) * row0[x0] + fx * row0[x0 + 1]) +
-         fy * ((1.0f - fx) * row1[x0] + fx * row1[x0 + 1]);
-}
-
 void ComputeMetricResiduals(const std::vector<DisparitySample>& samples,
                             const std::vector<int>& inliers, const StereoRig& rig,
                             GroundPlane* plane) {
@@ -119,7 +110,9 @@ void ComputeMetricResiduals(const std::vector<DisparitySample>& samples,
 
 // Gauss–Newton alignment of the left pixels with the right image warped through the
 // plane-induced disparity a*u + b*v + c, with a gain and bias between the two images, Huber on
-// the intensity residual. The state is (a, b, c, gain, bias) and the robust scale.
+// the intensity residual. The state is (a, b, c, gain, bias) and the robust scale. The right
+// image is sampled by a quintic spline along its rows, whose value and exact derivative give the
+// residual and its Jacobian: bilinear sampling biased the plane's tilt (stereo/spline_rows.h).
 class PhotometricPlaneFit {
  public:
   struct Pixel {
@@ -127,9 +120,9 @@ class PhotometricPlaneFit {
     int cell;  // index of the pixel's cell for the off-plane test
   };
 
-  PhotometricPlaneFit(const cv::Mat& right, const cv::Mat& gradient_right,
-                      std::vector<Pixel> pixels, const Eigen::Vector3d& coefficients)
-      : right_(right), gradient_right_(gradient_right), pixels_(std::move(pixels)),
+  PhotometricPlaneFit(const QuinticSplineRows& right, std::vector<Pixel> pixels,
+                      const Eigen::Vector3d& coefficients)
+      : right_(right), pixels_(std::move(pixels)),
         active_(pixels_.size(), 1), coefficients_(coefficients) {}
 
   const Eigen::Vector3d& coefficients() const { return coefficients_; }
@@ -201,17 +194,20 @@ class PhotometricPlaneFit {
     int pixel;
   };
 
-  // The right image and its x-gradient at each active pixel's plane-induced match.
+  // The right image and its x-derivative at each active pixel's plane-induced match (the rows
+  // are whole: the pair is rectified).
   void Warp() {
     warped_.clear();
     for (size_t k = 0; k < pixels_.size(); ++k) {
       if (!active_[k]) continue;
       const Pixel& p = pixels_[k];
       const double d = coefficients_(0) * p.u + coefficients_(1) * p.v + coefficients_(2);
-      const float x = static_cast<float>(p.u - d);
-      if (!(x >= 0.0f && x < right_.cols - 1)) continue;
-      warped_.push_back({Bilinear(right_, x, p.v), Bilinear(gradient_right_, x, p.v),
-                         static_cast<int>(k)});
+      const double x = p.u - d;
+      if (!right_.Inside(x)) continue;
+      Sample sample;
+      sample.pixel = static_cast<int>(k);
+      right_.Sample(static_cast<int>(p.v), x, &sample.value, &sample.slope);
+      warped_.push_back(sample);
     }
   }
 
@@ -282,8 +278,7 @@ class PhotometricPlaneFit {
     return cost / warped_.size();
   }
 
-  const cv::Mat& right_;
-  const cv::Mat& gradient_right_;
+  const QuinticSplineRows& right_;
   const std::vector<Pixel> pixels_;
   std::vector<char> active_;
   Eigen::Vector3d coefficients_;
@@ -368,12 +363,11 @@ bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, cons
   if (options.photometric_iterations <= 0 || !(plane->distance_m > 0.0)) return false;
   CV_Assert(left_gray.type() == CV_8UC1 && right_gray.type() == CV_8UC1);
   // A light blur widens the convergence basin beyond the asphalt texture's ~1 px grain.
-  cv::Mat left, right, gradient_right;
+  cv::Mat left, right;
   left_gray.convertTo(left, CV_32F);
   right_gray.convertTo(right, CV_32F);
   cv::GaussianBlur(left, left, cv::Size(5, 5), 1.0);
   cv::GaussianBlur(right, right, cv::Size(5, 5), 1.0);
-  cv::Scharr(right, gradient_right, CV_32F, 1, 0, 1.0 / 32.0);
   cv::Mat gradient_left;
   cv::Scharr(left, gradient_left, CV_32F, 1, 0, 1.0 / 32.0);
 
@@ -386,7 +380,8 @@ bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, cons
   const int cells_x = left.cols / cell_px + 1;
   const int num_cells = cells_x * (left.rows / cell_px + 1);
   constexpr float kMinGradient = 1.0f;  // gray levels per pixel after the blur
-  for (int v = 2; v < left.rows - 2; v += stride) {
+  constexpr int kFirstRow = 2;
+  for (int v = kFirstRow; v < left.rows - 2; v += stride) {
     for (int u = 2; u < left.cols - 2; u += stride) {
       if (std::abs(gradient_left.at<float>(v, u)) < kMinGradient) continue;
       const double expected = start(0) * u + start(1) * v + start(2);
@@ -397,7 +392,8 @@ bool RefinePhotometric(const cv::Mat& left_gray, const cv::Mat& right_gray, cons
   }
   if (pixels.size() < 200) return false;
 
-  PhotometricPlaneFit fit(right, gradient_right, std::move(pixels), start);
+  const QuinticSplineRows right_spline(right, kFirstRow, stride);
+  PhotometricPlaneFit fit(right_spline, std::move(pixels), start);
   double initial_cost = 0.0, cost = 0.0;
   if (!fit.Solve(options.photometric_iterations, rig, &initial_cost, &cost)) return false;
   // Accept only a small, cost-reducing correction of the seed plane: a large jump means the

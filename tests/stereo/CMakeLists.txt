@@ -7,3 +7,4 @@ pavemap_add_test(NAME real_pavement_test SRCS real_pavement_test.cc
   LINK_LIBS GTest::gtest_main pavemap_stereo opencv_imgcodecs)
 pavemap_add_test(NAME motion_stereo_test SRCS motion_stereo_test.cc
   LINK_LIBS GTest::gtest_main pavemap_stereo pavemap_synth)
+pavemap_add_test(NAME spline_rows_test SRCS spline_rows_test.cc LINK_LIBS GTest::gtest_main pavemap_stereo)

@@ -232,6 +232,40 @@ TEST(StereoMatcherOffPlaneTest, RaisedVergeBesideTheRoadDoesNotTiltTheGroundNorm
   }
 }
 
+// Sub-pixel bias of the photometric plane fit. Bilinear interpolation smooths an image by an
+// amount that depends on the fractional part of the shift, so aligning the integer-sampled
+// left image with the interpolated right one biases each pixel's disparity by a periodic
+// function of its fractional part (pixel locking). Under a 10 degree pitch the disparity runs
+// through a fraction of a pixel from the top of the image to the bottom, and the bias, a few
+// hundredths of a pixel, tilts the fitted plane about the baseline by an amount that changes
+// with the height; at 5-6 m a 0.01 px change over the image is 0.15 degrees. Over one whole
+// period of the disparity at the principal point the error stays small at every phase.
+TEST(StereoMatcherSubpixelTest, GroundNormalIsUnbiasedAtEveryFractionalDisparity) {
+  const StereoRig rig;
+  const Eigen::Vector3d normal = TiltedNormal(10.0, 0.0);
+  const double disparity_at_5m = rig.fx * rig.baseline_m / 5.0;  // at the principal point
+  double worst_deg = 0.0, sum_deg = 0.0;
+  constexpr int kPhases = 8;
+  for (int phase = 0; phase < kPhases; ++phase) {
+    // Distances whose principal-point disparity steps through one pixel in eighths.
+    const double distance = rig.fx * rig.baseline_m / (disparity_at_5m - phase / double(kPhases));
+    const testing::PlanePair pair = RenderPlanePair(rig, normal, distance, 11 + phase, 1.0);
+    const GroundPlane plane = StereoMatcher(rig, StereoOptions()).ComputeGroundPlane(pair.left, pair.right);
+    ASSERT_TRUE(plane.valid) << plane.invalid_reason;
+    // The error's component about the baseline (camera x): the pitch of the plane.
+    const double pitch_error_deg =
+        (std::atan2(plane.normal_in_cam.y(), -plane.normal_in_cam.z()) -
+         std::atan2(normal.y(), -normal.z())) * 180.0 / M_PI;
+    std::printf("distance %.3f m (disparity %.3f px): pitch error %+.4f deg, total %.4f deg\n",
+                distance, rig.fx * rig.baseline_m / distance, pitch_error_deg,
+                AngleDeg(plane.normal_in_cam, normal));
+    worst_deg = std::max(worst_deg, std::abs(pitch_error_deg));
+    sum_deg += pitch_error_deg;
+  }
+  std::printf("worst %.4f deg, mean %+.4f deg\n", worst_deg, sum_deg / kPhases);
+  EXPECT_LT(worst_deg, 0.05);
+}
+
 TEST(StereoMatcherInvalidTest, BadFramesGiveInvalidPlane) {
   const StereoMatcher matcher{StereoRig(), StereoOptions()};
   const cv::Mat good(449, 824, CV_8UC1, cv::Scalar(100));

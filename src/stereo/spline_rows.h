@@ -1,0 +1,39 @@
+#pragma once
+
+// Sub-pixel sampling of an image along its rows by quintic B-spline interpolation. The
+// photometric ground-plane fit shifts the right image along x (the pair is rectified) by
+// fractions of a pixel that run through every value across the rows of a tilted road. Any
+// interpolator shifts a texture component by slightly more or less than asked, by an amount
+// that depends on the fractional part of the shift; bilinear interpolation does so by up to
+// 0.05 px at a 4 px wavelength, and Lanczos-4 by 0.003-0.01 px at every wavelength. Summed over
+// the image, that periodic bias tilts the fitted plane about the baseline by tenths (bilinear)
+// or hundredths (Lanczos) of a degree at 5-7 m, where 0.01 px of disparity across the image is
+// 0.15 degrees. The cardinal quintic spline reproduces polynomials up to degree 5; its error is
+// below 0.001 px for wavelengths of 4 px and more (docs/stereo.md, "Sub-pixel sampling").
+
+#include <opencv2/core.hpp>
+
+namespace pavemap {
+
+class QuinticSplineRows {
+ public:
+  // `image` CV_32FC1. The spline coefficients of rows first_row, first_row + row_step, ... are
+  // computed once (a recursive filter, mirror boundaries); only those rows can be sampled.
+  explicit QuinticSplineRows(const cv::Mat& image, int first_row = 0, int row_step = 1);
+
+  int rows() const { return coefficients_.rows; }
+  int cols() const { return coefficients_.cols; }
+
+  // Whether x can be sampled without the kernel leaving the row.
+  bool Inside(double x) const { return x >= 2.0 && x < cols() - 4; }
+
+  // The interpolated value at (x, row) and its derivative along x. Requires Inside(x) and one
+  // of the rows given to the constructor.
+  void Sample(int row, double x, float* value, float* derivative) const;
+
+ private:
+  cv::Mat coefficients_;
+  int first_row_, row_step_;
+};
+
+}  // namespace pavemap
