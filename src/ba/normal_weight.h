@@ -32,9 +32,11 @@ const char* ToString(NormalWeightMode mode);
 // Throws InputError naming `context` for an unknown name ("fixed", "auto").
 NormalWeightMode ParseNormalWeightMode(const std::string& name, const std::string& context);
 
-// n_k is never trusted below 0.05° per component (the stereo stage's best measured median
-// error is 0.094° at 2.7 m, results/stereo.md), so λ never exceeds 1 / (0.05°)² ≈ 1.3e6.
-constexpr double kMinNormalSigmaRad = 0.05 * 3.14159265358979323846 / 180.0;
+// n_k is never trusted below 0.02° per component, so λ never exceeds 1 / (0.02°)² ≈ 8.2e6. The
+// frame normals' best measured error is 0.033° RMS per component, 2.5 m above a planar road
+// (results/normal_test.md, session 22); the floor sits below it so that the normal test's σ_n
+// follows the measurement wherever n_k is good (at 0.05° it inflated σ_n up to 1.7x at 2.5-4 m).
+constexpr double kMinNormalSigmaRad = 0.02 * 3.14159265358979323846 / 180.0;
 constexpr double kMaxNormalWeight = 1.0 / (kMinNormalSigmaRad * kMinNormalSigmaRad);
 
 struct NormalWeightEstimate {

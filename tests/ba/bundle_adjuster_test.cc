@@ -269,7 +269,7 @@ TEST(BundleAdjuster, NormalInWorldRecoversKnownGroundTilt) {
 }
 
 TEST(BundleAdjuster, AutomaticNormalWeightFollowsTheNormalsAgreement) {
-  // Exact normals on a planar world: λ goes to its cap (n_k trusted to 0.05°). λ is taken
+  // Exact normals on a planar world: λ goes to its cap (n_k trusted to 0.02°). λ is taken
   // from the input poses (the VO's), so they are exact here.
   SyntheticBaWorldOptions world_options;
   world_options.num_keyframes = 40;
