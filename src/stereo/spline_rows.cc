@@ -1,5 +1,6 @@
 #include "stereo/spline_rows.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -8,8 +9,8 @@ namespace {
 
 // The two poles of the quintic B-spline's inverse filter (Unser, Aldroubi & Eden 1991).
 constexpr double kPoles[2] = {-0.43057534709997379, -0.043096288203264653};
-constexpr int kTaps = 6;      // support of the quintic B-spline
-constexpr int kSteps = 1024;  // tabulated fractional offsets per pixel
+constexpr int kTaps = QuinticSplineRows::kTaps;
+constexpr int kSteps = QuinticSplineRows::kSteps;
 
 // (3 - |x|)^5_+ - 6 (2 - |x|)^5_+ + 15 (1 - |x|)^5_+, over 120, and its derivative.
 double QuinticBSpline(double x) {
@@ -24,7 +25,6 @@ double QuinticBSplineDerivative(double x) {
   return x < 0.0 ? -magnitude : magnitude;
 }
 
-// Weights of taps x0 - 2 .. x0 + 3 for x = x0 + step / kSteps, value and derivative.
 struct WeightTable {
   WeightTable() : value(static_cast<size_t>(kSteps + 1) * kTaps),
                   derivative(static_cast<size_t>(kSteps + 1) * kTaps) {
@@ -45,56 +45,70 @@ const WeightTable& Weights() {
   return table;
 }
 
-// In place: samples -> B-spline coefficients of one row, mirror-symmetric boundaries
-// (the recursive causal / anti-causal filter pair of each pole).
-void PrefilterRow(float* row, int n) {
-  if (n < 2) return;
-  std::vector<double> c(row, row + n);
+// Samples -> B-spline coefficients of `lanes` rows of n >= 2 samples at once, interleaved:
+// c[k * lanes + r] is sample k of row r, in and out. Mirror-symmetric boundaries: the recursive
+// causal / anti-causal filter pair of each pole. The recursion along a row is a chain of
+// dependent multiply-adds, so rows are filtered side by side (the inner loops over r
+// vectorise). Float throughout: both poles are inside the unit circle, so the recursions are
+// stable and their rounding stays near 1e-7.
+template <int lanes>
+void PrefilterInterleavedRows(int n, float* c) {
   double gain = 1.0;
   for (const double z : kPoles) gain *= (1.0 - z) * (1.0 - 1.0 / z);
-  for (double& value : c) value *= gain;
-  for (const double z : kPoles) {
-    // Causal initial value: the mirrored signal's sum, truncated where z^k is negligible.
-    const int horizon = std::min(n, static_cast<int>(std::ceil(std::log(1e-9) / std::log(std::abs(z)))));
-    double sum = 0.0, power = 1.0;
+  for (int k = 0; k < n * lanes; ++k) c[k] *= static_cast<float>(gain);
+  for (const double pole : kPoles) {
+    const float z = static_cast<float>(pole);
+    // Causal initial value: the mirrored signal's sum, truncated where z^k < 1e-9.
+    const int horizon =
+        std::min(n, static_cast<int>(std::ceil(std::log(1e-9) / std::log(std::abs(pole)))));
+    float sum[lanes] = {};
+    float power = 1.0f;
     for (int k = 0; k < horizon; ++k) {
-      sum += power * c[k];
+      for (int r = 0; r < lanes; ++r) sum[r] += power * c[k * lanes + r];
       power *= z;
     }
-    c[0] = sum;
-    for (int k = 1; k < n; ++k) c[k] += z * c[k - 1];
-    c[n - 1] = z / (z * z - 1.0) * (z * c[n - 2] + c[n - 1]);
-    for (int k = n - 2; k >= 0; --k) c[k] = z * (c[k + 1] - c[k]);
+    for (int r = 0; r < lanes; ++r) c[r] = sum[r];
+    for (int k = 1; k < n; ++k) {
+      for (int r = 0; r < lanes; ++r) c[k * lanes + r] += z * c[(k - 1) * lanes + r];
+    }
+    const float end_gain = static_cast<float>(pole / (pole * pole - 1.0));
+    for (int r = 0; r < lanes; ++r) {
+      c[(n - 1) * lanes + r] = end_gain * (z * c[(n - 2) * lanes + r] + c[(n - 1) * lanes + r]);
+    }
+    for (int k = n - 2; k >= 0; --k) {
+      for (int r = 0; r < lanes; ++r) c[k * lanes + r] = z * (c[(k + 1) * lanes + r] - c[k * lanes + r]);
+    }
   }
-  for (int k = 0; k < n; ++k) row[k] = static_cast<float>(c[k]);
 }
 
 }  // namespace
 
 QuinticSplineRows::QuinticSplineRows(const cv::Mat& image, int first_row, int row_step)
     : first_row_(first_row), row_step_(row_step) {
-  CV_Assert(image.type() == CV_32FC1 && first_row >= 0 && row_step >= 1);
-  coefficients_ = image.clone();
-  for (int v = first_row; v < coefficients_.rows; v += row_step) {
-    PrefilterRow(coefficients_.ptr<float>(v), coefficients_.cols);
+  CV_Assert(image.type() == CV_32FC1 && image.cols >= 2 && first_row >= 0 && row_step >= 1);
+  const int rows = first_row < image.rows ? (image.rows - first_row + row_step - 1) / row_step : 0;
+  coefficients_.create(rows, image.cols, CV_32F);
+  // Blocks of kLanes rows, interleaved into a scratch buffer, filtered side by side; the rows
+  // past the last are zero.
+  constexpr int kLanes = 8;
+  const int n = image.cols;
+  std::vector<float> interleaved(static_cast<size_t>(n) * kLanes);
+  for (int block = 0; block < rows; block += kLanes) {
+    std::fill(interleaved.begin(), interleaved.end(), 0.0f);
+    const int lanes = std::min(kLanes, rows - block);
+    for (int r = 0; r < lanes; ++r) {
+      const float* samples = image.ptr<float>(first_row + (block + r) * row_step);
+      for (int k = 0; k < n; ++k) interleaved[k * kLanes + r] = samples[k];
+    }
+    PrefilterInterleavedRows<kLanes>(n, interleaved.data());
+    for (int r = 0; r < lanes; ++r) {
+      float* out = coefficients_.ptr<float>(block + r);
+      for (int k = 0; k < n; ++k) out[k] = interleaved[k * kLanes + r];
+    }
   }
-}
-
-void QuinticSplineRows::Sample(int row, double x, float* value, float* derivative) const {
-  CV_DbgAssert(row >= first_row_ && (row - first_row_) % row_step_ == 0 && Inside(x));
-  const int x0 = static_cast<int>(x);
-  const int step = static_cast<int>(std::lround((x - x0) * kSteps));
   const WeightTable& table = Weights();
-  const float* w = &table.value[static_cast<size_t>(step) * kTaps];
-  const float* dw = &table.derivative[static_cast<size_t>(step) * kTaps];
-  const float* c = coefficients_.ptr<float>(row) + x0 - 2;
-  float sum = 0.0f, slope = 0.0f;
-  for (int t = 0; t < kTaps; ++t) {
-    sum += w[t] * c[t];
-    slope += dw[t] * c[t];
-  }
-  *value = sum;
-  *derivative = slope;
+  value_weights_ = table.value.data();
+  derivative_weights_ = table.derivative.data();
 }
 
 }  // namespace pavemap

@@ -17,23 +17,43 @@ namespace pavemap {
 
 class QuinticSplineRows {
  public:
+  static constexpr int kTaps = 6;      // support of the quintic B-spline
+  static constexpr int kSteps = 1024;  // tabulated fractional offsets per pixel
+
   // `image` CV_32FC1. The spline coefficients of rows first_row, first_row + row_step, ... are
   // computed once (a recursive filter, mirror boundaries); only those rows can be sampled.
   explicit QuinticSplineRows(const cv::Mat& image, int first_row = 0, int row_step = 1);
 
-  int rows() const { return coefficients_.rows; }
   int cols() const { return coefficients_.cols; }
 
   // Whether x can be sampled without the kernel leaving the row.
   bool Inside(double x) const { return x >= 2.0 && x < cols() - 4; }
 
   // The interpolated value at (x, row) and its derivative along x. Requires Inside(x) and one
-  // of the rows given to the constructor.
-  void Sample(int row, double x, float* value, float* derivative) const;
+  // of the rows given to the constructor. Inline: the photometric fit calls it per pixel and
+  // iteration.
+  void Sample(int row, double x, float* value, float* derivative) const {
+    CV_DbgAssert(row >= first_row_ && (row - first_row_) % row_step_ == 0 && Inside(x));
+    const int x0 = static_cast<int>(x);
+    const int step = static_cast<int>((x - x0) * kSteps + 0.5);
+    const float* w = value_weights_ + step * kTaps;
+    const float* dw = derivative_weights_ + step * kTaps;
+    const float* c = coefficients_.ptr<float>((row - first_row_) / row_step_) + x0 - 2;
+    float sum = 0.0f, slope = 0.0f;
+    for (int t = 0; t < kTaps; ++t) {
+      sum += w[t] * c[t];
+      slope += dw[t] * c[t];
+    }
+    *value = sum;
+    *derivative = slope;
+  }
 
  private:
-  cv::Mat coefficients_;
+  cv::Mat coefficients_;  // one row per sampled image row
   int first_row_, row_step_;
+  // Weights of taps x0 - 2 .. x0 + 3 for x = x0 + step / kSteps, (kSteps + 1) x kTaps.
+  const float* value_weights_;
+  const float* derivative_weights_;
 };
 
 }  // namespace pavemap

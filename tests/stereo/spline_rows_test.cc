@@ -56,12 +56,27 @@ TEST(QuinticSplineRowsTest, ShiftsSinusoidsByFractionsOfAPixel) {
 
 TEST(QuinticSplineRowsTest, InsideKeepsTheKernelOnTheRow) {
   const QuinticSplineRows spline(cv::Mat::zeros(3, 50, CV_32F));
-  EXPECT_EQ(spline.rows(), 3);
   EXPECT_EQ(spline.cols(), 50);
   EXPECT_FALSE(spline.Inside(1.99));
   EXPECT_TRUE(spline.Inside(2.0));
   EXPECT_TRUE(spline.Inside(45.99));
   EXPECT_FALSE(spline.Inside(46.0));
+}
+
+// Only the rows first_row, first_row + row_step, ... are prefiltered, and each is read back as
+// itself: row r of this image is the ramp 10 r + x.
+TEST(QuinticSplineRowsTest, SampledRowsMapToTheirImageRows) {
+  cv::Mat image(11, 40, CV_32F);
+  for (int r = 0; r < image.rows; ++r) {
+    for (int x = 0; x < image.cols; ++x) image.at<float>(r, x) = static_cast<float>(10 * r + x);
+  }
+  const QuinticSplineRows spline(image, 2, 4);  // rows 2, 6, 10
+  for (const int row : {2, 6, 10}) {
+    float value = 0.0f, derivative = 0.0f;
+    spline.Sample(row, 17.25, &value, &derivative);
+    EXPECT_NEAR(value, 10 * row + 17.25, 1e-3) << "row " << row;
+    EXPECT_NEAR(derivative, 1.0, 1e-4) << "row " << row;
+  }
 }
 
 }  // namespace
