@@ -19,8 +19,8 @@ import numpy as np
 FRAME_RECORD_BYTES = 102
 
 
-def read_keyframe_normals(path):
-    """(timestamp, normal_in_cam) of the keyframes with a valid ground normal."""
+def read_keyframe_normals(path, keyframes_only=True):
+    """(timestamp, normal_in_cam) of the keyframes (or all frames) with a valid ground normal."""
     data = open(path, "rb").read()
     if data[:8] != b"PVMSPARS":
         raise SystemExit(f"{path}: not a pavemap sparse map (magic {data[:8]!r})")
@@ -31,7 +31,7 @@ def read_keyframe_normals(path):
         _, timestamp, is_keyframe = struct.unpack_from("<idB", data, offset)
         normal = struct.unpack_from("<3d", data, offset + 69)
         valid = data[offset + 101]
-        if is_keyframe and valid:
+        if (is_keyframe or not keyframes_only) and valid:
             keyframes.append((timestamp, np.array(normal)))
         offset += FRAME_RECORD_BYTES
     return keyframes

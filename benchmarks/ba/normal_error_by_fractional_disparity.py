@@ -20,7 +20,6 @@ a periodic dependence (results/normal_test.md, session 22). Needs numpy and PIL.
 """
 import argparse
 import json
-import struct
 import sys
 from pathlib import Path
 
@@ -28,27 +27,8 @@ import numpy as np
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from frame_normal_error import read_tum, rotation_from_quaternion, tangent_basis  # noqa: E402
-
-FRAME_RECORD_BYTES = 102
-
-
-def read_frame_normals(path):
-    """{timestamp: unit normal in the camera} of every frame with a valid ground normal."""
-    data = open(path, "rb").read()
-    if data[:8] != b"PVMSPARS":
-        raise SystemExit(f"{path}: not a pavemap sparse map (magic {data[:8]!r})")
-    num_frames, _, _ = struct.unpack_from("<QQQ", data, 12)
-    offset = 8 + 4 + 24 + (2 * 4 + 5 * 8 + 3 * 8) + 3 * 8  # header, rig, n_w
-    normals = {}
-    for _ in range(num_frames):
-        _, timestamp, _ = struct.unpack_from("<idB", data, offset)
-        normal = np.array(struct.unpack_from("<3d", data, offset + 69))
-        if data[offset + 101]:
-            normals[round(timestamp, 4)] = normal / np.linalg.norm(normal)
-        offset += FRAME_RECORD_BYTES
-    return normals
-
+from frame_normal_error import (read_keyframe_normals, read_tum,  # noqa: E402
+                                rotation_from_quaternion, tangent_basis)
 
 def error_components(normal, truth):
     if truth.dot(normal) < 0:
@@ -67,7 +47,8 @@ def main():
     f, cx, cy = calibration["fx"], calibration["cx"], calibration["cy"]
     baseline = calibration["baseline_m"]
     poses = read_tum(args.flight / "groundtruth" / "poses.tum")
-    normals = read_frame_normals(args.map)
+    normals = {round(t, 4): n / np.linalg.norm(n)
+               for t, n in read_keyframe_normals(args.map, keyframes_only=False)}
     rows = []
     v, u = np.mgrid[0:calibration["image_height"], 0:calibration["image_width"]].astype(float)
     rays = np.stack([(u - cx) / f, (v - cy) / f, np.ones_like(u)], -1)
