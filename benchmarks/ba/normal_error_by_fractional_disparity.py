@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from frame_normal_error import (read_keyframe_normals, read_tum,  # noqa: E402
                                 rotation_from_quaternion, tangent_basis)
 
+
 def error_components(normal, truth):
     if truth.dot(normal) < 0:
         normal = -normal
