@@ -232,10 +232,11 @@ TEST(StereoMatcherOffPlaneTest, RaisedVergeBesideTheRoadDoesNotTiltTheGroundNorm
   }
 }
 
-// Sub-pixel bias of the photometric plane fit. Bilinear interpolation smooths an image by an
-// amount that depends on the fractional part of the shift, so aligning the integer-sampled
-// left image with the interpolated right one biases each pixel's disparity by a periodic
-// function of its fractional part (pixel locking). Under a 10 degree pitch the disparity runs
+// Sub-pixel bias of the photometric plane fit. An interpolator shifts each texture component by
+// slightly more or less than asked, by an amount that depends on the fractional part of the
+// shift (bilinear: up to 0.05 px at a 4 px wavelength), so aligning the integer-sampled left
+// image with the interpolated right one biases each pixel's disparity by a periodic function
+// of its fractional part (pixel locking). Under a 10 degree pitch the disparity runs
 // through a fraction of a pixel from the top of the image to the bottom, and the bias, a few
 // hundredths of a pixel, tilts the fitted plane about the baseline by an amount that changes
 // with the height; at 5-6 m a 0.01 px change over the image is 0.15 degrees. Over one whole
