@@ -17,8 +17,12 @@ struct FeatureOptions {
   // Pyramid levels (1 = full resolution only) and the scale between consecutive levels.
   int num_levels = 4;
   double scale_factor = 1.2;
-  // Features wanted over all levels; level l gets a share proportional to its area.
-  int max_features = 1200;
+  // Features wanted over all levels; level l gets a share proportional to its area. 2000,
+  // ORB-SLAM2's stereo setting for KITTI's similar pixel count: on twelve 30 s benchmark
+  // stretches the VO + BA keyframes' RMS error fell from 1.38 to 0.88 cm vertically and from
+  // 1.20 to 0.86 cm horizontally (means) against 1200, the 3-D error lower on 11 of 12, for
+  // about 23 % more time end to end (results/vo_features.md).
+  int max_features = 2000;
   // FAST threshold (intensity difference); grid cells with no corner at it are searched again
   // at the minimum threshold (as ORB-SLAM does), so weak texture still gets features.
   int fast_threshold = 20;
