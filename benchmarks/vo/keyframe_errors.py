@@ -11,22 +11,13 @@ follows (results/mapping_vo_ba_rms.md). Also the scale error of a Sim(3) fit of 
 ALIGNMENT.json is align_to_truth.py's output. Prints one JSON object.
 """
 import json
+import os
 import sys
 
 import numpy as np
 
-
-def read_tum(path):
-    rows = [[float(v) for v in line.split()] for line in open(path)
-            if line.strip() and not line.startswith("#")]
-    return np.array(rows)
-
-
-def quat_to_matrix(q):
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "tests", "mapping"))
+from align_to_truth import quat_to_matrix, read_tum  # noqa: E402
 
 
 def sim3_scale(source, target):
