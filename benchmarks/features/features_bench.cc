@@ -44,7 +44,12 @@ void BM_ExtractLeft(benchmark::State& state) {
   }
   state.counters["features"] = features.size();
 }
-BENCHMARK(BM_ExtractLeft)->Args({7, 1})->Args({12, 1})->Args({20, 1})->Args({20, 0})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ExtractLeft)
+    ->Args({7, 1})
+    ->Args({12, 1})
+    ->Args({20, 1})
+    ->Args({20, 0})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_MatchStereo(benchmark::State& state) {
   const Pair& pair = RenderedPair();
@@ -54,16 +59,20 @@ void BM_MatchStereo(benchmark::State& state) {
   extractor.Extract(pair.left, &left);
   extractor.Extract(pair.right, &right);
   const bool with_prior = state.range(0) != 0;
+  StereoMatchOptions options;
+  // Arg 1: the direct sub-pixel alignment instead of the peak fit.
+  options.direct_subpixel_alignment = state.range(1) != 0;
+  options.direct_alignment_blur_px = 0.7;
   std::vector<float> u_right;
   StereoMatchStats stats;
   for (auto _ : state) {
-    stats = MatchStereo(left, right, with_prior ? pair.disparity : cv::Mat(), pair.rig,
-                        StereoMatchOptions{}, &u_right);
+    stats = MatchStereo(left, right, with_prior ? pair.disparity : cv::Mat(), pair.rig, options,
+                        &u_right);
     benchmark::DoNotOptimize(u_right.data());
   }
   state.counters["accepted"] = stats.accepted;
 }
-BENCHMARK(BM_MatchStereo)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MatchStereo)->Args({0, 0})->Args({1, 0})->Args({1, 1})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace pavemap

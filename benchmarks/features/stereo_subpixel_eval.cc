@@ -39,18 +39,24 @@ int main(int argc, char** argv) {
   if (argc < 2) {
     std::fprintf(stderr,
                  "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]"
-                 " [--parabola | --gaussian]\n",
+                 " [--parabola | --gaussian] [--direct] [--first FRAME]\n",
                  argv[0]);
     return 2;
   }
   const std::string flight = argv[1];
   const int num_frames = argc > 2 && argv[2][0] != '-' ? std::atoi(argv[2]) : 20;
   pavemap::StereoMatchOptions options;
+  int first_frame = 0;  // frames first_frame, first_frame + 10, ... (the truth is every 10th)
   for (int i = 2; i < argc; ++i) {
     if (std::strcmp(argv[i], "--cancel") == 0) options.cancel_subpixel_bias = true;
     if (std::strcmp(argv[i], "--no-cancel") == 0) options.cancel_subpixel_bias = false;
     if (std::strcmp(argv[i], "--parabola") == 0) options.gaussian_subpixel_fit = false;
     if (std::strcmp(argv[i], "--gaussian") == 0) options.gaussian_subpixel_fit = true;
+    if (std::strcmp(argv[i], "--direct") == 0) options.direct_subpixel_alignment = true;
+    if (std::strcmp(argv[i], "--blur") == 0 && i + 1 < argc) {
+      options.direct_alignment_blur_px = std::atof(argv[i + 1]);
+    }
+    if (std::strcmp(argv[i], "--first") == 0 && i + 1 < argc) first_frame = std::atoi(argv[i + 1]);
   }
   const pavemap::Calibration calibration =
       pavemap::ReadCalibrationJson(flight + "/calibration.json");
@@ -62,7 +68,7 @@ int main(int argc, char** argv) {
   double true_disparity_sum = 0.0;
   for (int k = 0; k < num_frames; ++k) {
     char name[32];
-    std::snprintf(name, sizeof name, "%06d.png", 10 * k);
+    std::snprintf(name, sizeof name, "%06d.png", first_frame + 10 * k);
     const cv::Mat left = cv::imread(flight + "/left/" + name, cv::IMREAD_GRAYSCALE);
     const cv::Mat right = cv::imread(flight + "/right/" + name, cv::IMREAD_GRAYSCALE);
     const cv::Mat truth =
@@ -95,12 +101,16 @@ int main(int argc, char** argv) {
     }
   }
   const double mean_disparity = overall.count > 0 ? true_disparity_sum / overall.count : 0.0;
-  std::printf("%s (cancel_subpixel_bias %s, %s fit): %ld matches, mean true disparity %.3f px, "
-              "mean error %+.4f px (%+.4f %% of the disparity), rms %.4f px\n",
-              flight.c_str(), options.cancel_subpixel_bias ? "on" : "off",
-              options.gaussian_subpixel_fit ? "gaussian" : "parabola", overall.count,
-              mean_disparity, overall.Mean(), 100.0 * overall.Mean() / mean_disparity,
-              overall.Rms());
+  std::printf(
+      "%s (%s): %ld matches, mean true disparity %.3f px, "
+      "mean error %+.4f px (%+.4f %% of the disparity), rms %.4f px\n",
+      flight.c_str(),
+      options.direct_subpixel_alignment ? "direct alignment"
+      : options.gaussian_subpixel_fit
+          ? (options.cancel_subpixel_bias ? "gaussian fit, cancelled" : "gaussian fit")
+          : (options.cancel_subpixel_bias ? "parabola fit, cancelled" : "parabola fit"),
+      overall.count, mean_disparity, overall.Mean(), 100.0 * overall.Mean() / mean_disparity,
+      overall.Rms());
   for (int bin = 0; bin < 10; ++bin) {
     std::printf("  fractional part [%.1f, %.1f): %6ld matches, mean %+.4f, rms %.4f\n", bin / 10.0,
                 (bin + 1) / 10.0, by_fraction[bin].count, by_fraction[bin].Mean(),

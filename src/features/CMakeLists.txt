@@ -4,4 +4,4 @@ pavemap_add_library(NAME pavemap_features
     orb_extractor.cc
     stereo_matcher.cc
   PUBLIC_LINK_LIBS pavemap_core opencv_core opencv_imgproc opencv_features2d
-  PRIVATE_LINK_LIBS nlohmann_json::nlohmann_json)
+  PRIVATE_LINK_LIBS pavemap_stereo nlohmann_json::nlohmann_json)

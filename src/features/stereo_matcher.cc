@@ -3,10 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
 #include "core/json_fields.h"
+#include "stereo/spline_rows.h"
 
 namespace pavemap {
 namespace {
@@ -131,12 +134,87 @@ bool PeakOffset(float s_minus, float s_zero, float s_plus, bool gaussian, float*
   return true;
 }
 
+// One pyramid level prepared for the direct alignment: both images smoothed alike (the
+// spline's phase error lives in the shortest wavelengths, which the level resizes alias), the
+// right one as spline coefficients.
+struct DirectLevel {
+  DirectLevel(const cv::Mat& left_level, const cv::Mat& right_level, double blur_px)
+      : left(Smoothed(left_level, blur_px)), right_rows(Smoothed(right_level, blur_px)) {}
+  static cv::Mat Smoothed(const cv::Mat& level, double blur_px) {
+    cv::Mat image;
+    level.convertTo(image, CV_32F);
+    if (blur_px > 0.0) cv::GaussianBlur(image, image, cv::Size(0, 0), blur_px, blur_px);
+    return image;
+  }
+  cv::Mat left;
+  QuinticSplineRows right_rows;
+};
+
+// Direct sub-pixel alignment at one pyramid level: the right patch's centre x (level pixels,
+// on the left patch's rows vl - half .. vl + half) that minimises sum (a R(x + du) + b - L)^2
+// over the patch, with gain a and offset b free (what ZNCC is invariant to), by Gauss-Newton
+// from `x_start`. R is sampled through `right_rows` (quintic spline: no interpolation bias
+// worth a thousandth of a pixel, stereo/spline_rows.h). False when the patch leaves the
+// spline's support, the normal equations are singular, or x moves more than a pixel.
+bool AlignDirect(const cv::Mat& left_image, const QuinticSplineRows& right_rows, int ul, int vl,
+                 int half, double x_start, double* x_out) {
+  // left_image: CV_32FC1 (the level, smoothed as the right one was before its spline).
+  constexpr int kMaxIterations = 10;
+  constexpr double kConvergedPx = 1e-3;
+  double x = x_start, gain = 1.0, offset = 0.0;
+  const int width = 2 * half + 1;
+  float values[31], slopes[31];  // one patch row; refine_half_window <= 15 (Check)
+  CV_Assert(width <= 31);
+  for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
+    if (!right_rows.Inside(x - half) || !right_rows.Inside(x + half)) return false;
+    // Moments of the samples and residuals, from which the normal equations of (x, gain,
+    // offset) follow: the Jacobian of a pixel's residual is (gain * slope, value, 1). Float
+    // within a row (at most 31 terms), double across rows.
+    double ss = 0, sv = 0, s1 = 0, vv = 0, v1 = 0, sr = 0, vr = 0, r1 = 0;
+    const float a = static_cast<float>(gain), b = static_cast<float>(offset);
+    for (int dv = -half; dv <= half; ++dv) {
+      right_rows.SampleRun(vl + dv, x - half, width, values, slopes);
+      const float* left_row = left_image.ptr<float>(vl + dv) + ul - half;
+      float row_ss = 0, row_sv = 0, row_s = 0, row_vv = 0, row_v = 0, row_sr = 0, row_vr = 0,
+            row_r = 0;
+      for (int i = 0; i < width; ++i) {
+        const float value = values[i], slope = slopes[i];
+        const float residual = a * value + b - left_row[i];
+        row_ss += slope * slope;
+        row_sv += slope * value;
+        row_s += slope;
+        row_vv += value * value;
+        row_v += value;
+        row_sr += slope * residual;
+        row_vr += value * residual;
+        row_r += residual;
+      }
+      ss += row_ss, sv += row_sv, s1 += row_s, vv += row_vv, v1 += row_v;
+      sr += row_sr, vr += row_vr, r1 += row_r;
+    }
+    const double n = static_cast<double>(width) * width;
+    const double h[3][3] = {{gain * gain * ss, 0, 0}, {gain * sv, vv, 0}, {gain * s1, v1, n}};
+    const double g[3] = {gain * sr, vr, r1};
+    const cv::Matx33d normal(h[0][0], h[1][0], h[2][0], h[1][0], h[1][1], h[2][1], h[2][0], h[2][1],
+                             h[2][2]);
+    cv::Vec3d step;
+    if (!cv::solve(normal, -cv::Vec3d(g[0], g[1], g[2]), step, cv::DECOMP_CHOLESKY)) return false;
+    x += step[0];
+    gain += step[1];
+    offset += step[2];
+    if (!(std::fabs(x - x_start) <= 1.0)) return false;
+    if (std::fabs(step[0]) < kConvergedPx) break;
+  }
+  *x_out = x;
+  return true;
+}
+
 // Refines a right-image u (level-0 pixels) by correlation at `level`. Returns false when the
 // best score lies on the search border (no true maximum), is below the minimum correlation,
 // or a patch leaves the image.
 bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int level, float u_left,
                          float v_left, float u_right_guess, const StereoMatchOptions& options,
-                         float* u_right, float* score) {
+                         const DirectLevel* direct, float* u_right, float* score) {
   const cv::Mat& left_image = left.pyramid[level];
   const cv::Mat& right_image = right.pyramid[level];
   const int half = options.refine_half_window;
@@ -172,7 +250,11 @@ bool RefineByCorrelation(const FeatureSet& left, const FeatureSet& right, int le
     return false;
   }
   double right_u = ur0 - search + best + delta;
-  if (options.cancel_subpixel_bias) {
+  if (direct != nullptr) {
+    if (!AlignDirect(direct->left, direct->right_rows, ul, vl, half, right_u, &right_u)) {
+      return false;
+    }
+  } else if (options.cancel_subpixel_bias) {
     // A parabola through correlation scores pulls the vertex toward whole pixels (pixel
     // locking: up to ±0.03 px on the benchmark flights, by the disparity's fractional part,
     // which biases depth where disparities cluster, as on a road seen from a fixed height). The
@@ -214,6 +296,9 @@ void StereoMatchOptions::Check() const {
   if (refine_search_px < 1 || refine_search_px > 15) {
     throw std::invalid_argument("field 'refine_search_px': expected 1..15");
   }
+  if (!(direct_alignment_blur_px >= 0.0 && direct_alignment_blur_px <= 5.0)) {
+    throw std::invalid_argument("field 'direct_alignment_blur_px': expected 0..5");
+  }
   if (!(min_correlation > -1.0 && min_correlation < 1.0)) {
     throw std::invalid_argument("field 'min_correlation': expected in (-1, 1)");
   }
@@ -232,6 +317,8 @@ nlohmann::ordered_json StereoMatchOptionsToJson(const StereoMatchOptions& option
   j["min_correlation"] = options.min_correlation;
   j["cancel_subpixel_bias"] = options.cancel_subpixel_bias;
   j["gaussian_subpixel_fit"] = options.gaussian_subpixel_fit;
+  j["direct_subpixel_alignment"] = options.direct_subpixel_alignment;
+  j["direct_alignment_blur_px"] = options.direct_alignment_blur_px;
   return j;
 }
 
@@ -249,6 +336,8 @@ void StereoMatchOptionsFromJson(const nlohmann::json& json, const std::string& c
   reader.Read("min_correlation", &options->min_correlation);
   reader.Read("cancel_subpixel_bias", &options->cancel_subpixel_bias);
   reader.Read("gaussian_subpixel_fit", &options->gaussian_subpixel_fit);
+  reader.Read("direct_subpixel_alignment", &options->direct_subpixel_alignment);
+  reader.Read("direct_alignment_blur_px", &options->direct_alignment_blur_px);
   reader.Finish();
 }
 
@@ -279,6 +368,17 @@ StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
     const int high = std::min(rows - 1, static_cast<int>(std::ceil(keypoint.pt.y + tolerance)));
     for (int row = low; row <= high; ++row) right_by_row[row].push_back(j);
   }
+
+  // The levels prepared for the direct alignment, on first use.
+  std::vector<std::unique_ptr<DirectLevel>> direct_levels(right.pyramid.size());
+  const auto direct_level = [&](int level) -> const DirectLevel* {
+    if (!options.direct_subpixel_alignment) return nullptr;
+    if (!direct_levels[level]) {
+      direct_levels[level] = std::make_unique<DirectLevel>(
+          left.pyramid[level], right.pyramid[level], options.direct_alignment_blur_px);
+    }
+    return direct_levels[level].get();
+  };
 
   const double focal_baseline = rig.fx * rig.baseline_m;
   const double min_disparity = focal_baseline / options.max_depth_m;
@@ -324,7 +424,8 @@ StereoMatchStats MatchStereo(const FeatureSet& left, const FeatureSet& right,
     }
     float refined = -1.0f;
     float cost = 0.0f;
-    if (!RefineByCorrelation(left, right, keypoint.octave, u, v, guess, options, &refined, &cost)) {
+    if (!RefineByCorrelation(left, right, keypoint.octave, u, v, guess, options,
+                             direct_level(keypoint.octave), &refined, &cost)) {
       ++stats.rejected_by_refinement;
       continue;
     }

@@ -8,7 +8,6 @@
 // feature its right-image u, hence its depth.
 
 #include <nlohmann/json_fwd.hpp>
-
 #include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
@@ -46,6 +45,15 @@ struct StereoMatchOptions {
   // the benchmark flights (parabola alone: up to 0.041 px, i.e. 1.3 % of a 3 px disparity,
   // a depth bias by pyramid level that the trajectory's scale follows; results/subpixel_bias.md).
   bool gaussian_subpixel_fit = true;
+  // Replace the peak fit by a direct alignment: Gauss-Newton on the shift, gain and offset
+  // that best map the right patch, sampled by quintic spline along its rows, onto the left
+  // one, started from the fit. A peak fit's error depends on the patch's texture, so it is
+  // the same in every frame that sees a landmark (about half the error variance on the
+  // benchmark flights, results/vo_keyframes.md) and does not average out over them; the
+  // alignment's error is mostly the images' noise. Off by default until measured end to end.
+  bool direct_subpixel_alignment = false;
+  // Gaussian sigma (pixels of the level) of the smoothing both images get for the alignment.
+  double direct_alignment_blur_px = 0.0;
 
   void Check() const;
 };

@@ -48,6 +48,28 @@ class QuinticSplineRows {
     *derivative = slope;
   }
 
+  // Values and derivatives at x, x + 1, ..., x + count - 1 of one row: the samples share their
+  // fractional part, hence their weights, so this is one 6-tap filter run (it vectorises) rather
+  // than `count` calls of Sample. Requires Inside(x) and Inside(x + count - 1).
+  void SampleRun(int row, double x, int count, float* values, float* derivatives) const {
+    CV_DbgAssert(row >= first_row_ && (row - first_row_) % row_step_ == 0 && Inside(x) &&
+                 Inside(x + count - 1));
+    const int x0 = static_cast<int>(x);
+    const int step = static_cast<int>((x - x0) * kSteps + 0.5);
+    const float* w = value_weights_ + step * kTaps;
+    const float* dw = derivative_weights_ + step * kTaps;
+    const float* c = coefficients_.ptr<float>((row - first_row_) / row_step_) + x0 - 2;
+    for (int i = 0; i < count; ++i) {
+      float sum = 0.0f, slope = 0.0f;
+      for (int t = 0; t < kTaps; ++t) {
+        sum += w[t] * c[i + t];
+        slope += dw[t] * c[i + t];
+      }
+      values[i] = sum;
+      derivatives[i] = slope;
+    }
+  }
+
  private:
   cv::Mat coefficients_;  // one row per sampled image row
   int first_row_, row_step_;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 
 #include "features/textured_plane_world.h"
 
@@ -33,8 +34,8 @@ DisparityErrors Evaluate(const FeatureSet& left, const std::vector<float>& u_rig
   std::sort(errors.begin(), errors.end());
   result.median = errors[errors.size() / 2];
   result.p95 = errors[errors.size() * 95 / 100];
-  result.wrong = static_cast<int>(std::count_if(errors.begin(), errors.end(),
-                                                [](double e) { return e > 1.0; }));
+  result.wrong = static_cast<int>(
+      std::count_if(errors.begin(), errors.end(), [](double e) { return e > 1.0; }));
   return result;
 }
 
@@ -182,6 +183,72 @@ TEST_F(StereoMatcherSubpixelBiasTest, GaussianFitPullsLessTowardWholePixels) {
   EXPECT_TRUE(StereoMatchOptions{}.gaussian_subpixel_fit);
 }
 
+// Per-feature disparity errors on a level plane without image noise: what is left is the
+// sub-pixel estimator's error for each feature's texture (and the test renderer's: its
+// bilinear texture lookup filters the two views differently by their sub-pixel phase), which
+// every frame seeing that landmark repeats. Direct alignment (smoothed alike, spline-sampled)
+// against the default peak fit, at eight fractional disparities. Measured: peak fit rms
+// 0.035 px, direct 0.028 px (0.025 px unsmoothed).
+struct PerFeatureErrors {
+  double rms = 0.0;
+  double mean = 0.0;
+};
+
+PerFeatureErrors NoiselessErrors(const StereoMatchOptions& options) {
+  const StereoRig rig;
+  testing::TexturedPlaneWorld world(rig, 7);
+  double sum = 0.0, sum_squares = 0.0;
+  int count = 0;
+  for (int phase = 0; phase < 8; ++phase) {
+    const double disparity_px = 6.0 + phase / 8.0;
+    const double altitude_m = rig.fx * rig.baseline_m / disparity_px;
+    cv::Mat left_image, right_image;
+    world.Render(testing::NadirCamFromScene(0.1, 0.2, altitude_m), &left_image, &right_image, 0.0);
+    OrbExtractor extractor{FeatureOptions{}};
+    FeatureSet left, right;
+    extractor.Extract(left_image, &left);
+    extractor.Extract(right_image, &right);
+    std::vector<float> u_right;
+    MatchStereo(left, right, cv::Mat(), rig, options, &u_right);
+    for (int i = 0; i < left.size(); ++i) {
+      if (u_right[i] < 0) continue;
+      const double error = left.keypoints[i].pt.x - u_right[i] - disparity_px;
+      if (std::fabs(error) > 0.5) continue;
+      sum += error;
+      sum_squares += error * error;
+      ++count;
+    }
+  }
+  EXPECT_GT(count, 2000);
+  return {std::sqrt(sum_squares / std::max(count, 1)), sum / std::max(count, 1)};
+}
+
+TEST(StereoMatcherDirectTest, DirectAlignmentLowersThePerFeatureError) {
+  const PerFeatureErrors peak_fit = NoiselessErrors(StereoMatchOptions{});
+  StereoMatchOptions direct_options;
+  direct_options.direct_subpixel_alignment = true;
+  direct_options.direct_alignment_blur_px = 0.7;
+  const PerFeatureErrors direct = NoiselessErrors(direct_options);
+  std::printf(
+      "noiseless per-feature disparity error: peak fit rms %.4f mean %+.4f, direct rms "
+      "%.4f mean %+.4f px\n",
+      peak_fit.rms, peak_fit.mean, direct.rms, direct.mean);
+  EXPECT_LT(direct.rms, 0.85 * peak_fit.rms);
+  EXPECT_LT(std::fabs(direct.mean), 0.003);
+}
+
+TEST(StereoMatcherDirectTest, OptionsRoundTripAndCheck) {
+  StereoMatchOptions options;
+  options.direct_subpixel_alignment = true;
+  options.direct_alignment_blur_px = 0.7;
+  StereoMatchOptions read;
+  StereoMatchOptionsFromJson(StereoMatchOptionsToJson(options), "test", &read);
+  EXPECT_TRUE(read.direct_subpixel_alignment);
+  EXPECT_DOUBLE_EQ(read.direct_alignment_blur_px, 0.7);
+  options.direct_alignment_blur_px = -1.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+}
+
 TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
   StereoRig rig;
   cv::Mat black(rig.height, rig.width, CV_8UC1, cv::Scalar(0));
@@ -191,8 +258,8 @@ TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
   extractor.Extract(black, &left);
   extractor.Extract(black, &right);
   std::vector<float> u_right;
-  const StereoMatchStats stats = MatchStereo(left, right, cv::Mat(), rig, StereoMatchOptions{},
-                                             &u_right);
+  const StereoMatchStats stats =
+      MatchStereo(left, right, cv::Mat(), rig, StereoMatchOptions{}, &u_right);
   EXPECT_EQ(left.size(), 0);
   EXPECT_EQ(stats.accepted, 0);
 }

@@ -38,7 +38,8 @@ TEST(QuinticSplineRowsTest, ReproducesACubicAndItsDerivative) {
 TEST(QuinticSplineRowsTest, ShiftsSinusoidsByFractionsOfAPixel) {
   for (const double wavelength : {4.0, 6.0, 10.0}) {
     const double k = 2.0 * M_PI / wavelength;
-    const QuinticSplineRows spline(SampledRow(400, [&](double x) { return std::sin(k * x + 0.3); }));
+    const QuinticSplineRows spline(
+        SampledRow(400, [&](double x) { return std::sin(k * x + 0.3); }));
     double worst_value = 0.0, worst_slope = 0.0;
     for (int x0 = 40; x0 < 360; ++x0) {
       for (int sixteenth = 1; sixteenth < 16; ++sixteenth) {
@@ -76,6 +77,24 @@ TEST(QuinticSplineRowsTest, SampledRowsMapToTheirImageRows) {
     spline.Sample(row, 17.25, &value, &derivative);
     EXPECT_NEAR(value, 10 * row + 17.25, 1e-3) << "row " << row;
     EXPECT_NEAR(derivative, 1.0, 1e-4) << "row " << row;
+  }
+}
+
+// A run of samples at x, x + 1, ... gives what Sample gives at each (the same weights, the
+// same taps), on a row that is not a polynomial.
+TEST(QuinticSplineRowsTest, SampleRunMatchesSampleAtEveryPixelOfTheRun) {
+  const QuinticSplineRows spline(SampledRow(
+      64, [](double x) { return 100.0 + 40.0 * std::sin(0.9 * x) * std::cos(0.23 * x); }));
+  constexpr int kCount = 11;
+  for (const double x : {2.0, 7.3, 20.5, 48.999}) {
+    float values[kCount], derivatives[kCount];
+    spline.SampleRun(0, x, kCount, values, derivatives);
+    for (int i = 0; i < kCount; ++i) {
+      float value = 0.0f, derivative = 0.0f;
+      spline.Sample(0, x + i, &value, &derivative);
+      EXPECT_NEAR(values[i], value, 1e-4) << "x " << x << " + " << i;
+      EXPECT_NEAR(derivatives[i], derivative, 1e-4) << "x " << x << " + " << i;
+    }
   }
 }
 
