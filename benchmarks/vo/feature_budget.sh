@@ -4,7 +4,8 @@
 # (0-30 s and 30-60 s, as the mapping benchmark), and every setting: `pavemap vo` + `pavemap
 # ba`, the keyframes aligned to the truth by tests/mapping/align_to_truth.py, their 3-D,
 # vertical and horizontal RMS and Sim(3) scale error (benchmarks/vo/keyframe_errors.py) and
-# the vo stage's own wall time (its report's `summary.seconds`). One line of JSON per run in
+# the vo stage's own wall time (its report's `summary.seconds`). A setting's `--set`s go to
+# both stages (vo.* keys change the VO, ba.* keys the BA). One line of JSON per run in
 # WORK_DIR/runs.jsonl.
 #
 #   benchmarks/vo/feature_budget.sh PAVEMAP ROOT WORK_DIR NAME="--set k=v ..." [NAME=...]
@@ -39,7 +40,7 @@ for flight in "$root"/*/; do
       "$pavemap" vo "$view" -o "$out" "${sets[@]}" > /dev/null 2> "$out/vo.log"
       vo_s=$($python -c 'import json, sys; print(json.load(open(sys.argv[1]))["summary"]["seconds"])' \
         "$out/vo_report.json")
-      "$pavemap" ba "$out" > /dev/null 2> "$out/ba.log"
+      "$pavemap" ba "$out" "${sets[@]}" > /dev/null 2> "$out/ba.log"
       $python "$repo/tests/mapping/align_to_truth.py" "$out/keyframes.tum" \
         "$view/groundtruth/poses.tum" "$work/origin.json" "$out/alignment.json" > /dev/null
       errors=$($python "$here/keyframe_errors.py" "$out/keyframes.tum" \

@@ -74,7 +74,11 @@ void BaOptions::Check() const {
   if (!(pyramid_scale_factor >= 1.0)) Invalid("pyramid_scale_factor", "a number >= 1", pyramid_scale_factor);
   RequirePositive("chi2_stereo", chi2_stereo);
   RequirePositive("chi2_mono", chi2_mono);
-  if (min_landmark_keyframes < 1) Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
+  if (!(stereo_disparity_weight >= 0.0 && stereo_disparity_weight <= 100.0)) {
+    Invalid("stereo_disparity_weight", "a number in 0..100", stereo_disparity_weight);
+  }
+  if (min_landmark_keyframes < 1)
+    Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
   RequirePositive("iterative_schur_min_keyframes", iterative_schur_min_keyframes);
   if (segment_min_keyframes < 0) {
     Invalid("segment_min_keyframes", "an integer >= 0 (0 = never segment)", segment_min_keyframes);
@@ -112,6 +116,7 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   j["reject_outliers"] = options.reject_outliers;
   j["chi2_stereo"] = options.chi2_stereo;
   j["chi2_mono"] = options.chi2_mono;
+  j["stereo_disparity_weight"] = options.stereo_disparity_weight;
   j["min_landmark_keyframes"] = options.min_landmark_keyframes;
   j["linear_solver"] = ToString(options.linear_solver);
   j["iterative_schur_min_keyframes"] = options.iterative_schur_min_keyframes;
@@ -151,6 +156,7 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
   reader.Read("reject_outliers", &options->reject_outliers);
   reader.Read("chi2_stereo", &options->chi2_stereo);
   reader.Read("chi2_mono", &options->chi2_mono);
+  reader.Read("stereo_disparity_weight", &options->stereo_disparity_weight);
   reader.Read("min_landmark_keyframes", &options->min_landmark_keyframes);
   if (reader.Read("linear_solver", &name)) {
     options->linear_solver = ParseBaLinearSolver(name, context + ": field 'linear_solver'");

@@ -68,6 +68,9 @@ struct BaOptions {
   bool reject_outliers = true;
   double chi2_stereo = 7.815;
   double chi2_mono = 5.991;
+  // The stereo residual: 0 for (u_l, v, u_r), w > 0 for (u_l, v, w (u_l - u_r))
+  // (cost_functions.h StereoResidual; the VO's vo.stereo_disparity_weight).
+  double stereo_disparity_weight = 0.0;
   // A landmark enters the BA only when this many keyframes observe it (after rejection);
   // a landmark seen once constrains no pose.
   int min_landmark_keyframes = 2;

@@ -44,14 +44,11 @@ int EffectiveThreads(int requested) {
 // point is at or behind the camera.
 bool ChiSquare(const StereoRig& rig, const StereoObservation& observation,
                const Rigid3d& cam_from_world, const Eigen::Vector3d& point_in_world,
-               double sqrt_weight, double* chi2) {
+               double sqrt_weight, double disparity_weight, double* chi2) {
   const Eigen::Vector3d point_in_cam = cam_from_world * point_in_world;
   if (!(point_in_cam.z() > 1e-9)) return false;
-  const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
-  const int dims = observation.has_right ? 3 : 2;
-  const Eigen::VectorXd error =
-      (projected - observation.measurement).head(dims) * sqrt_weight;
-  *chi2 = error.squaredNorm();
+  *chi2 = ReprojectionChiSquare(rig, observation.measurement, observation.has_right, point_in_cam,
+                                sqrt_weight, disparity_weight);
   return true;
 }
 
@@ -419,11 +416,12 @@ class FullBaRun {
       MapLandmark& landmark = map_->landmarks[observation.landmark_id];
       AddPoseParameterBlocks(&problem, &frame.cam_from_world);
       if (observation.has_right) {
-        problem.AddResidualBlock(
-            own(StereoReprojectionCost::Create(rig, observation.measurement,
-                                               SqrtWeight(observation))),
-            reprojection_loss.get(), Rotation(&frame.cam_from_world),
-            Translation(&frame.cam_from_world), landmark.point_in_world.data());
+        problem.AddResidualBlock(own(StereoReprojectionCost::Create(
+                                     rig, observation.measurement, SqrtWeight(observation),
+                                     options_.stereo_disparity_weight)),
+                                 reprojection_loss.get(), Rotation(&frame.cam_from_world),
+                                 Translation(&frame.cam_from_world),
+                                 landmark.point_in_world.data());
         ++num_stereo;
       } else {
         problem.AddResidualBlock(
@@ -585,7 +583,8 @@ class FullBaRun {
       double chi2 = 0.0;
       const bool in_front =
           ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
-                    landmark.point_in_world, SqrtWeight(observation), &chi2);
+                    landmark.point_in_world, SqrtWeight(observation),
+                    options_.stereo_disparity_weight, &chi2);
       const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
       if (!in_front || chi2 > threshold) {
         rejected_[i] = 1;
@@ -870,8 +869,9 @@ class FullBaRun {
           const Eigen::Vector3d& point = map_->landmarks[observation.landmark_id].point_in_world;
           const double sqrt_weight = SqrtWeight(observation);
           costs[k].reset(observation.has_right
-                             ? StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement,
-                                                                      point, sqrt_weight)
+                             ? StereoReprojectionPoseOnlyCost::Create(
+                                   rig, observation.measurement, point, sqrt_weight,
+                                   options_.stereo_disparity_weight)
                              : MonoReprojectionPoseOnlyCost::Create(
                                    rig, observation.measurement.head<2>(), point, sqrt_weight));
         }
@@ -906,7 +906,7 @@ class FullBaRun {
         const bool in_front =
             ChiSquare(rig, observation, frame.cam_from_world,
                       map_->landmarks[observation.landmark_id].point_in_world,
-                      SqrtWeight(observation), &chi2);
+                      SqrtWeight(observation), options_.stereo_disparity_weight, &chi2);
         const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
         outlier[k] = (!in_front || chi2 > threshold) ? 1 : 0;
         if (!outlier[k]) ++inliers;

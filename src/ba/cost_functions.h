@@ -61,16 +61,25 @@ bool TransformToCamera(const T* rotation, const T* translation, const T* point_i
   return (*point_in_cam)(2) > T(1e-9);
 }
 
-// (u_l, v, u_r) − measurement, whitened. u_r = fx (X − b) / Z + cx.
+// (u_l, v, u_r) − measurement, whitened. u_r = fx (X − b) / Z + cx. With disparity_weight
+// w > 0 the third residual is w (d − d_measured) instead, d = u_l − u_r: the left position's
+// error (the FAST corner's whole-pixel quantisation, ~0.29 level px rms) is common to u_l and
+// u_r, so residuals (u_l, v, u_r) with one sigma weight the disparity, measured to ~0.03 px,
+// as if its error were sqrt(2) x 0.29 px. w = sigma_u / sigma_d whitens it.
 template <typename T>
 void StereoResidual(const StereoIntrinsics& k, const Eigen::Vector3d& measurement,
-                    double sqrt_weight, const Eigen::Matrix<T, 3, 1>& point_in_cam,
-                    T* residuals) {
+                    double sqrt_weight, double disparity_weight,
+                    const Eigen::Matrix<T, 3, 1>& point_in_cam, T* residuals) {
   const T inv_z = T(1.0) / point_in_cam(2);
   residuals[0] = T(sqrt_weight) * (T(k.fx) * point_in_cam(0) * inv_z + T(k.cx) - T(measurement(0)));
   residuals[1] = T(sqrt_weight) * (T(k.fy) * point_in_cam(1) * inv_z + T(k.cy) - T(measurement(1)));
-  residuals[2] = T(sqrt_weight) * (T(k.fx) * (point_in_cam(0) - T(k.baseline_m)) * inv_z +
-                                   T(k.cx) - T(measurement(2)));
+  if (disparity_weight > 0.0) {
+    residuals[2] = T(sqrt_weight * disparity_weight) *
+                   (T(k.fx * k.baseline_m) * inv_z - T(measurement(0) - measurement(2)));
+    return;
+  }
+  residuals[2] = T(sqrt_weight) * (T(k.fx) * (point_in_cam(0) - T(k.baseline_m)) * inv_z + T(k.cx) -
+                                   T(measurement(2)));
 }
 
 // (u_l, v) − measurement, whitened.
@@ -84,19 +93,41 @@ void MonoResidual(const StereoIntrinsics& k, const Eigen::Vector2d& measurement,
 
 }  // namespace internal
 
-// Stereo reprojection of a landmark: residual (u_l, v, u_r), blocks rotation (4),
+// The χ² value (squared whitened residual) of a stereo observation (u_l, v, u_r) of a point at
+// point_in_cam (z > 0), or of its (u_l, v) when has_right is false: what the χ² tests of the
+// tracker, the local BA and the full BA compare with chi2_stereo / chi2_mono.
+inline double ReprojectionChiSquare(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                    bool has_right, const Eigen::Vector3d& point_in_cam,
+                                    double sqrt_weight, double disparity_weight) {
+  const internal::StereoIntrinsics intrinsics(rig);
+  double residuals[3];
+  if (has_right) {
+    internal::StereoResidual(intrinsics, measurement, sqrt_weight, disparity_weight, point_in_cam,
+                             residuals);
+    return residuals[0] * residuals[0] + residuals[1] * residuals[1] + residuals[2] * residuals[2];
+  }
+  internal::MonoResidual(intrinsics, Eigen::Vector2d(measurement.head<2>()), sqrt_weight,
+                         point_in_cam, residuals);
+  return residuals[0] * residuals[0] + residuals[1] * residuals[1];
+}
+
+// Stereo reprojection of a landmark: residual (u_l, v, u_r) or (u_l, v, w d), blocks rotation (4),
 // translation (3), point_in_world (3).
 class StereoReprojectionCost {
  public:
   // measurement = (u_left, v, u_right) in pixels of the rectified pair.
+  // disparity_weight: 0 for the residual (u_l, v, u_r), > 0 for (u_l, v, w d) (StereoResidual).
   StereoReprojectionCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
-                         double sqrt_weight = 1.0)
-      : intrinsics_(rig), measurement_(measurement), sqrt_weight_(sqrt_weight) {}
+                         double sqrt_weight = 1.0, double disparity_weight = 0.0)
+      : intrinsics_(rig),
+        measurement_(measurement),
+        sqrt_weight_(sqrt_weight),
+        disparity_weight_(disparity_weight) {}
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
-                                     double sqrt_weight = 1.0) {
+                                     double sqrt_weight = 1.0, double disparity_weight = 0.0) {
     return new ceres::AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
-        new StereoReprojectionCost(rig, measurement, sqrt_weight));
+        new StereoReprojectionCost(rig, measurement, sqrt_weight, disparity_weight));
   }
 
   template <typename T>
@@ -106,7 +137,8 @@ class StereoReprojectionCost {
     if (!internal::TransformToCamera(rotation, translation, point_in_world, &point_in_cam)) {
       return false;
     }
-    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, disparity_weight_,
+                             point_in_cam, residuals);
     return true;
   }
 
@@ -114,6 +146,7 @@ class StereoReprojectionCost {
   const internal::StereoIntrinsics intrinsics_;
   const Eigen::Vector3d measurement_;
   const double sqrt_weight_;
+  const double disparity_weight_;
 };
 
 // Same residual with the landmark held constant (tracking, the re-estimation of non-keyframes):
@@ -121,17 +154,20 @@ class StereoReprojectionCost {
 class StereoReprojectionPoseOnlyCost {
  public:
   StereoReprojectionPoseOnlyCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
-                                 const Eigen::Vector3d& point_in_world, double sqrt_weight = 1.0)
+                                 const Eigen::Vector3d& point_in_world, double sqrt_weight = 1.0,
+                                 double disparity_weight = 0.0)
       : intrinsics_(rig),
         measurement_(measurement),
         point_in_world_(point_in_world),
-        sqrt_weight_(sqrt_weight) {}
+        sqrt_weight_(sqrt_weight),
+        disparity_weight_(disparity_weight) {}
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                      const Eigen::Vector3d& point_in_world,
-                                     double sqrt_weight = 1.0) {
+                                     double sqrt_weight = 1.0, double disparity_weight = 0.0) {
     return new ceres::AutoDiffCostFunction<StereoReprojectionPoseOnlyCost, 3, 4, 3>(
-        new StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight));
+        new StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight,
+                                           disparity_weight));
   }
 
   template <typename T>
@@ -141,7 +177,8 @@ class StereoReprojectionPoseOnlyCost {
     if (!internal::TransformToCamera(rotation, translation, point.data(), &point_in_cam)) {
       return false;
     }
-    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+    internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, disparity_weight_,
+                             point_in_cam, residuals);
     return true;
   }
 
@@ -150,6 +187,7 @@ class StereoReprojectionPoseOnlyCost {
   const Eigen::Vector3d measurement_;
   const Eigen::Vector3d point_in_world_;
   const double sqrt_weight_;
+  const double disparity_weight_;
 };
 
 // Monocular reprojection (a feature without a right match): residual (u_l, v, 0), blocks
@@ -238,11 +276,11 @@ class MonoReprojectionPoseOnlyCost {
 class ReprojectionFromCentreCost {
  public:
   // measurement = (u_left, v, u_right), or (u_left, v) for a monocular observation.
-  static ceres::CostFunction* CreateStereo(const StereoRig& rig,
-                                           const Eigen::Vector3d& measurement,
-                                           double sqrt_weight = 1.0) {
+  static ceres::CostFunction* CreateStereo(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                           double sqrt_weight = 1.0,
+                                           double disparity_weight = 0.0) {
     return new ceres::AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(
-        new ReprojectionFromCentreCost(rig, measurement, true, sqrt_weight));
+        new ReprojectionFromCentreCost(rig, measurement, true, sqrt_weight, disparity_weight));
   }
   static ceres::CostFunction* CreateMono(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                          double sqrt_weight = 1.0) {
@@ -252,9 +290,13 @@ class ReprojectionFromCentreCost {
   }
 
   ReprojectionFromCentreCost(const StereoRig& rig, const Eigen::Vector3d& measurement,
-                             bool has_right, double sqrt_weight = 1.0)
-      : intrinsics_(rig), measurement_(measurement), has_right_(has_right),
-        sqrt_weight_(sqrt_weight) {}
+                             bool has_right, double sqrt_weight = 1.0,
+                             double disparity_weight = 0.0)
+      : intrinsics_(rig),
+        measurement_(measurement),
+        has_right_(has_right),
+        sqrt_weight_(sqrt_weight),
+        disparity_weight_(disparity_weight) {}
 
   template <typename T>
   bool operator()(const T* rotation, const T* centre_in_world, const T* point_in_world,
@@ -265,7 +307,8 @@ class ReprojectionFromCentreCost {
     const Eigen::Matrix<T, 3, 1> point_in_cam = cam_from_world_rotation * (point - centre);
     if (!(point_in_cam(2) > T(1e-9))) return false;
     if (has_right_) {
-      internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, point_in_cam, residuals);
+      internal::StereoResidual(intrinsics_, measurement_, sqrt_weight_, disparity_weight_,
+                               point_in_cam, residuals);
     } else {
       internal::MonoResidual(intrinsics_, Eigen::Vector2d(measurement_.head<2>()), sqrt_weight_,
                              point_in_cam, residuals);
@@ -279,6 +322,7 @@ class ReprojectionFromCentreCost {
   const Eigen::Vector3d measurement_;
   const bool has_right_;
   const double sqrt_weight_;
+  const double disparity_weight_;
 };
 
 // The tangent basis B_k (2×3) of paper Eq. 6 for a measured unit normal: rows

@@ -224,11 +224,11 @@ class SegmentTest {
         const double sqrt_weight =
             PyramidLevelSqrtWeight(observation.octave, options_.pyramid_scale_factor);
         ceres::CostFunction* cost =
-            observation.has_right
-                ? ReprojectionFromCentreCost::CreateStereo(map_.rig, observation.measurement,
-                                                           sqrt_weight)
-                : ReprojectionFromCentreCost::CreateMono(
-                      map_.rig, observation.measurement.head<2>(), sqrt_weight);
+            observation.has_right ? ReprojectionFromCentreCost::CreateStereo(
+                                        map_.rig, observation.measurement, sqrt_weight,
+                                        options_.stereo_disparity_weight)
+                                  : ReprojectionFromCentreCost::CreateMono(
+                                        map_.rig, observation.measurement.head<2>(), sqrt_weight);
         AddPoseParameterBlocks(&problem_, pose);
         problem_.AddResidualBlock(Own(cost), nullptr, Rotation(pose), Centre(pose), point);
         ++num_reprojection_blocks_;

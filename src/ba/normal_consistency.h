@@ -44,6 +44,8 @@ struct NormalConsistencyOptions {
   // than one unit (measured: 1e-9 and 1e-6 agree to 0.2 on a 556-dof test).
   double function_tolerance = 1e-6;
   double pyramid_scale_factor = 1.2;
+  // The stereo residual's disparity weight (BaOptions::stereo_disparity_weight).
+  double stereo_disparity_weight = 0.0;
 };
 
 struct NormalConsistency {

@@ -79,6 +79,7 @@ BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input
   test_options.segment_keyframes = options.segment_keyframes;
   test_options.function_tolerance = options.function_tolerance;
   test_options.pyramid_scale_factor = options.pyramid_scale_factor;
+  test_options.stereo_disparity_weight = options.stereo_disparity_weight;
   const NormalConsistency test = TestNormalConsistency(tested, test_options);
   // A map too small to test gets the factor, as the method has it.
   const bool use_normals =

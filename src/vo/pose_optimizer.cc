@@ -12,13 +12,11 @@ namespace {
 
 // χ² value of one observation at the given pose (whitened squared residual norm).
 double ChiSquare(const StereoRig& rig, const PoseObservation& observation, double sqrt_weight,
-                 const Rigid3d& cam_from_world) {
+                 double disparity_weight, const Rigid3d& cam_from_world) {
   const Eigen::Vector3d point_in_cam = cam_from_world * observation.point_in_world;
   if (point_in_cam.z() <= 1e-9) return std::numeric_limits<double>::infinity();
-  const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
-  Eigen::Vector3d error = projected - observation.measurement;
-  if (!observation.has_right) error.z() = 0.0;
-  return sqrt_weight * sqrt_weight * error.squaredNorm();
+  return ReprojectionChiSquare(rig, observation.measurement, observation.has_right, point_in_cam,
+                               sqrt_weight, disparity_weight);
 }
 
 }  // namespace
@@ -61,11 +59,11 @@ PoseOptimizationResult OptimizePose(const StereoRig& rig,
       // The last round runs without the robust loss: the outliers are gone by then.
       const bool robust = round + 1 < rounds;
       if (observation.has_right) {
-        problem.AddResidualBlock(
-            StereoReprojectionPoseOnlyCost::Create(rig, observation.measurement,
-                                                   observation.point_in_world, sqrt_weights[i]),
-            robust ? new ceres::HuberLoss(huber_stereo) : nullptr, Rotation(cam_from_world),
-            Translation(cam_from_world));
+        problem.AddResidualBlock(StereoReprojectionPoseOnlyCost::Create(
+                                     rig, observation.measurement, observation.point_in_world,
+                                     sqrt_weights[i], options.disparity_weight),
+                                 robust ? new ceres::HuberLoss(huber_stereo) : nullptr,
+                                 Rotation(cam_from_world), Translation(cam_from_world));
       } else {
         problem.AddResidualBlock(
             MonoReprojectionPoseOnlyCost::Create(rig, observation.measurement.head<2>(),
@@ -93,7 +91,8 @@ PoseOptimizationResult OptimizePose(const StereoRig& rig,
 
     int num_inliers = 0;
     for (int i = 0; i < n; ++i) {
-      const double chi2 = ChiSquare(rig, observations[i], sqrt_weights[i], *cam_from_world);
+      const double chi2 = ChiSquare(rig, observations[i], sqrt_weights[i], options.disparity_weight,
+                                    *cam_from_world);
       const double threshold = observations[i].has_right ? options.chi2_stereo : options.chi2_mono;
       (*inliers)[i] = chi2 <= threshold;
       if ((*inliers)[i]) ++num_inliers;

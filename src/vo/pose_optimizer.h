@@ -30,6 +30,9 @@ struct PoseOptimizerOptions {
   // χ² thresholds at 95 % for 1-px sigma: 3 dof (stereo), 2 dof (mono).
   double chi2_stereo = 7.815;
   double chi2_mono = 5.991;
+  // Weight of the stereo residual's disparity term (cost_functions.h StereoResidual): 0 for the
+  // residual (u_l, v, u_r).
+  double disparity_weight = 0.0;
   // Scale between pyramid levels (weights are 1 / scale^(2·octave)).
   double scale_factor = 1.2;
   // λ of Eq. 7 (0 disables the normal factor) and the Huber scale of the normal residual,

@@ -291,6 +291,7 @@ struct StereoOdometry::Impl {
     pose_options.iterations_per_round = options.pose_iterations;
     pose_options.chi2_stereo = options.chi2_stereo;
     pose_options.chi2_mono = options.chi2_mono;
+    pose_options.disparity_weight = options.stereo_disparity_weight;
     pose_options.scale_factor = options.features.scale_factor;
     pose_options.normal_weight = options.normal_weight;
     pose_options.normal_huber = options.normal_huber;
@@ -1080,10 +1081,9 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
         const double sqrt_weight = PyramidLevelSqrtWeight(keypoint.octave, scale_factor);
         if (u_right >= 0.0f) {
           problem.AddResidualBlock(
-              StereoReprojectionCost::Create(
-                  rig, Eigen::Vector3d(keypoint.x, keypoint.y, u_right), sqrt_weight),
-              robust ? &stereo_loss : nullptr, Rotation(pose),
-              Translation(pose), point);
+              StereoReprojectionCost::Create(rig, Eigen::Vector3d(keypoint.x, keypoint.y, u_right),
+                                             sqrt_weight, options.stereo_disparity_weight),
+              robust ? &stereo_loss : nullptr, Rotation(pose), Translation(pose), point);
         } else {
           problem.AddResidualBlock(
               MonoReprojectionCost::Create(rig, Eigen::Vector2d(keypoint.x, keypoint.y),
@@ -1142,12 +1142,12 @@ void StereoOdometry::Impl::LocalBundleAdjustment(int newest) {
     const float u_right = keypoint.u_right;
     bool outlier = point_in_cam.z() <= 0.05;
     if (!outlier) {
-      const Eigen::Vector3d projected = rig.ProjectStereo(point_in_cam);
-      const double weight = std::pow(PyramidLevelSqrtWeight(keypoint.octave, scale_factor), 2);
-      double chi2 = weight * (std::pow(projected.x() - keypoint.x, 2) +
-                              std::pow(projected.y() - keypoint.y, 2));
-      if (u_right >= 0.0f) chi2 += weight * std::pow(projected.z() - u_right, 2);
-      outlier = chi2 > (u_right >= 0.0f ? options.chi2_stereo : options.chi2_mono);
+      const bool has_right = u_right >= 0.0f;
+      const double chi2 = ReprojectionChiSquare(
+          rig, Eigen::Vector3d(keypoint.x, keypoint.y, has_right ? u_right : 0.0f), has_right,
+          point_in_cam, PyramidLevelSqrtWeight(keypoint.octave, scale_factor),
+          options.stereo_disparity_weight);
+      outlier = chi2 > (has_right ? options.chi2_stereo : options.chi2_mono);
     }
     if (!outlier) continue;
     ++rejected;

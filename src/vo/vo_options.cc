@@ -37,6 +37,9 @@ void VoOptions::Check() const {
   }
   RequirePositive("chi2_stereo", chi2_stereo);
   RequirePositive("chi2_mono", chi2_mono);
+  if (!(stereo_disparity_weight >= 0.0 && stereo_disparity_weight <= 100.0)) {
+    throw std::invalid_argument("field 'stereo_disparity_weight': expected 0..100");
+  }
   RequirePositive("pose_rounds", pose_rounds);
   RequirePositive("pose_iterations", pose_iterations);
   RequirePositive("search_radius_px", search_radius_px);
@@ -87,6 +90,7 @@ nlohmann::ordered_json VoOptionsToJson(const VoOptions& options) {
   j["normal_noise_keyframes"] = options.normal_noise_keyframes;
   j["chi2_stereo"] = options.chi2_stereo;
   j["chi2_mono"] = options.chi2_mono;
+  j["stereo_disparity_weight"] = options.stereo_disparity_weight;
   j["pose_rounds"] = options.pose_rounds;
   j["pose_iterations"] = options.pose_iterations;
   j["search_radius_px"] = options.search_radius_px;
@@ -133,6 +137,7 @@ void VoOptionsFromJson(const nlohmann::json& json, const std::string& context, V
   reader.Read("normal_noise_keyframes", &options->normal_noise_keyframes);
   reader.Read("chi2_stereo", &options->chi2_stereo);
   reader.Read("chi2_mono", &options->chi2_mono);
+  reader.Read("stereo_disparity_weight", &options->stereo_disparity_weight);
   reader.Read("pose_rounds", &options->pose_rounds);
   reader.Read("pose_iterations", &options->pose_iterations);
   reader.Read("search_radius_px", &options->search_radius_px);

@@ -43,6 +43,11 @@ struct VoOptions {
   // χ² rejection thresholds (95 %, 1-px sigma) for stereo (3 dof) and mono (2 dof).
   double chi2_stereo = 7.815;
   double chi2_mono = 5.991;
+  // The stereo residual of tracking and local BA: 0 for (u_l, v, u_r) (ORB-SLAM2's), w > 0 for
+  // (u_l, v, w (u_l - u_r)), whose disparity is weighted by its own accuracy (w = sigma of the
+  // corner position / sigma of the disparity; ba/cost_functions.h StereoResidual,
+  // results/vo_keyframes.md). The BA has the same option (ba.stereo_disparity_weight).
+  double stereo_disparity_weight = 0.0;
   // Pose-only optimisation: rounds of (solve, χ² test) and iterations per round.
   int pose_rounds = 4;
   int pose_iterations = 10;

@@ -2,13 +2,14 @@
 
 #include <ceres/gradient_checker.h>
 #include <ceres/manifold.h>
-#include <ceres/sphere_manifold.h>
 #include <ceres/manifold_test_utils.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
+#include <ceres/sphere_manifold.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <vector>
@@ -46,6 +47,27 @@ void ExpectGradientsCorrect(const ceres::CostFunction& cost,
   ceres::GradientChecker::ProbeResults results;
   EXPECT_TRUE(checker.Probe(parameters.data(), 1e-7, &results)) << results.error_log;
   EXPECT_TRUE(results.return_value);
+}
+
+// As ExpectGradientsCorrect, but entry by entry against the block's largest entry: for a
+// residual with structurally zero derivatives (the disparity does not change when the camera
+// turns about its optical axis) the checker's relative error of a 1e-18 against a 1e-15 is
+// ~1.
+void ExpectGradientsCorrectAbsolute(const ceres::CostFunction& cost,
+                                    const std::vector<const ceres::Manifold*>& manifolds,
+                                    const std::vector<const double*>& parameters) {
+  ceres::NumericDiffOptions options;
+  ceres::GradientChecker checker(&cost, &manifolds, options);
+  ceres::GradientChecker::ProbeResults results;
+  checker.Probe(parameters.data(), 1e-7, &results);
+  ASSERT_TRUE(results.return_value);
+  ASSERT_EQ(results.local_jacobians.size(), parameters.size());
+  for (size_t block = 0; block < parameters.size(); ++block) {
+    const ceres::Matrix& analytic = results.local_jacobians[block];
+    const ceres::Matrix& numeric = results.local_numeric_jacobians[block];
+    const double scale = std::max(1.0, analytic.cwiseAbs().maxCoeff());
+    EXPECT_LT((analytic - numeric).cwiseAbs().maxCoeff(), 1e-6 * scale) << "block " << block;
+  }
 }
 
 TEST(StereoReprojectionCost, ZeroAtTruthAndMatchesStereoRig) {
@@ -99,6 +121,63 @@ TEST(StereoReprojectionCost, GradientChecker) {
                           point_in_world.data()});
 }
 
+// With a disparity weight w the third residual is w·(d − d_measured), d = u_l − u_r: an error
+// common to u_l and u_r (the left corner's position) leaves it at zero, a disparity error is
+// scaled by w, and the χ² helper the tests of tracking and BA use agrees with the functor.
+TEST(StereoReprojectionCost, DisparityWeightedResidual) {
+  const StereoRig rig;
+  Rigid3d cam_from_world = SomeCamFromWorld();
+  const Eigen::Vector3d point_in_world(0.3, 0.5, 4.0);
+  const Eigen::Vector3d truth = rig.ProjectStereo(cam_from_world * point_in_world);
+  constexpr double kSqrtWeight = 0.5, kDisparityWeight = 8.0;
+  double residuals[3];
+
+  // Left position off by 0.3 px in u_l and u_r alike: u_l residual only.
+  StereoReprojectionCost common(rig, truth + Eigen::Vector3d(0.3, 0.0, 0.3), kSqrtWeight,
+                                kDisparityWeight);
+  ASSERT_TRUE(common(Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data(),
+                     residuals));
+  EXPECT_NEAR(residuals[0], -0.15, 1e-9);
+  EXPECT_NEAR(residuals[1], 0.0, 1e-9);
+  EXPECT_NEAR(residuals[2], 0.0, 1e-9);
+  // The residual (u_l, v, u_r) sees the same error twice.
+  StereoReprojectionCost plain(rig, truth + Eigen::Vector3d(0.3, 0.0, 0.3), kSqrtWeight);
+  ASSERT_TRUE(plain(Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data(),
+                    residuals));
+  EXPECT_NEAR(residuals[2], -0.15, 1e-9);
+
+  // Disparity measured 0.05 px too large (u_r 0.05 px too small): w·sqrt_weight·(−0.05).
+  const Eigen::Vector3d measurement = truth + Eigen::Vector3d(0.0, 0.0, -0.05);
+  StereoReprojectionCost disparity(rig, measurement, kSqrtWeight, kDisparityWeight);
+  ASSERT_TRUE(disparity(Rotation(&cam_from_world), Translation(&cam_from_world),
+                        point_in_world.data(), residuals));
+  EXPECT_NEAR(residuals[0], 0.0, 1e-9);
+  EXPECT_NEAR(residuals[2], -kSqrtWeight * kDisparityWeight * 0.05, 1e-9);
+  EXPECT_NEAR(
+      ReprojectionChiSquare(rig, measurement, true, cam_from_world * point_in_world, kSqrtWeight,
+                            kDisparityWeight),
+      residuals[0] * residuals[0] + residuals[1] * residuals[1] + residuals[2] * residuals[2],
+      1e-12);
+
+  // Jacobians, off the optimum, for the landmark, pose-only and camera-centre functors.
+  const Eigen::Vector3d off = truth + Eigen::Vector3d(3.0, -2.0, 1.5);
+  ceres::EigenQuaternionManifold quaternion;
+  std::unique_ptr<ceres::CostFunction> full(
+      StereoReprojectionCost::Create(rig, off, kSqrtWeight, kDisparityWeight));
+  ExpectGradientsCorrectAbsolute(
+      *full, {&quaternion, nullptr, nullptr},
+      {Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data()});
+  std::unique_ptr<ceres::CostFunction> pose_only(StereoReprojectionPoseOnlyCost::Create(
+      rig, off, point_in_world, kSqrtWeight, kDisparityWeight));
+  ExpectGradientsCorrectAbsolute(*pose_only, {&quaternion, nullptr},
+                                 {Rotation(&cam_from_world), Translation(&cam_from_world)});
+  const Eigen::Vector3d centre = cam_from_world.Inverse().translation;
+  std::unique_ptr<ceres::CostFunction> from_centre(
+      ReprojectionFromCentreCost::CreateStereo(rig, off, kSqrtWeight, kDisparityWeight));
+  ExpectGradientsCorrectAbsolute(*from_centre, {&quaternion, nullptr, nullptr},
+                                 {Rotation(&cam_from_world), centre.data(), point_in_world.data()});
+}
+
 TEST(StereoReprojectionPoseOnlyCost, EqualsFullCostAndGradientChecker) {
   const StereoRig rig;
   Rigid3d cam_from_world = SomeCamFromWorld();
@@ -137,9 +216,9 @@ TEST(MonoReprojectionCost, MatchesStereoLeftResidualsAndGradientChecker) {
   ceres::EigenQuaternionManifold quaternion;
   std::unique_ptr<ceres::CostFunction> cost(
       MonoReprojectionCost::Create(rig, stereo.head<2>(), 0.8));
-  ExpectGradientsCorrect(*cost, {&quaternion, nullptr, nullptr},
-                         {Rotation(&cam_from_world), Translation(&cam_from_world),
-                          point_in_world.data()});
+  ExpectGradientsCorrect(
+      *cost, {&quaternion, nullptr, nullptr},
+      {Rotation(&cam_from_world), Translation(&cam_from_world), point_in_world.data()});
   std::unique_ptr<ceres::CostFunction> pose_only(
       MonoReprojectionPoseOnlyCost::Create(rig, stereo.head<2>(), point_in_world, 0.8));
   ExpectGradientsCorrect(*pose_only, {&quaternion, nullptr},
