@@ -1,8 +1,11 @@
 // Sub-pixel bias of the feature stereo matcher against a rendered flight's true disparity.
 //
-//   stereo_subpixel_eval FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]
+//   stereo_subpixel_eval FLIGHT [NUM_FRAMES] [--cancel | --no-cancel] [--parabola | --gaussian]
+//                        [--direct [--blur SIGMA_PX]] [--first FRAME]
 //
-// Matches the features of every 10th frame (the frames with groundtruth/disparity/NNNNNN.png,
+// --direct: the direct sub-pixel alignment instead of the peak fit (StereoMatchOptions::
+// direct_subpixel_alignment), its smoothing --blur (default the option's, 0.7); --first: start
+// at that frame (frames FIRST, FIRST + 10, ...). Matches the features of every 10th frame (the frames with groundtruth/disparity/NNNNNN.png,
 // true disparity x 256) without a prior, and prints the mean signed error of u_left - u_right
 // against the truth: overall, by the fractional part of the true disparity at the feature's
 // pyramid level (pixel locking shows as a sign change across .5), and by octave.

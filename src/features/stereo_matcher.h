@@ -50,10 +50,14 @@ struct StereoMatchOptions {
   // one, started from the fit. A peak fit's error depends on the patch's texture, so it is
   // the same in every frame that sees a landmark (about half the error variance on the
   // benchmark flights, results/vo_keyframes.md) and does not average out over them; the
-  // alignment's error is mostly the images' noise. Off by default until measured end to end.
+  // alignment's error is mostly the images' noise (common share 0.01-0.02). End to end it
+  // lowers the keyframes' error on 8 of 12 benchmark stretches (-11 % vertical on average) for
+  // ~4 ms CPU per frame; off by default until the full-flight benchmarks are re-run with it.
   bool direct_subpixel_alignment = false;
-  // Gaussian sigma (pixels of the level) of the smoothing both images get for the alignment.
-  double direct_alignment_blur_px = 0.0;
+  // Gaussian sigma (pixels of the level) of the smoothing both images get for the alignment:
+  // 0.7 removes the mean bias the unsmoothed alignment has on some textures (+0.08 % of the
+  // disparity at 7 m), the value the measurements of results/vo_keyframes.md used.
+  double direct_alignment_blur_px = 0.7;
 
   void Check() const;
 };

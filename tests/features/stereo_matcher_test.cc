@@ -240,11 +240,11 @@ TEST(StereoMatcherDirectTest, DirectAlignmentLowersThePerFeatureError) {
 TEST(StereoMatcherDirectTest, OptionsRoundTripAndCheck) {
   StereoMatchOptions options;
   options.direct_subpixel_alignment = true;
-  options.direct_alignment_blur_px = 0.7;
+  options.direct_alignment_blur_px = 1.3;
   StereoMatchOptions read;
   StereoMatchOptionsFromJson(StereoMatchOptionsToJson(options), "test", &read);
   EXPECT_TRUE(read.direct_subpixel_alignment);
-  EXPECT_DOUBLE_EQ(read.direct_alignment_blur_px, 0.7);
+  EXPECT_DOUBLE_EQ(read.direct_alignment_blur_px, 1.3);
   options.direct_alignment_blur_px = -1.0;
   EXPECT_THROW(options.Check(), std::invalid_argument);
 }
