@@ -50,9 +50,9 @@ struct StereoMatchOptions {
   // one, started from the fit. A peak fit's error depends on the patch's texture, so it is
   // the same in every frame that sees a landmark (about half the error variance on the
   // benchmark flights, results/vo_keyframes.md) and does not average out over them; the
-  // alignment's error is mostly the images' noise (common share 0.01-0.02). End to end it
-  // lowers the keyframes' error on 8 of 12 benchmark stretches (-11 % vertical on average) for
-  // ~4 ms CPU per frame; off by default until the full-flight benchmarks are re-run with it.
+  // alignment's error is mostly the images' noise (common share 0.01-0.02). End to end it is
+  // mixed (8 of 12 benchmark stretches better, the 60 s flights' ATE 4.9 % worse on average;
+  // results/vo_keyframes.md) for ~4 ms CPU per frame, so it is off by default.
   bool direct_subpixel_alignment = false;
   // Gaussian sigma (pixels of the level) of the smoothing both images get for the alignment:
   // 0.7 removes the mean bias the unsmoothed alignment has on some textures (+0.08 % of the
