@@ -44,12 +44,7 @@ void BM_ExtractLeft(benchmark::State& state) {
   }
   state.counters["features"] = features.size();
 }
-BENCHMARK(BM_ExtractLeft)
-    ->Args({7, 1})
-    ->Args({12, 1})
-    ->Args({20, 1})
-    ->Args({20, 0})
-    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ExtractLeft)->Args({7, 1})->Args({12, 1})->Args({20, 1})->Args({20, 0})->Unit(benchmark::kMillisecond);
 
 void BM_MatchStereo(benchmark::State& state) {
   const Pair& pair = RenderedPair();

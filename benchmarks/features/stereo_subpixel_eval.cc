@@ -5,8 +5,9 @@
 //
 // --direct: the direct sub-pixel alignment instead of the peak fit (StereoMatchOptions::
 // direct_subpixel_alignment), its smoothing --blur (default the option's, 0.7); --first: start
-// at that frame (frames FIRST, FIRST + 10, ...). Matches the features of every 10th frame (the frames with groundtruth/disparity/NNNNNN.png,
-// true disparity x 256) without a prior, and prints the mean signed error of u_left - u_right
+// at that frame (frames FIRST, FIRST + 10, ...). Matches the features of every 10th frame (the
+// frames with groundtruth/disparity/NNNNNN.png, true disparity x 256) without a prior, and
+// prints the mean signed error of u_left - u_right
 // against the truth: overall, by the fractional part of the true disparity at the feature's
 // pyramid level (pixel locking shows as a sign change across .5), and by octave.
 #include <cmath>
@@ -22,6 +23,13 @@
 #include "io/calibration.h"
 
 namespace {
+
+// How the sub-pixel disparity is estimated, for the result line.
+std::string MethodName(const pavemap::StereoMatchOptions& options) {
+  if (options.direct_subpixel_alignment) return "direct alignment";
+  const std::string fit = options.gaussian_subpixel_fit ? "gaussian fit" : "parabola fit";
+  return options.cancel_subpixel_bias ? fit + ", cancelled" : fit;
+}
 
 struct Accumulator {
   double sum = 0.0;
@@ -42,7 +50,7 @@ int main(int argc, char** argv) {
   if (argc < 2) {
     std::fprintf(stderr,
                  "usage: %s FLIGHT [NUM_FRAMES] [--cancel | --no-cancel]"
-                 " [--parabola | --gaussian] [--direct] [--first FRAME]\n",
+                 " [--parabola | --gaussian] [--direct [--blur SIGMA_PX]] [--first FRAME]\n",
                  argv[0]);
     return 2;
   }
@@ -107,12 +115,7 @@ int main(int argc, char** argv) {
   std::printf(
       "%s (%s): %ld matches, mean true disparity %.3f px, "
       "mean error %+.4f px (%+.4f %% of the disparity), rms %.4f px\n",
-      flight.c_str(),
-      options.direct_subpixel_alignment ? "direct alignment"
-      : options.gaussian_subpixel_fit
-          ? (options.cancel_subpixel_bias ? "gaussian fit, cancelled" : "gaussian fit")
-          : (options.cancel_subpixel_bias ? "parabola fit, cancelled" : "parabola fit"),
-      overall.count, mean_disparity, overall.Mean(), 100.0 * overall.Mean() / mean_disparity,
+      flight.c_str(), MethodName(options).c_str(), overall.count, mean_disparity, overall.Mean(), 100.0 * overall.Mean() / mean_disparity,
       overall.Rms());
   for (int bin = 0; bin < 10; ++bin) {
     std::printf("  fractional part [%.1f, %.1f): %6ld matches, mean %+.4f, rms %.4f\n", bin / 10.0,

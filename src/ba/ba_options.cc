@@ -77,8 +77,7 @@ void BaOptions::Check() const {
   if (!(stereo_disparity_weight >= 0.0 && stereo_disparity_weight <= 100.0)) {
     Invalid("stereo_disparity_weight", "a number in 0..100", stereo_disparity_weight);
   }
-  if (min_landmark_keyframes < 1)
-    Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
+  if (min_landmark_keyframes < 1) Invalid("min_landmark_keyframes", "an integer >= 1", min_landmark_keyframes);
   RequirePositive("iterative_schur_min_keyframes", iterative_schur_min_keyframes);
   if (segment_min_keyframes < 0) {
     Invalid("segment_min_keyframes", "an integer >= 0 (0 = never segment)", segment_min_keyframes);

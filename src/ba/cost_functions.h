@@ -78,8 +78,8 @@ void StereoResidual(const StereoIntrinsics& k, const Eigen::Vector3d& measuremen
                    (T(k.fx * k.baseline_m) * inv_z - T(measurement(0) - measurement(2)));
     return;
   }
-  residuals[2] = T(sqrt_weight) * (T(k.fx) * (point_in_cam(0) - T(k.baseline_m)) * inv_z + T(k.cx) -
-                                   T(measurement(2)));
+  residuals[2] = T(sqrt_weight) * (T(k.fx) * (point_in_cam(0) - T(k.baseline_m)) * inv_z +
+                                   T(k.cx) - T(measurement(2)));
 }
 
 // (u_l, v) − measurement, whitened.

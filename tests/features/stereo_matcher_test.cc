@@ -34,8 +34,8 @@ DisparityErrors Evaluate(const FeatureSet& left, const std::vector<float>& u_rig
   std::sort(errors.begin(), errors.end());
   result.median = errors[errors.size() / 2];
   result.p95 = errors[errors.size() * 95 / 100];
-  result.wrong = static_cast<int>(
-      std::count_if(errors.begin(), errors.end(), [](double e) { return e > 1.0; }));
+  result.wrong = static_cast<int>(std::count_if(errors.begin(), errors.end(),
+                                                [](double e) { return e > 1.0; }));
   return result;
 }
 
@@ -258,8 +258,8 @@ TEST(StereoMatcherEmptyTest, BlackImagesGiveNoMatches) {
   extractor.Extract(black, &left);
   extractor.Extract(black, &right);
   std::vector<float> u_right;
-  const StereoMatchStats stats =
-      MatchStereo(left, right, cv::Mat(), rig, StereoMatchOptions{}, &u_right);
+  const StereoMatchStats stats = MatchStereo(left, right, cv::Mat(), rig, StereoMatchOptions{},
+                                             &u_right);
   EXPECT_EQ(left.size(), 0);
   EXPECT_EQ(stats.accepted, 0);
 }

@@ -38,8 +38,7 @@ TEST(QuinticSplineRowsTest, ReproducesACubicAndItsDerivative) {
 TEST(QuinticSplineRowsTest, ShiftsSinusoidsByFractionsOfAPixel) {
   for (const double wavelength : {4.0, 6.0, 10.0}) {
     const double k = 2.0 * M_PI / wavelength;
-    const QuinticSplineRows spline(
-        SampledRow(400, [&](double x) { return std::sin(k * x + 0.3); }));
+    const QuinticSplineRows spline(SampledRow(400, [&](double x) { return std::sin(k * x + 0.3); }));
     double worst_value = 0.0, worst_slope = 0.0;
     for (int x0 = 40; x0 < 360; ++x0) {
       for (int sixteenth = 1; sixteenth < 16; ++sixteenth) {
