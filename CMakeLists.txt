@@ -19,7 +19,7 @@ option(PAVEMAP_BUILD_BENCHMARKS "Build the Google Benchmark kernels" ON)
 
 # Dependencies: all from Debian 12 packages (scripts/install_deps.sh).
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video)
 find_package(Ceres 2 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)

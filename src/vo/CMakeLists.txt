@@ -8,4 +8,4 @@ pavemap_add_library(NAME pavemap_vo
     stereo_odometry.cc
     vo_options.cc
   PUBLIC_LINK_LIBS pavemap_features pavemap_ba pavemap_io pavemap_core opencv_core
-  PRIVATE_LINK_LIBS opencv_calib3d Ceres::ceres nlohmann_json::nlohmann_json)
+  PRIVATE_LINK_LIBS opencv_calib3d opencv_video Ceres::ceres nlohmann_json::nlohmann_json)

@@ -14,6 +14,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/core/utility.hpp>
+#include <opencv2/video/tracking.hpp>
 #include <ostream>
 #include <stdexcept>
 #include <string>
@@ -125,6 +126,11 @@ struct Landmark {
   int visible = 0;
   int found = 0;
   long local_map_stamp = -1;
+  // align_tracked_features: the patch around the first observation, TemplateSide² pixels of
+  // pyramid level template_level centred on the observation's (whole) level pixel; empty and
+  // -1 without one.
+  std::vector<uint8_t> template_patch;
+  int template_level = -1;
   // Memory bookkeeping (not spilled): the resident keyframes whose features name this
   // landmark, whether it is listed in Impl::release_candidates, and the last eviction pass
   // that found it in the last frame's matches or among the recent landmarks.
@@ -144,7 +150,8 @@ struct SpilledLandmarkHeader {
   int32_t found;
   int64_t local_map_stamp;
   int32_t num_observations;
-  int32_t reserved;
+  // -1: no template; else its level, and the record ends with its TemplateSide² bytes.
+  int32_t template_level;
 };
 static_assert(sizeof(SpilledLandmarkHeader) == 88 &&
                   std::is_trivially_copyable<SpilledLandmarkHeader>::value,
@@ -183,6 +190,10 @@ class LandmarkPool {
   std::vector<int> free_;
   int size_ = 0;
 };
+
+// A landmark template's side, pixels: the alignment window plus the margin that the
+// optical flow's image derivatives (Scharr, 1 px) and interpolation (1 px) reach beyond it.
+int TemplateSide(int half_window) { return 2 * (half_window + 2) + 1; }
 
 // Where a landmark is (Impl::landmark_where): >= 0 a pool slot, kLandmarkReleased (culled,
 // nothing kept), <= -2 spilled at file offset -2 - value.
@@ -308,6 +319,13 @@ struct StereoOdometry::Impl {
                                        bool count_visible);
   bool EstimateByPnp(const Frame& frame, const std::vector<int>& landmarks,
                      Rigid3d* cam_from_world) const;
+  // align_tracked_features: moves each matched keypoint (and its right-image u by the same
+  // shift, the disparity being that of the same surface point) to where its landmark's
+  // template aligns, at the template's level. Returns how many moved.
+  int AlignToTemplates(const std::vector<Match>& matches, Frame* frame);
+  // Stores the patch around `keypoint` (a whole pixel of its level) as the landmark's template.
+  void CopyTemplate(const FeatureSet& features, const cv::KeyPoint& keypoint,
+                    Landmark* landmark) const;
   void InitializeMap(const Frame& frame, const VoFrameInput& input, const Rigid3d& cam_from_world);
   int AddMapFrame(const VoFrameInput& input, const Rigid3d& cam_from_world);
   bool NeedKeyframe(const Rigid3d& cam_from_world, int num_tracked) const;
@@ -480,7 +498,10 @@ std::vector<StampedPose> StereoOdometry::KeyframeTrajectory() const {
 }
 
 VoFrontEnd::VoFrontEnd(const StereoRig& rig, const VoOptions& options)
-    : rig_(rig), stereo_options_(options.stereo), extractor_(options.features) {
+    : rig_(rig),
+      stereo_options_(options.stereo),
+      extractor_(options.features),
+      keep_pyramid_(options.align_tracked_features) {
   rig.Check();
   options.Check();
 }
@@ -506,8 +527,9 @@ VoFrameFeatures VoFrontEnd::Compute(const VoFrameInput& input, bool parallel) co
   features.stereo_points = MatchStereo(features.left, right, input.disparity, rig_,
                                        stereo_options_, &features.u_right)
                                .accepted;
-  // A prefetched frame waits in a queue: keep only what tracking reads.
-  features.left.pyramid.clear();
+  // A prefetched frame waits in a queue: keep only what tracking reads (the left level
+  // images only when tracking aligns features to landmark templates).
+  if (!keep_pyramid_) features.left.pyramid.clear();
   features.wall_ms = wall.ElapsedMs();
   features.cpu_ms = (parallel ? ProcessCpuMs() : ThreadCpuMs()) - cpu_start_ms;
   return features;
@@ -526,6 +548,9 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
     // Prefetched by RunVo from the same input: the same features as computing them here.
     frame.left.keypoints = input.features->left.keypoints;
     frame.left.descriptors = input.features->left.descriptors;
+    frame.left.pyramid = input.features->left.pyramid;
+    frame.left.level_scale = input.features->left.level_scale;
+    frame.left.level_pixel_scale = input.features->left.level_pixel_scale;
     frame.u_right = input.features->u_right;
     frame.stereo_points = input.features->stereo_points;
     stats.features_ms = input.features->wall_ms;
@@ -603,6 +628,7 @@ bool StereoOdometry::Impl::Track(const VoFrameInput& input) {
     return stats.tracked;
   }
 
+  if (options.align_tracked_features) stats.aligned = AlignToTemplates(matches, &frame);
   std::vector<PoseObservation> observations(matches.size());
   for (size_t i = 0; i < matches.size(); ++i) {
     const cv::KeyPoint& keypoint = frame.left.keypoints[matches[i].feature];
@@ -853,6 +879,124 @@ bool StereoOdometry::Impl::EstimateByPnp(const Frame& frame, const std::vector<i
   return true;
 }
 
+void StereoOdometry::Impl::CopyTemplate(const FeatureSet& features, const cv::KeyPoint& keypoint,
+                                        Landmark* landmark) const {
+  const int level = keypoint.octave;
+  if (level < 0 || level >= static_cast<int>(features.pyramid.size())) return;
+  const cv::Mat& image = features.pyramid[level];
+  const cv::Point2d at_level = features.ImageToLevel(level, keypoint.pt);
+  const int side = TemplateSide(options.alignment_half_window_px);
+  const int radius = side / 2;
+  const cv::Rect patch(cvRound(at_level.x) - radius, cvRound(at_level.y) - radius, side, side);
+  if ((patch & cv::Rect(0, 0, image.cols, image.rows)) != patch) return;
+  landmark->template_patch.resize(static_cast<size_t>(side) * side);
+  cv::Mat wrapped(side, side, CV_8UC1, landmark->template_patch.data());
+  image(patch).copyTo(wrapped);
+  landmark->template_level = level;
+}
+
+namespace {
+
+// Writes `patch` into `tile` with the gain and offset that give its central window the mean
+// and standard deviation of the image's window around `at`: the optical flow assumes constant
+// brightness, and a brightness change (auto-exposure, vignetting as the landmark crosses the
+// image) would otherwise pull its answer by a fraction of a pixel.
+void MatchGainAndOffset(const cv::Mat& patch, const cv::Mat& image, const cv::Point2f& at,
+                        int half_window, cv::Mat tile) {
+  const int side = 2 * half_window + 1;
+  const int margin = (patch.cols - side) / 2;
+  const cv::Rect image_window(cvRound(at.x) - half_window, cvRound(at.y) - half_window, side, side);
+  if ((image_window & cv::Rect(0, 0, image.cols, image.rows)) != image_window) {
+    patch.copyTo(tile);
+    return;
+  }
+  cv::Scalar patch_mean;
+  cv::Scalar patch_sigma;
+  cv::Scalar image_mean;
+  cv::Scalar image_sigma;
+  cv::meanStdDev(patch(cv::Rect(margin, margin, side, side)), patch_mean, patch_sigma);
+  cv::meanStdDev(image(image_window), image_mean, image_sigma);
+  if (!(patch_sigma[0] > 1e-3)) {
+    patch.copyTo(tile);
+    return;
+  }
+  const double gain = image_sigma[0] / patch_sigma[0];
+  patch.convertTo(tile, CV_8UC1, gain, image_mean[0] - gain * patch_mean[0]);
+}
+
+}  // namespace
+
+int StereoOdometry::Impl::AlignToTemplates(const std::vector<Match>& matches, Frame* frame) {
+  const int num_levels = static_cast<int>(frame->left.pyramid.size());
+  std::vector<std::vector<int>> matches_by_level(num_levels);
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const Landmark& landmark = Lm(matches[i].landmark);
+    if (landmark.template_patch.empty() || landmark.template_level >= num_levels) continue;
+    matches_by_level[landmark.template_level].push_back(static_cast<int>(i));
+  }
+  const int half = options.alignment_half_window_px;
+  const int side = TemplateSide(half);
+  // The optical flow stops at steps under 0.001 px; at most 30 iterations (it converges in a
+  // few from a corner within a pixel).
+  const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, 1e-3);
+  // An aligned position more than this many level pixels from the matched corner found
+  // another texture detail, not the corner's sub-pixel position: keep the corner.
+  constexpr float kMaxShiftPx = 1.5f;
+  int aligned = 0;
+  for (int level = 0; level < num_levels; ++level) {
+    const std::vector<int>& members = matches_by_level[level];
+    const cv::Mat& image = frame->left.pyramid[level];
+    // The templates side by side in one image, so that one optical-flow call aligns them all
+    // against the level image; the call wants both images the same size, so a level with
+    // more templates than the mosaic holds takes several calls.
+    const int tiles_per_row = image.cols / side;
+    const int tiles_per_mosaic = tiles_per_row * (image.rows / side);
+    if (tiles_per_mosaic == 0) continue;
+    cv::Mat mosaic(image.size(), CV_8UC1);
+    for (size_t first = 0; first < members.size(); first += tiles_per_mosaic) {
+      const int count = static_cast<int>(std::min<size_t>(tiles_per_mosaic, members.size() - first));
+      mosaic.setTo(0);
+      std::vector<cv::Point2f> template_centres(count);
+      std::vector<cv::Point2f> positions(count);
+      for (int k = 0; k < count; ++k) {
+        const Match& match = matches[members[first + k]];
+        const Landmark& landmark = Lm(match.landmark);
+        const cv::Rect tile((k % tiles_per_row) * side, (k / tiles_per_row) * side, side, side);
+        positions[k] = frame->left.ImageToLevel(level, frame->left.keypoints[match.feature].pt);
+        const cv::Mat patch(side, side, CV_8UC1, const_cast<uint8_t*>(landmark.template_patch.data()));
+        if (options.alignment_normalize_gain) {
+          MatchGainAndOffset(patch, image, positions[k], half, mosaic(tile));
+        } else {
+          patch.copyTo(mosaic(tile));
+        }
+        template_centres[k] = cv::Point2f(tile.x + side / 2, tile.y + side / 2);
+      }
+      const std::vector<cv::Point2f> corners = positions;
+      std::vector<uchar> status;
+      std::vector<float> error;
+      cv::calcOpticalFlowPyrLK(mosaic, image, template_centres, positions, status, error,
+                               cv::Size(2 * half + 1, 2 * half + 1), 0, criteria,
+                               cv::OPTFLOW_USE_INITIAL_FLOW);
+      for (int k = 0; k < count; ++k) {
+        const cv::Point2f shift = positions[k] - corners[k];
+        if (!status[k] ||
+            !(std::abs(shift.x) <= kMaxShiftPx && std::abs(shift.y) <= kMaxShiftPx)) {
+          continue;
+        }
+        const int feature = matches[members[first + k]].feature;
+        cv::KeyPoint& keypoint = frame->left.keypoints[feature];
+        const cv::Point2d moved = frame->left.LevelToImage(level, positions[k]);
+        if (frame->u_right[feature] >= 0.0f) {
+          frame->u_right[feature] += static_cast<float>(moved.x - keypoint.pt.x);
+        }
+        keypoint.pt = cv::Point2f(static_cast<float>(moved.x), static_cast<float>(moved.y));
+        ++aligned;
+      }
+    }
+  }
+  return aligned;
+}
+
 bool StereoOdometry::Impl::NeedKeyframe(const Rigid3d& cam_from_world, int num_tracked) const {
   if (last_keyframe < 0) return true;
   if (frames_since_keyframe >= options.keyframe_max_frames) return true;
@@ -908,6 +1052,7 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
       created.created_keyframe = keyframe_id;
       created.visible = 1;
       created.found = 1;
+      if (options.align_tracked_features) CopyTemplate(frame.left, keypoint, &created);
       recent_landmarks.push_back(id);
       keyframe.features[feature].landmark = id;
     }
@@ -1340,9 +1485,16 @@ Landmark& StereoOdometry::Impl::Lm(int id) {
   landmark.found = header.found;
   landmark.local_map_stamp = header.local_map_stamp;
   landmark.observations.resize(header.num_observations);
+  const uint64_t observations_bytes = header.num_observations * sizeof(KeyframeObservation);
   if (header.num_observations > 0) {
-    spill.Read(offset + sizeof(header), landmark.observations.data(),
-               header.num_observations * sizeof(KeyframeObservation));
+    spill.Read(offset + sizeof(header), landmark.observations.data(), observations_bytes);
+  }
+  landmark.template_level = header.template_level;
+  if (header.template_level >= 0) {
+    const int side = TemplateSide(options.alignment_half_window_px);
+    landmark.template_patch.resize(static_cast<size_t>(side) * side);
+    spill.Read(offset + sizeof(header) + observations_bytes, landmark.template_patch.data(),
+               landmark.template_patch.size());
   }
   landmark_where[id] = slot;
   ++report->spill.landmarks_reloaded;
@@ -1430,11 +1582,15 @@ void StereoOdometry::Impl::SpillLandmark(int id) {
   header.found = landmark.found;
   header.local_map_stamp = landmark.local_map_stamp;
   header.num_observations = static_cast<int32_t>(landmark.observations.size());
+  header.template_level = landmark.template_patch.empty() ? -1 : landmark.template_level;
   // A new record each time (its observation list may have grown since the last one).
   const uint64_t offset = spill.Append(&header, sizeof(header));
   if (!landmark.observations.empty()) {
     spill.Append(landmark.observations.data(),
                  landmark.observations.size() * sizeof(KeyframeObservation));
+  }
+  if (!landmark.template_patch.empty()) {
+    spill.Append(landmark.template_patch.data(), landmark.template_patch.size());
   }
   landmark_where[id] = SpilledAt(offset);
   landmark_pool.Release(slot);
@@ -1625,6 +1781,7 @@ nlohmann::ordered_json VoFrameStatsToJson(const VoFrameStats& frame) {
   f["stereo"] = frame.stereo_points;
   f["matches"] = frame.matches;
   f["inliers"] = frame.inliers;
+  f["aligned"] = frame.aligned;
   f["features_ms"] = frame.features_ms;
   f["tracking_ms"] = frame.tracking_ms;
   f["mapping_ms"] = frame.mapping_ms;

@@ -39,7 +39,8 @@ namespace pavemap {
 // of the tracking state), so RunVo computes it on its prefetch threads, ahead of Track.
 struct VoFrameFeatures {
   // Keypoints and descriptors; the pyramid is released once the stereo matching has used it
-  // (the tracker needs neither it nor the right image's features).
+  // unless tracking aligns features to templates (vo.align_tracked_features). The tracker
+  // never needs the right image's features.
   FeatureSet left;
   std::vector<float> u_right;  // per left feature: its right-image u, -1 when unmatched
   int stereo_points = 0;       // features with a right-image u
@@ -82,6 +83,7 @@ class VoFrontEnd {
   StereoRig rig_;
   StereoMatchOptions stereo_options_;
   OrbExtractor extractor_;
+  bool keep_pyramid_ = false;
 };
 
 enum class TrackingLossReason {
@@ -113,6 +115,8 @@ struct VoFrameStats {
   int stereo_points = 0;
   int matches = 0;
   int inliers = 0;
+  // Matches moved to their landmark's template (vo.align_tracked_features), before the pose.
+  int aligned = 0;
   // Feature extraction + stereo matching, tracking (matching + pose), local mapping; wall
   // clock ms. The *_cpu_ms are the CPU time of the same steps, which a loaded machine
   // inflates much less than the wall clock (both are reported): the thread's own CPU for

@@ -40,6 +40,10 @@ void VoOptions::Check() const {
   if (!(stereo_disparity_weight >= 0.0 && stereo_disparity_weight <= 100.0)) {
     throw std::invalid_argument("field 'stereo_disparity_weight': expected 0..100");
   }
+  if (alignment_half_window_px < 2 || alignment_half_window_px > 10) {
+    throw std::invalid_argument("field 'alignment_half_window_px': expected 2..10, got " +
+                                std::to_string(alignment_half_window_px));
+  }
   RequirePositive("pose_rounds", pose_rounds);
   RequirePositive("pose_iterations", pose_iterations);
   RequirePositive("search_radius_px", search_radius_px);
@@ -91,6 +95,9 @@ nlohmann::ordered_json VoOptionsToJson(const VoOptions& options) {
   j["chi2_stereo"] = options.chi2_stereo;
   j["chi2_mono"] = options.chi2_mono;
   j["stereo_disparity_weight"] = options.stereo_disparity_weight;
+  j["align_tracked_features"] = options.align_tracked_features;
+  j["alignment_half_window_px"] = options.alignment_half_window_px;
+  j["alignment_normalize_gain"] = options.alignment_normalize_gain;
   j["pose_rounds"] = options.pose_rounds;
   j["pose_iterations"] = options.pose_iterations;
   j["search_radius_px"] = options.search_radius_px;
@@ -138,6 +145,9 @@ void VoOptionsFromJson(const nlohmann::json& json, const std::string& context, V
   reader.Read("chi2_stereo", &options->chi2_stereo);
   reader.Read("chi2_mono", &options->chi2_mono);
   reader.Read("stereo_disparity_weight", &options->stereo_disparity_weight);
+  reader.Read("align_tracked_features", &options->align_tracked_features);
+  reader.Read("alignment_half_window_px", &options->alignment_half_window_px);
+  reader.Read("alignment_normalize_gain", &options->alignment_normalize_gain);
   reader.Read("pose_rounds", &options->pose_rounds);
   reader.Read("pose_iterations", &options->pose_iterations);
   reader.Read("search_radius_px", &options->search_radius_px);

@@ -48,6 +48,22 @@ struct VoOptions {
   // corner position / sigma of the disparity; ba/cost_functions.h StereoResidual,
   // results/vo_keyframes.md). The BA has the same option (ba.stereo_disparity_weight).
   double stereo_disparity_weight = 0.0;
+  // Align every tracked feature to its landmark's template, the patch around the landmark's
+  // first observation (cv::calcOpticalFlowPyrLK at the template's pyramid level, from the
+  // matched corner). A FAST corner lies on a whole pixel of its level: each observation of a
+  // landmark is off by its own quantisation, σ ≈ 0.29 px per axis at the level, which the
+  // pose and the BA see as noise. The aligned observations all measure the template's centre:
+  // over twelve 30 s benchmark stretches the VO + BA keyframes' error fell from 0.88 / 0.86 cm
+  // (vertical / horizontal means) to 0.26 / 0.48 cm, lower on 11 of 12, for about 2.3 ms more
+  // tracking CPU per frame (results/vo_alignment.md).
+  bool align_tracked_features = true;
+  // Half-size of the alignment window, level pixels (5: the stereo correlation's 11 x 11).
+  int alignment_half_window_px = 5;
+  // Give each template the gain and offset of the image around the matched corner before the
+  // alignment, whose optical flow assumes constant brightness. Without it, auto-exposure and
+  // vignetting pull the aligned positions systematically (the same stretches: 2.14 / 1.00 cm,
+  // worse than the corners on 8 of 12).
+  bool alignment_normalize_gain = true;
   // Pose-only optimisation: rounds of (solve, χ² test) and iterations per round.
   int pose_rounds = 4;
   int pose_iterations = 10;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -248,7 +249,8 @@ TEST(StereoOdometryTest, PrecomputedFrontEndOnOtherThreadsGivesTheSameMap) {
   for (int k = 0; k < kFrames; ++k) {
     const VoFrameFeatures parallel = front_end.Compute(inputs[k], true);
     EXPECT_GT(parallel.stereo_points, 300) << k;
-    EXPECT_TRUE(parallel.left.pyramid.empty()) << k;  // released: frames wait in a queue
+    // Frames wait in a queue: the pyramid is released unless tracking aligns to templates.
+    EXPECT_EQ(parallel.left.pyramid.empty(), !options.align_tracked_features) << k;
     ExpectSameFeatures(parallel, threaded[k], k);
   }
 
@@ -280,16 +282,23 @@ TEST(VoOptionsTest, JsonRoundTripAndErrors) {
   options.normal_weight = 0.0;
   options.features.max_features = 900;
   options.stereo.prior_window_px = 1.5;
+  options.align_tracked_features = true;
+  options.alignment_half_window_px = 4;
   VoOptions read;
   VoOptionsFromJson(nlohmann::json::parse(VoOptionsToJson(options).dump()), "test", &read);
   EXPECT_EQ(read.normal_weight, 0.0);
   EXPECT_EQ(read.features.max_features, 900);
   EXPECT_EQ(read.stereo.prior_window_px, 1.5);
+  EXPECT_TRUE(read.align_tracked_features);
+  EXPECT_EQ(read.alignment_half_window_px, 4);
   EXPECT_EQ(VoOptionsToJson(read).dump(), VoOptionsToJson(options).dump());
   EXPECT_THROW(VoOptionsFromJson({{"normal_wieght", 1.0}}, "cfg.json: section 'vo'", &read),
                InputError);
   EXPECT_THROW(VoOptionsFromJson({{"features", {{"levels", 3}}}}, "cfg", &read), InputError);
   options.normal_weight = -1.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.normal_weight = 0.0;
+  options.alignment_half_window_px = 1;
   EXPECT_THROW(options.Check(), std::invalid_argument);
 }
 
@@ -320,7 +329,142 @@ TEST(StereoOdometryTest, StreamedMapFileEqualsTheBuiltMap) {
 // keyframe but the newest and the ones just used spilled at each keyframe: the way back
 // re-tracks the way out's landmarks, so spilled keyframes and landmarks are read back, and
 // the result (map.bin, the map, the trajectory) must equal keeping everything in memory.
-TEST(StereoOdometryTest, SpillingKeyframesAndLandmarksChangesNothing) {
+// The errors of the VO's observations against the true projections of their landmarks'
+// true points (where the first observation's ray meets the ground), over the observations
+// after each landmark's first: the median length and the per-axis RMS of the image position
+// error in pixels of each observation's pyramid level, and the RMS of the disparity error.
+struct ObservationErrors {
+  double position_median_px = 0.0;
+  double position_rms_px = 0.0;
+  double disparity_rms_px = 0.0;
+  int count = 0;
+};
+
+ObservationErrors ObservationErrorsAgainstTruth(const SyntheticFlight& flight,
+                                                const SparseMap& map, double scale_factor) {
+  const StereoRig& rig = flight.rig();
+  std::vector<std::vector<const StereoObservation*>> by_landmark(map.landmarks.size());
+  for (const StereoObservation& observation : map.observations) {
+    by_landmark[observation.landmark_id].push_back(&observation);
+  }
+  std::vector<double> position_errors;
+  double disparity_sum = 0.0;
+  ObservationErrors errors;
+  for (std::vector<const StereoObservation*>& seen : by_landmark) {
+    if (seen.size() < 2) continue;
+    std::sort(seen.begin(), seen.end(), [](const StereoObservation* a, const StereoObservation* b) {
+      return a->frame_id < b->frame_id;
+    });
+    const Rigid3d& first_from_scene = flight.poses()[map.frames[seen[0]->frame_id].frame_index];
+    const Eigen::Vector3d ray((seen[0]->measurement.x() - rig.cx) / rig.fx,
+                              (seen[0]->measurement.y() - rig.cy) / rig.fy, 1.0);
+    const Rigid3d scene_from_first = first_from_scene.Inverse();
+    const Eigen::Vector3d origin = scene_from_first.translation;
+    const Eigen::Vector3d direction = scene_from_first.rotation * ray;
+    const Eigen::Vector3d point_in_scene = origin - origin.z() / direction.z() * direction;
+    for (size_t i = 1; i < seen.size(); ++i) {
+      const Rigid3d& cam_from_scene = flight.poses()[map.frames[seen[i]->frame_id].frame_index];
+      const Eigen::Vector3d truth = rig.ProjectStereo(cam_from_scene * point_in_scene);
+      const Eigen::Vector3d& measured = seen[i]->measurement;
+      const double level_px = std::pow(scale_factor, seen[i]->octave);
+      position_errors.push_back((measured.head<2>() - truth.head<2>()).norm() / level_px);
+      if (seen[i]->has_right) {
+        const double disparity_error =
+            (measured.x() - measured.z()) - (truth.x() - truth.z());
+        disparity_sum += disparity_error * disparity_error;
+      }
+      ++errors.count;
+    }
+  }
+  if (errors.count == 0) return errors;
+  double position_sum = 0.0;
+  for (double error : position_errors) position_sum += error * error;
+  errors.position_rms_px = std::sqrt(position_sum / (2.0 * errors.count));
+  errors.disparity_rms_px = std::sqrt(disparity_sum / errors.count);
+  std::nth_element(position_errors.begin(), position_errors.begin() + errors.count / 2,
+                   position_errors.end());
+  errors.position_median_px = position_errors[errors.count / 2];
+  return errors;
+}
+
+// A FAST corner is off its landmark's true projection by its whole-pixel quantisation
+// (σ = 1/√12 ≈ 0.29 px per axis of its level, plus the detector's own jitter); aligned to the
+// landmark's template, every observation measures the template's centre, so the error is
+// the alignment's (image noise), several times smaller: the median falls tenfold. About 1 %
+// stay a few tenths of a pixel off (alignments rejected or caught on other texture), so the
+// RMS falls by less. The disparity keeps its accuracy.
+TEST(StereoOdometryTest, AlignedFeaturesMeasureTheirLandmarksToASmallFractionOfAPixel) {
+  constexpr int kFrames = 30;
+  SyntheticFlight flight(kFrames, 12);
+  VoOptions corner_options;
+  corner_options.align_tracked_features = false;
+  VoOptions aligned_options;
+  aligned_options.align_tracked_features = true;
+  StereoOdometry corners(flight.rig(), corner_options);
+  StereoOdometry aligned(flight.rig(), aligned_options);
+  for (int k = 0; k < kFrames; ++k) {
+    const VoFrameInput input = flight.Frame(k);
+    ASSERT_TRUE(corners.Track(input)) << k;
+    ASSERT_TRUE(aligned.Track(input)) << k;
+  }
+  // The report counts the moved matches (most of them; none without the option).
+  EXPECT_GT(aligned.report().frames.back().aligned, 0.8 * aligned.report().frames.back().matches);
+  EXPECT_EQ(corners.report().frames.back().aligned, 0);
+  const double scale_factor = corner_options.features.scale_factor;
+  const ObservationErrors corner_errors =
+      ObservationErrorsAgainstTruth(flight, corners.map(), scale_factor);
+  const ObservationErrors aligned_errors =
+      ObservationErrorsAgainstTruth(flight, aligned.map(), scale_factor);
+  ASSERT_GT(corner_errors.count, 1000);
+  ASSERT_GT(aligned_errors.count, 1000);
+  EXPECT_GT(corner_errors.position_median_px, 0.3);
+  EXPECT_LT(aligned_errors.position_median_px, 0.1);
+  EXPECT_LT(aligned_errors.position_rms_px, 0.5 * corner_errors.position_rms_px);
+  EXPECT_LT(aligned_errors.disparity_rms_px, 1.2 * corner_errors.disparity_rms_px);
+  std::cout << "observation error (level px), corners / aligned: median "
+            << corner_errors.position_median_px << " / " << aligned_errors.position_median_px
+            << ", RMS " << corner_errors.position_rms_px << " / " << aligned_errors.position_rms_px
+            << "; disparity RMS " << corner_errors.disparity_rms_px << " / "
+            << aligned_errors.disparity_rms_px << " px\n";
+}
+
+// The optical flow assumes constant brightness. With the exposure rising 2 % per frame
+// (landmarks live for 6-15 frames here), the templates given the image's gain and offset keep
+// the alignment as accurate as under constant light; without, it is less accurate.
+TEST(StereoOdometryTest, AlignmentFollowsABrightnessChange) {
+  constexpr int kFrames = 30;
+  SyntheticFlight flight(kFrames, 12);
+  VoOptions normalized_options;
+  normalized_options.align_tracked_features = true;
+  VoOptions constant_options = normalized_options;
+  constant_options.alignment_normalize_gain = false;
+  StereoOdometry normalized(flight.rig(), normalized_options);
+  StereoOdometry constant(flight.rig(), constant_options);
+  for (int k = 0; k < kFrames; ++k) {
+    VoFrameInput input = flight.Frame(k);
+    const double gain = 1.0 + 0.02 * k;
+    input.left_gray.convertTo(input.left_gray, CV_8UC1, gain);
+    input.right_gray.convertTo(input.right_gray, CV_8UC1, gain);
+    ASSERT_TRUE(normalized.Track(input)) << k;
+    ASSERT_TRUE(constant.Track(input)) << k;
+  }
+  const double scale_factor = normalized_options.features.scale_factor;
+  const ObservationErrors normalized_errors =
+      ObservationErrorsAgainstTruth(flight, normalized.map(), scale_factor);
+  const ObservationErrors constant_errors =
+      ObservationErrorsAgainstTruth(flight, constant.map(), scale_factor);
+  std::cout << "aligned observation error (level px) under a brightness ramp, normalised / "
+               "not: median "
+            << normalized_errors.position_median_px << " / " << constant_errors.position_median_px
+            << ", RMS " << normalized_errors.position_rms_px << " / "
+            << constant_errors.position_rms_px << "\n";
+  EXPECT_LT(normalized_errors.position_median_px, 0.1);
+  EXPECT_LT(normalized_errors.position_median_px, 0.8 * constant_errors.position_median_px);
+}
+
+class SpillingWorld : public ::testing::TestWithParam<bool> {};
+
+TEST_P(SpillingWorld, SpillingKeyframesAndLandmarksChangesNothing) {
   constexpr int kOut = 24;
   SyntheticFlight flight(kOut, 8);
   std::vector<VoFrameInput> inputs;
@@ -332,6 +476,8 @@ TEST(StereoOdometryTest, SpillingKeyframesAndLandmarksChangesNothing) {
   }
   VoOptions options;
   options.keyframe_max_frames = 2;  // many keyframes: many to spill
+  // With alignment the landmarks' templates are spilled and read back too.
+  options.align_tracked_features = GetParam();
   VoSpillOptions in_memory;
   in_memory.resident_keyframes = 0;
   VoSpillOptions tiny;
@@ -371,6 +517,8 @@ TEST(StereoOdometryTest, SpillingKeyframesAndLandmarksChangesNothing) {
   // The way back is tracked against the way out's map: it ends near the first camera.
   EXPECT_LT(spilled_poses.back().pose.translation.norm(), 0.1);
 }
+
+INSTANTIATE_TEST_SUITE_P(CornersAndAlignedFeatures, SpillingWorld, ::testing::Bool());
 
 // vo_report.json's per-frame entries are streamed into the file: the bytes must be those of
 // dumping the whole document (nested as RunVo nests it, at the top, and with no frames).
