@@ -323,6 +323,8 @@ struct StereoOdometry::Impl {
   // shift, the disparity being that of the same surface point) to where its landmark's
   // template aligns, at the template's level. Returns how many moved.
   int AlignToTemplates(const std::vector<Match>& matches, Frame* frame);
+  // One optical-flow call for matches whose templates are all of `level` and fit one mosaic.
+  int AlignBatch(const std::vector<Match>& batch, int level, Frame* frame);
   // Stores the patch around `keypoint` (a whole pixel of its level) as the landmark's template.
   void CopyTemplate(const FeatureSet& features, const cv::KeyPoint& keypoint,
                     Landmark* landmark) const;
@@ -934,14 +936,7 @@ int StereoOdometry::Impl::AlignToTemplates(const std::vector<Match>& matches, Fr
     if (landmark.template_patch.empty() || landmark.template_level >= num_levels) continue;
     matches_by_level[landmark.template_level].push_back(static_cast<int>(i));
   }
-  const int half = options.alignment_half_window_px;
-  const int side = TemplateSide(half);
-  // The optical flow stops at steps under 0.001 px; at most 30 iterations (it converges in a
-  // few from a corner within a pixel).
-  const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, 1e-3);
-  // An aligned position more than this many level pixels from the matched corner found
-  // another texture detail, not the corner's sub-pixel position: keep the corner.
-  constexpr float kMaxShiftPx = 1.5f;
+  const int side = TemplateSide(options.alignment_half_window_px);
   int aligned = 0;
   for (int level = 0; level < num_levels; ++level) {
     const std::vector<int>& members = matches_by_level[level];
@@ -949,50 +944,65 @@ int StereoOdometry::Impl::AlignToTemplates(const std::vector<Match>& matches, Fr
     // The templates side by side in one image, so that one optical-flow call aligns them all
     // against the level image; the call wants both images the same size, so a level with
     // more templates than the mosaic holds takes several calls.
-    const int tiles_per_row = image.cols / side;
-    const int tiles_per_mosaic = tiles_per_row * (image.rows / side);
+    const int tiles_per_mosaic = (image.cols / side) * (image.rows / side);
     if (tiles_per_mosaic == 0) continue;
-    cv::Mat mosaic(image.size(), CV_8UC1);
     for (size_t first = 0; first < members.size(); first += tiles_per_mosaic) {
-      const int count = static_cast<int>(std::min<size_t>(tiles_per_mosaic, members.size() - first));
-      mosaic.setTo(0);
-      std::vector<cv::Point2f> template_centres(count);
-      std::vector<cv::Point2f> positions(count);
-      for (int k = 0; k < count; ++k) {
-        const Match& match = matches[members[first + k]];
-        const Landmark& landmark = Lm(match.landmark);
-        const cv::Rect tile((k % tiles_per_row) * side, (k / tiles_per_row) * side, side, side);
-        positions[k] = frame->left.ImageToLevel(level, frame->left.keypoints[match.feature].pt);
-        const cv::Mat patch(side, side, CV_8UC1, const_cast<uint8_t*>(landmark.template_patch.data()));
-        if (options.alignment_normalize_gain) {
-          MatchGainAndOffset(patch, image, positions[k], half, mosaic(tile));
-        } else {
-          patch.copyTo(mosaic(tile));
-        }
-        template_centres[k] = cv::Point2f(tile.x + side / 2, tile.y + side / 2);
-      }
-      const std::vector<cv::Point2f> corners = positions;
-      std::vector<uchar> status;
-      std::vector<float> error;
-      cv::calcOpticalFlowPyrLK(mosaic, image, template_centres, positions, status, error,
-                               cv::Size(2 * half + 1, 2 * half + 1), 0, criteria,
-                               cv::OPTFLOW_USE_INITIAL_FLOW);
-      for (int k = 0; k < count; ++k) {
-        const cv::Point2f shift = positions[k] - corners[k];
-        if (!status[k] ||
-            !(std::abs(shift.x) <= kMaxShiftPx && std::abs(shift.y) <= kMaxShiftPx)) {
-          continue;
-        }
-        const int feature = matches[members[first + k]].feature;
-        cv::KeyPoint& keypoint = frame->left.keypoints[feature];
-        const cv::Point2d moved = frame->left.LevelToImage(level, positions[k]);
-        if (frame->u_right[feature] >= 0.0f) {
-          frame->u_right[feature] += static_cast<float>(moved.x - keypoint.pt.x);
-        }
-        keypoint.pt = cv::Point2f(static_cast<float>(moved.x), static_cast<float>(moved.y));
-        ++aligned;
-      }
+      const size_t last = std::min(members.size(), first + tiles_per_mosaic);
+      std::vector<Match> batch;
+      for (size_t k = first; k < last; ++k) batch.push_back(matches[members[k]]);
+      aligned += AlignBatch(batch, level, frame);
     }
+  }
+  return aligned;
+}
+
+int StereoOdometry::Impl::AlignBatch(const std::vector<Match>& batch, int level, Frame* frame) {
+  const cv::Mat& image = frame->left.pyramid[level];
+  const int half = options.alignment_half_window_px;
+  const int side = TemplateSide(half);
+  const int tiles_per_row = image.cols / side;
+  const int count = static_cast<int>(batch.size());
+  cv::Mat mosaic(image.size(), CV_8UC1, cv::Scalar(0));
+  std::vector<cv::Point2f> template_centres(count);
+  std::vector<cv::Point2f> positions(count);
+  for (int k = 0; k < count; ++k) {
+    const Landmark& landmark = Lm(batch[k].landmark);
+    const cv::Rect tile((k % tiles_per_row) * side, (k / tiles_per_row) * side, side, side);
+    positions[k] = frame->left.ImageToLevel(level, frame->left.keypoints[batch[k].feature].pt);
+    const cv::Mat patch(side, side, CV_8UC1, const_cast<uint8_t*>(landmark.template_patch.data()));
+    if (options.alignment_normalize_gain) {
+      MatchGainAndOffset(patch, image, positions[k], half, mosaic(tile));
+    } else {
+      patch.copyTo(mosaic(tile));
+    }
+    template_centres[k] = cv::Point2f(tile.x + side / 2, tile.y + side / 2);
+  }
+  const std::vector<cv::Point2f> corners = positions;
+  std::vector<uchar> status;
+  std::vector<float> error;
+  // Steps under 0.001 px stop the optical flow; at most 30 iterations (it converges in a few
+  // from a corner within a pixel). One level: the corner is the starting point.
+  const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, 1e-3);
+  cv::calcOpticalFlowPyrLK(mosaic, image, template_centres, positions, status, error,
+                           cv::Size(2 * half + 1, 2 * half + 1), 0, criteria,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  // An aligned position more than this many level pixels from the matched corner found
+  // another texture detail, not the corner's sub-pixel position: keep the corner.
+  constexpr float kMaxShiftPx = 1.5f;
+  int aligned = 0;
+  for (int k = 0; k < count; ++k) {
+    const cv::Point2f shift = positions[k] - corners[k];
+    if (!status[k] || !(std::abs(shift.x) <= kMaxShiftPx && std::abs(shift.y) <= kMaxShiftPx)) {
+      continue;
+    }
+    const int feature = batch[k].feature;
+    cv::KeyPoint& keypoint = frame->left.keypoints[feature];
+    const cv::Point2d moved = frame->left.LevelToImage(level, positions[k]);
+    if (frame->u_right[feature] >= 0.0f) {
+      frame->u_right[feature] += static_cast<float>(moved.x - keypoint.pt.x);
+    }
+    keypoint.pt = cv::Point2f(static_cast<float>(moved.x), static_cast<float>(moved.y));
+    ++aligned;
   }
   return aligned;
 }
