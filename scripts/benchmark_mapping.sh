@@ -104,7 +104,12 @@ for flight in "${flights[@]}"; do
   done
 done
 if [ "${MAPPING_RESCORE:-0}" = 0 ] || [ ! -f "$work/real.txt" ]; then
-  ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
+  if [ -f "$build/CTestTestfile.cmake" ]; then
+    ctest --test-dir "$build" -R '^mapping/real_pavement_map_test$' > "$work/real.txt" 2>&1 || true
+  else
+    # A directory holding only pipelines/pavemap (a frozen binary) has no tests to run.
+    echo "Test #: not run, $build is not a build directory with tests" > "$work/real.txt"
+  fi
 fi
 
 MAPPING_MOTION="${motion_settings[*]}" MAPPING_GT_ONLY="$gt_only" \
