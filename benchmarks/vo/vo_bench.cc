@@ -92,12 +92,14 @@ void BM_FrontEnd(benchmark::State& state) {
 BENCHMARK(BM_FrontEnd)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
 
 // What is left on RunVo's tracking thread once the prefetch threads have computed the front
-// end: tracking + local mapping of the 60 frames (λ = the argument), features precomputed
-// outside the timed loop. ms_per_frame is that thread's cost per frame.
+// end: tracking + local mapping of the 60 frames (λ = the first argument; the second: 1 with
+// the alignment to landmark templates, the default, 0 without), features precomputed outside
+// the timed loop. ms_per_frame is that thread's cost per frame.
 void BM_TrackPrefetched(benchmark::State& state) {
   const Flight& flight = RenderedFlight();
   VoOptions options;
   options.normal_weight = static_cast<double>(state.range(0));
+  options.align_tracked_features = state.range(1) != 0;
   const VoFrontEnd front_end(flight.rig, options);
   std::vector<VoFrameInput> inputs = flight.frames;
   for (VoFrameInput& input : inputs) {
@@ -114,7 +116,12 @@ void BM_TrackPrefetched(benchmark::State& state) {
       benchmark::Counter(kFrames, benchmark::Counter::kIsIterationInvariantRate |
                                       benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_TrackPrefetched)->Arg(0)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_TrackPrefetched)
+    ->Args({0, 0})
+    ->Args({0, 1})
+    ->Args({2000, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 // Decoding one left frame of the rendered flight, written as the renderer writes it (8-bit
 // gray PNG, OpenCV's default compression): 0 = cv::imread, 1 = ReadFlightImage (what the

@@ -899,6 +899,26 @@ void StereoOdometry::Impl::CopyTemplate(const FeatureSet& features, const cv::Ke
 
 namespace {
 
+// Mean and standard deviation of the `side` x `side` window of `image` at (x0, y0). A loop:
+// cv::meanStdDev's per-call setup costs more than the 121 pixels of one window, and tracking
+// calls it twice per match.
+void WindowMeanAndSigma(const cv::Mat& image, int x0, int y0, int side, double* mean,
+                        double* sigma) {
+  double sum = 0.0;
+  double sum_squares = 0.0;
+  for (int y = y0; y < y0 + side; ++y) {
+    const uint8_t* row = image.ptr<uint8_t>(y) + x0;
+    for (int x = 0; x < side; ++x) {
+      sum += row[x];
+      sum_squares += static_cast<double>(row[x]) * row[x];
+    }
+  }
+  // As cv::meanStdDev rounds: sums times 1/n.
+  const double scale = 1.0 / (static_cast<double>(side) * side);
+  *mean = sum * scale;
+  *sigma = std::sqrt(std::max(0.0, sum_squares * scale - *mean * *mean));
+}
+
 // Writes `patch` into `tile` with the gain and offset that give its central window the mean
 // and standard deviation of the image's window around `at`: the optical flow assumes constant
 // brightness, and a brightness change (auto-exposure, vignetting as the landmark crosses the
@@ -908,22 +928,31 @@ void MatchGainAndOffset(const cv::Mat& patch, const cv::Mat& image, const cv::Po
   const int side = 2 * half_window + 1;
   const int margin = (patch.cols - side) / 2;
   const cv::Rect image_window(cvRound(at.x) - half_window, cvRound(at.y) - half_window, side, side);
-  if ((image_window & cv::Rect(0, 0, image.cols, image.rows)) != image_window) {
+  double patch_mean = 0.0;
+  double patch_sigma = 0.0;
+  if ((image_window & cv::Rect(0, 0, image.cols, image.rows)) == image_window) {
+    WindowMeanAndSigma(patch, margin, margin, side, &patch_mean, &patch_sigma);
+  }
+  if (!(patch_sigma > 1e-3)) {
     patch.copyTo(tile);
     return;
   }
-  cv::Scalar patch_mean;
-  cv::Scalar patch_sigma;
-  cv::Scalar image_mean;
-  cv::Scalar image_sigma;
-  cv::meanStdDev(patch(cv::Rect(margin, margin, side, side)), patch_mean, patch_sigma);
-  cv::meanStdDev(image(image_window), image_mean, image_sigma);
-  if (!(patch_sigma[0] > 1e-3)) {
-    patch.copyTo(tile);
-    return;
+  double image_mean = 0.0;
+  double image_sigma = 0.0;
+  WindowMeanAndSigma(image, image_window.x, image_window.y, side, &image_mean, &image_sigma);
+  // The pixels cv::Mat::convertTo gives (it scales 8-bit images by a fused multiply-add in
+  // float; the product of two floats is exact in double, so this rounds as it does).
+  const double gain = image_sigma / patch_sigma;
+  const float gain_f = static_cast<float>(gain);
+  const float offset_f = static_cast<float>(image_mean - gain * patch_mean);
+  for (int y = 0; y < patch.rows; ++y) {
+    const uint8_t* in = patch.ptr<uint8_t>(y);
+    uint8_t* out = tile.ptr<uint8_t>(y);
+    for (int x = 0; x < patch.cols; ++x) {
+      const double scaled = static_cast<double>(in[x]) * gain_f + offset_f;
+      out[x] = cv::saturate_cast<uint8_t>(static_cast<float>(scaled));
+    }
   }
-  const double gain = image_sigma[0] / patch_sigma[0];
-  patch.convertTo(tile, CV_8UC1, gain, image_mean[0] - gain * patch_mean[0]);
 }
 
 }  // namespace

@@ -54,7 +54,7 @@ struct VoOptions {
   // landmark is off by its own quantisation, σ ≈ 0.29 px per axis at the level, which the
   // pose and the BA see as noise. The aligned observations all measure the template's centre:
   // over twelve 30 s benchmark stretches the VO + BA keyframes' error fell from 0.88 / 0.86 cm
-  // (vertical / horizontal means) to 0.26 / 0.48 cm, lower on 11 of 12, for about 2.3 ms more
+  // (vertical / horizontal means) to 0.26 / 0.48 cm, lower on 11 of 12, for about 3.6 ms more
   // tracking CPU per frame (results/vo_alignment.md).
   bool align_tracked_features = true;
   // Half-size of the alignment window, level pixels (5: the stereo correlation's 11 x 11).

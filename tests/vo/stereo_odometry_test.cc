@@ -324,11 +324,6 @@ TEST(StereoOdometryTest, StreamedMapFileEqualsTheBuiltMap) {
 }
 
 
-// Keyframes and landmarks that tracking has left go to the spill file and come back when the
-// flight returns over the same road. Out and back over the textured plane, with every
-// keyframe but the newest and the ones just used spilled at each keyframe: the way back
-// re-tracks the way out's landmarks, so spilled keyframes and landmarks are read back, and
-// the result (map.bin, the map, the trajectory) must equal keeping everything in memory.
 // The errors of the VO's observations against the true projections of their landmarks'
 // true points (where the first observation's ray meets the ground), over the observations
 // after each landmark's first: the median length and the per-axis RMS of the image position
@@ -464,6 +459,11 @@ TEST(StereoOdometryTest, AlignmentFollowsABrightnessChange) {
 
 class SpillingWorld : public ::testing::TestWithParam<bool> {};
 
+// Keyframes and landmarks that tracking has left go to the spill file and come back when the
+// flight returns over the same road. Out and back over the textured plane, with every
+// keyframe but the newest and the ones just used spilled at each keyframe: the way back
+// re-tracks the way out's landmarks, so spilled keyframes and landmarks are read back, and
+// the result (map.bin, the map, the trajectory) must equal keeping everything in memory.
 TEST_P(SpillingWorld, SpillingKeyframesAndLandmarksChangesNothing) {
   constexpr int kOut = 24;
   SyntheticFlight flight(kOut, 8);
