@@ -928,12 +928,12 @@ void MatchGainAndOffset(const cv::Mat& patch, const cv::Mat& image, const cv::Po
   const int side = 2 * half_window + 1;
   const int margin = (patch.cols - side) / 2;
   const cv::Rect image_window(cvRound(at.x) - half_window, cvRound(at.y) - half_window, side, side);
+  const bool window_inside = (image_window & cv::Rect(0, 0, image.cols, image.rows)) == image_window;
   double patch_mean = 0.0;
   double patch_sigma = 0.0;
-  if ((image_window & cv::Rect(0, 0, image.cols, image.rows)) == image_window) {
-    WindowMeanAndSigma(patch, margin, margin, side, &patch_mean, &patch_sigma);
-  }
-  if (!(patch_sigma > 1e-3)) {
+  if (window_inside) WindowMeanAndSigma(patch, margin, margin, side, &patch_mean, &patch_sigma);
+  // At the image's edge, or for a flat template, there is nothing to match: the template as is.
+  if (!window_inside || !(patch_sigma > 1e-3)) {
     patch.copyTo(tile);
     return;
   }
