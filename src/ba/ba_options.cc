@@ -66,6 +66,9 @@ BaLinearSolver ParseBaLinearSolver(const std::string& name, const std::string& c
 
 void BaOptions::Check() const {
   RequirePositive("reprojection_loss_scale", reprojection_loss_scale);
+  RequirePositive("pixel_sigma", pixel_sigma);
+  RequirePositive("measured_sigma_factor", measured_sigma_factor);
+  RequirePositive("min_pixel_sigma", min_pixel_sigma);
   RequireNonNegative("normal_weight", normal_weight);
   if (!(normal_test_max_chi2_per_dof >= 1.0)) {
     Invalid("normal_test_max_chi2_per_dof", "a number >= 1", normal_test_max_chi2_per_dof);
@@ -106,6 +109,10 @@ nlohmann::ordered_json BaOptionsToJson(const BaOptions& options) {
   nlohmann::ordered_json j;
   j["reprojection_loss"] = ToString(options.reprojection_loss);
   j["reprojection_loss_scale"] = options.reprojection_loss_scale;
+  j["pixel_sigma"] = options.pixel_sigma;
+  j["measure_pixel_sigma"] = options.measure_pixel_sigma;
+  j["measured_sigma_factor"] = options.measured_sigma_factor;
+  j["min_pixel_sigma"] = options.min_pixel_sigma;
   j["normal_weight"] = options.normal_weight;
   j["normal_weight_mode"] = ToString(options.normal_weight_mode);
   j["normal_test"] = options.normal_test;
@@ -144,6 +151,10 @@ void BaOptionsFromJson(const nlohmann::json& json, const std::string& context, B
     options->reprojection_loss = ParseBaLoss(name, context + ": field 'reprojection_loss'");
   }
   reader.Read("reprojection_loss_scale", &options->reprojection_loss_scale);
+  reader.Read("pixel_sigma", &options->pixel_sigma);
+  reader.Read("measure_pixel_sigma", &options->measure_pixel_sigma);
+  reader.Read("measured_sigma_factor", &options->measured_sigma_factor);
+  reader.Read("min_pixel_sigma", &options->min_pixel_sigma);
   reader.Read("normal_weight", &options->normal_weight);
   if (reader.Read("normal_weight_mode", &name)) {
     options->normal_weight_mode = ParseNormalWeightMode(name, context + ": field 'normal_weight_mode'");

@@ -31,10 +31,35 @@ const char* ToString(BaLinearSolver solver);
 BaLinearSolver ParseBaLinearSolver(const std::string& name, const std::string& context);
 
 struct BaOptions {
-  // Robust loss on the stereo/mono reprojection residuals, and its scale in whitened pixels.
-  // sqrt(7.815): the 95 % χ² bound of a 3-dof residual at 1-px sigma, as ORB-SLAM2's BA.
+  // Robust loss on the stereo/mono reprojection residuals, and its scale in units of the
+  // pixel σ below. sqrt(7.815): the 95 % χ² bound of a 3-dof residual, as ORB-SLAM2's BA.
   BaLoss reprojection_loss = BaLoss::kHuber;
   double reprojection_loss_scale = 2.7955;
+
+  // σ of one whitened reprojection residual component (pixels at pyramid level 0): the unit
+  // of reprojection_loss_scale, chi2_stereo and chi2_mono. ORB-SLAM2's thresholds are for
+  // 1 px, which suits whole-pixel corners; the template-aligned features
+  // (vo.align_tracked_features) fit their landmarks about 7 times better, and against them
+  // 1-px bounds weight down and reject almost nothing.
+  // With measure_pixel_sigma, pixel_sigma is the unit of each keyframe problem's first
+  // solve; the χ² test, the second solve and the frame re-estimation then use
+  // measured_sigma_factor times the σ measured from the first solve's residuals (robust:
+  // their median, corrected for the parameters the solve fitted;
+  // BaSummary::pixel_sigma_measured), clamped to [min_pixel_sigma, pixel_sigma].
+  // - Why 2: the 95 % bounds at the σ itself would reject 5 % of the good observations by
+  //   design; at twice it a Gaussian inlier fails the stereo test with probability < 1e-6
+  //   (χ²(3) > 4 × 7.815), so only errors that are not noise are rejected. On the six 60 s
+  //   benchmark flights, 2 gave a lower horizontal ATE than 4 on four (mean 7.2 against
+  //   7.6 mm; the 1-px unit 8.4 mm; results/ba_pixel_sigma.md). Aligned features measure
+  //   0.03–0.05 px there (unit 0.065–0.097 px), whole-pixel corners 0.25–0.27 px.
+  // - The measurement only tightens: residuals larger than corners' come from outliers or
+  //   model error as often as from noise, and the 1-px bounds are the tested loose end.
+  // - min_pixel_sigma only guards against a σ of ~0 when nearly every residual vanishes (a
+  //   noiseless synthetic world).
+  double pixel_sigma = 1.0;
+  bool measure_pixel_sigma = true;
+  double measured_sigma_factor = 2.0;
+  double min_pixel_sigma = 0.01;
 
   // λ of paper Eq. 8: weight of each keyframe's ground-normal residual against the
   // reprojection residuals (same meaning and default as vo.normal_weight: about 1 / σ_n² for
@@ -63,8 +88,9 @@ struct BaOptions {
   // level o has the information weight 1 / scale_factor^(2 o).
   double pyramid_scale_factor = 1.2;
 
-  // χ² rejection after the first solve (95 %, 1-px sigma): stereo (3 dof) and mono (2 dof).
-  // Rejected observations are removed from the map and the problem is solved again.
+  // χ² rejection after the first solve (95 %, in units of the pixel σ² above): stereo
+  // (3 dof) and mono (2 dof). Rejected observations are removed from the map and the
+  // problem is solved again.
   bool reject_outliers = true;
   double chi2_stereo = 7.815;
   double chi2_mono = 5.991;

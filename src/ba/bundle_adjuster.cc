@@ -16,6 +16,7 @@
 
 #include "ba/cost_functions.h"
 #include "ba/disjoint_sets.h"
+#include "ba/median.h"
 #include "ba/pose_parameterization.h"
 #include "ba/schur_ordering.h"
 #include "core/timer.h"
@@ -142,7 +143,16 @@ class FullBaRun {
   // problem counts, the two solves, the outliers and the final cost of `part`.
   void SolveKeyframes(const BaProblemConfig& problem, const std::vector<char>* anchor,
                       BaSummary* part) {
+    pixel_sigma_ = options_.pixel_sigma;
     Solve(problem, anchor, &part->first_solve, part);
+    if (options_.measure_pixel_sigma) {
+      part->pixel_sigma_measured = MeasurePixelSigma(problem);
+      if (part->pixel_sigma_measured > 0.0) {
+        pixel_sigma_ = std::clamp(options_.measured_sigma_factor * part->pixel_sigma_measured,
+                                  options_.min_pixel_sigma, options_.pixel_sigma);
+      }
+    }
+    part->pixel_sigma_used = pixel_sigma_;
     if (options_.reject_outliers) {
       const int rejected = RejectOutliers(problem);
       part->num_outliers_removed = rejected;
@@ -183,6 +193,8 @@ class FullBaRun {
     std::vector<int> position(map_->frames.size(), -1);  // of each problem frame in `frames`
     for (int i = 0; i < num; ++i) position[frames[i]] = i;
     std::vector<char> held(map_->landmarks.size(), 0);
+    std::vector<double> measured_sigmas;
+    std::vector<double> used_sigmas;
     summary->num_segments = 0;
     for (int start = 0;; start += length - overlap) {
       const int end = std::min(num, start + length);
@@ -229,10 +241,16 @@ class FullBaRun {
       summary->num_normal_residuals += part.num_normal_residuals;
       if (summary->linear_solver.empty()) summary->linear_solver = part.linear_solver;
       summary->ceres_threads = part.ceres_threads;
+      if (part.pixel_sigma_measured > 0.0) measured_sigmas.push_back(part.pixel_sigma_measured);
+      used_sigmas.push_back(part.pixel_sigma_used);
       ++summary->num_segments;
       if (end == num) break;
       PropagateCorrection(frames, position, end);
     }
+    // The frame re-estimation, which spans the segments, uses their median σ.
+    summary->pixel_sigma_measured = Median(measured_sigmas);
+    summary->pixel_sigma_used = Median(used_sigmas);
+    pixel_sigma_ = summary->pixel_sigma_used;
     summary->num_keyframes =
         static_cast<int>(std::count(solved_frame_.begin(), solved_frame_.end(), 1));
     summary->num_landmarks = 0;
@@ -396,7 +414,7 @@ class FullBaRun {
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
-        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
+        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale * pixel_sigma_);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
         new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
         ceres::TAKE_OWNERSHIP);
@@ -570,6 +588,54 @@ class FullBaRun {
     for (MapFrame& frame : map_->frames) frame.cam_from_world.rotation.normalize();
   }
 
+  // The χ² bound of `observation` at the current pixel σ.
+  double Chi2Threshold(const StereoObservation& observation) const {
+    const double chi2 = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
+    return chi2 * pixel_sigma_ * pixel_sigma_;
+  }
+
+  // σ of one whitened residual component over the live observations of `problem` at the
+  // current solution; 0 when they are too few to say. The median of chi2 / (median of the
+  // χ² distribution of the observation's dof) is robust to the outliers the χ² test is
+  // about to remove; the residuals of a fitted problem are smaller than the errors by the
+  // parameters fitted, hence the factor residuals / (residuals - parameters).
+  double MeasurePixelSigma(const BaProblemConfig& problem) const {
+    constexpr double kChi2MedianStereo = 2.36597;  // χ²(3) median
+    constexpr double kChi2MedianMono = 1.38629;    // χ²(2) median
+    constexpr size_t kMinObservations = 30;
+    std::vector<double> normalised;
+    std::vector<char> landmark_seen(map_->landmarks.size(), 0);
+    std::vector<char> frame_seen(map_->frames.size(), 0);
+    double num_residuals = 0.0;
+    double num_parameters = 0.0;
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
+      if (!optimised_landmark_[observation.landmark_id]) continue;
+      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
+      if (!landmark.valid) continue;
+      double chi2 = 0.0;
+      if (!ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
+                     landmark.point_in_world, SqrtWeight(observation),
+                     options_.stereo_disparity_weight, &chi2)) {
+        continue;
+      }
+      normalised.push_back(chi2 / (observation.has_right ? kChi2MedianStereo : kChi2MedianMono));
+      num_residuals += observation.has_right ? 3.0 : 2.0;
+      if (!landmark_seen[observation.landmark_id]) {
+        landmark_seen[observation.landmark_id] = 1;
+        num_parameters += 3.0;
+      }
+      if (!frame_seen[observation.frame_id]) {
+        frame_seen[observation.frame_id] = 1;
+        num_parameters += 6.0;
+      }
+    }
+    if (normalised.size() < kMinObservations || num_residuals <= num_parameters) return 0.0;
+    return std::sqrt(Median(std::move(normalised)) * num_residuals /
+                     (num_residuals - num_parameters));
+  }
+
   // χ² test of every live observation in the problem frames; returns how many it rejected.
   int RejectOutliers(const BaProblemConfig& problem) {
     int rejected = 0;
@@ -585,7 +651,7 @@ class FullBaRun {
           ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
                     landmark.point_in_world, SqrtWeight(observation),
                     options_.stereo_disparity_weight, &chi2);
-      const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
+      const double threshold = Chi2Threshold(observation);
       if (!in_front || chi2 > threshold) {
         rejected_[i] = 1;
         ++rejected;
@@ -845,7 +911,7 @@ class FullBaRun {
     std::vector<char>& outlier = *outlier_flags;
     outlier.assign(observations.size(), 0);
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
-        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale);
+        MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale * pixel_sigma_);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
         new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
         ceres::TAKE_OWNERSHIP);
@@ -907,7 +973,7 @@ class FullBaRun {
             ChiSquare(rig, observation, frame.cam_from_world,
                       map_->landmarks[observation.landmark_id].point_in_world,
                       SqrtWeight(observation), options_.stereo_disparity_weight, &chi2);
-        const double threshold = observation.has_right ? options_.chi2_stereo : options_.chi2_mono;
+        const double threshold = Chi2Threshold(observation);
         outlier[k] = (!in_front || chi2 > threshold) ? 1 : 0;
         if (!outlier[k]) ++inliers;
       }
@@ -952,6 +1018,9 @@ class FullBaRun {
   const BaOptions& options_;
   const BaProblemConfig& config_;
   double normal_weight_ = 0.0;  // λ of this run (ChooseNormalWeight)
+  // σ of a whitened reprojection residual component, the unit of the losses and χ² bounds
+  // (BaOptions::pixel_sigma, or measured: SolveKeyframes).
+  double pixel_sigma_ = 1.0;
   SparseMap* map_;
   ObservationSource* source_;             // null: every observation is in the map
   bool streamed_ = false;                 // source_ has been read
@@ -1016,6 +1085,8 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   j["iterations"] = summary.num_iterations;
   j["first_solve"] = SolveToJson(summary.first_solve);
   j["second_solve"] = SolveToJson(summary.second_solve);
+  j["pixel_sigma_measured"] = summary.pixel_sigma_measured;
+  j["pixel_sigma_used"] = summary.pixel_sigma_used;
   j["outliers_removed"] = summary.num_outliers_removed;
   j["behind_camera_removed"] = summary.num_behind_camera_removed;
   j["landmarks_invalidated"] = summary.num_landmarks_invalidated;

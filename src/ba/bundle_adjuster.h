@@ -106,6 +106,13 @@ struct BaSummary {
   double final_cost = 0.0;    // of the last solve
   int num_iterations = 0;     // both solves
 
+  // σ of a whitened reprojection residual component measured after the first solve
+  // (BaOptions::measure_pixel_sigma; 0 when not measured; segmented: the median of the
+  // segments'), and the unit σ the χ² tests, second solves and frame re-estimation used
+  // (measured_sigma_factor times it, or BaOptions::pixel_sigma).
+  double pixel_sigma_measured = 0.0;
+  double pixel_sigma_used = 0.0;
+
   // Outliers.
   int num_outliers_removed = 0;        // keyframe observations rejected by the χ² test
   int num_behind_camera_removed = 0;   // observations whose point was behind the camera

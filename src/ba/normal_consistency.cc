@@ -12,6 +12,7 @@
 
 #include "ba/cost_functions.h"
 #include "ba/disjoint_sets.h"
+#include "ba/median.h"
 #include "ba/normal_weight.h"
 #include "ba/pose_parameterization.h"
 #include "ba/schur_ordering.h"
@@ -22,12 +23,6 @@ namespace {
 
 // Fewer keyframes with normals than this: no test (the χ² approximation and σ_n need them).
 constexpr int kMinKeyframes = 10;
-
-double Median(std::vector<double> values) {
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 struct SolveResult {
   int iterations = 0;

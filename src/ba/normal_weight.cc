@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "ba/cost_functions.h"
+#include "ba/median.h"
 #include "core/error.h"
 
 namespace pavemap {
@@ -12,12 +13,6 @@ namespace {
 constexpr int kMinSamples = 8;
 // Lags whose autocorrelation falls below this end the sum (noise would only add variance).
 constexpr double kMinAutocorrelation = 0.05;
-
-double Median(std::vector<double> values) {
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 }  // namespace
 

@@ -184,7 +184,8 @@ BaSummary RunBa(const BaRunOptions& options) {
   if (options.verbose) {
     LOG(INFO) << "ba: " << summary.num_keyframes << " keyframes, cost "
               << summary.initial_cost << " -> " << summary.final_cost << " in "
-              << summary.num_iterations << " iterations, " << summary.num_outliers_removed
+              << summary.num_iterations << " iterations, pixel sigma "
+              << summary.pixel_sigma_used << " px, " << summary.num_outliers_removed
               << " outliers removed, n_w moved " << summary.normal_in_world_change_deg
               << " deg, " << summary.num_frames_refined << " frames re-estimated, "
               << summary.total_time_s << " s";

@@ -371,6 +371,84 @@ TEST(BundleAdjuster, TenPercentOutliersAreRejectedWithoutBias) {
   (void)clean_summary;
 }
 
+// RMS camera-centre error of the keyframes (m).
+double KeyframeCenterRms(const SparseMap& estimate, const SyntheticBaWorld& world) {
+  double sum = 0.0;
+  int count = 0;
+  for (size_t i = 0; i < estimate.frames.size(); ++i) {
+    if (!estimate.frames[i].is_keyframe) continue;
+    const double error =
+        CenterError(estimate.frames[i].cam_from_world, world.truth.frames[i].cam_from_world);
+    sum += error * error;
+    ++count;
+  }
+  return std::sqrt(sum / count);
+}
+
+// The σ measured after the first solve is the observations' own: 0.5 px and 0.1 px (both
+// whitened by the pyramid level).
+TEST(BundleAdjuster, MeasuredPixelSigmaIsTheObservationNoise) {
+  for (const double pixel_noise : {0.5, 0.1}) {
+    SyntheticBaWorldOptions world_options;
+    world_options.pixel_noise = pixel_noise;
+    SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+    const BaOptions options;
+    const BaSummary summary =
+        BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+    EXPECT_NEAR(summary.pixel_sigma_measured, pixel_noise, 0.1 * pixel_noise) << pixel_noise;
+    // The unit is 2 σ, but never looser than the configured 1 px.
+    EXPECT_DOUBLE_EQ(summary.pixel_sigma_used,
+                     std::min(options.pixel_sigma,
+                              options.measured_sigma_factor * summary.pixel_sigma_measured));
+  }
+  // Not measured: the configured unit.
+  SyntheticBaWorld world = MakeSyntheticBaWorld(SyntheticBaWorldOptions{});
+  BaOptions fixed;
+  fixed.measure_pixel_sigma = false;
+  fixed.pixel_sigma = 0.7;
+  const BaSummary summary =
+      BundleAdjuster(fixed).Solve(BaProblemConfig::AllKeyframes(world.map), &world.map);
+  EXPECT_EQ(summary.pixel_sigma_measured, 0.0);
+  EXPECT_EQ(summary.pixel_sigma_used, 0.7);
+}
+
+// Observations good to 0.1 px with 10 % of them 1.5–4 px off (a feature that slid along an
+// edge): a 1-px unit's χ² bound (2.8 px) keeps many of those, the measured σ's (2 × ~0.15 px)
+// rejects them, and the poses are better for it.
+TEST(BundleAdjuster, MeasuredPixelSigmaRejectsOutliersThatAOnePixelUnitKeeps) {
+  SyntheticBaWorldOptions world_options;
+  world_options.pixel_noise = 0.1;
+  SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const std::vector<char> optimised = MultiKeyframeLandmarks(world.map);
+  for (StereoObservation& observation : world.map.observations) {
+    if (uniform(rng) >= 0.10 || !optimised[observation.landmark_id]) continue;
+    const double angle = 2 * M_PI * uniform(rng);
+    const double radius = 1.5 + 2.5 * uniform(rng);
+    observation.measurement += Eigen::Vector3d(radius * std::cos(angle), radius * std::sin(angle),
+                                               radius * std::cos(angle));
+  }
+  SyntheticBaWorld measured = world;
+  const BaSummary measured_summary =
+      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(measured.map), &measured.map);
+  SyntheticBaWorld one_pixel = world;
+  BaOptions one_pixel_options;
+  one_pixel_options.measure_pixel_sigma = false;
+  const BaSummary one_pixel_summary = BundleAdjuster(one_pixel_options)
+                                          .Solve(BaProblemConfig::AllKeyframes(one_pixel.map),
+                                                 &one_pixel.map);
+  const double measured_rms = KeyframeCenterRms(measured.map, world);
+  const double one_pixel_rms = KeyframeCenterRms(one_pixel.map, world);
+  // The outliers pull the first solve, so the σ comes out above the inliers' 0.1 px
+  // (measured 0.16) but well below the 1-px unit.
+  EXPECT_GT(measured_summary.pixel_sigma_measured, 0.1);
+  EXPECT_LT(measured_summary.pixel_sigma_measured, 0.2);
+  // Measured: 428 against 61 rejected, RMS 1.2 against 3.1 mm.
+  EXPECT_GT(measured_summary.num_outliers_removed, 4 * one_pixel_summary.num_outliers_removed);
+  EXPECT_LT(measured_rms, 0.6 * one_pixel_rms) << "one-pixel unit " << one_pixel_rms;
+}
+
 TEST(BundleAdjuster, NonKeyframesAreReestimatedAgainstTheOptimisedMap) {
   for (const double pixel_noise : {0.0, 0.5}) {
     SyntheticBaWorldOptions world_options;
