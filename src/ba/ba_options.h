@@ -56,6 +56,9 @@ struct BaOptions {
   //   model error as often as from noise, and the 1-px bounds are the tested loose end.
   // - min_pixel_sigma only guards against a σ of ~0 when nearly every residual vanishes (a
   //   noiseless synthetic world).
+  // - The normal terms weigh λ σ² after the first solve (σ the measured one, not the unit):
+  //   λ is the information of a normal residual, 1 / σ² that of a reprojection residual
+  //   whitened for 1 px (BaSummary::normal_weight_in_solve).
   double pixel_sigma = 1.0;
   bool measure_pixel_sigma = true;
   double measured_sigma_factor = 2.0;

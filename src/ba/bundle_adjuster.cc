@@ -144,29 +144,35 @@ class FullBaRun {
   void SolveKeyframes(const BaProblemConfig& problem, const std::vector<char>* anchor,
                       BaSummary* part) {
     pixel_sigma_ = options_.pixel_sigma;
+    noise_sigma_ = options_.pixel_sigma;
     Solve(problem, anchor, &part->first_solve, part);
     if (options_.measure_pixel_sigma) {
       part->pixel_sigma_measured = MeasurePixelSigma(problem);
       if (part->pixel_sigma_measured > 0.0) {
+        noise_sigma_ = std::clamp(part->pixel_sigma_measured, options_.min_pixel_sigma,
+                                  options_.pixel_sigma);
         pixel_sigma_ = std::clamp(options_.measured_sigma_factor * part->pixel_sigma_measured,
                                   options_.min_pixel_sigma, options_.pixel_sigma);
       }
     }
     part->pixel_sigma_used = pixel_sigma_;
-    if (options_.reject_outliers) {
-      const int rejected = RejectOutliers(problem);
-      part->num_outliers_removed = rejected;
-      if (rejected > 0) {
-        Solve(problem, anchor, &part->second_solve, nullptr);
-        // As ORB-SLAM2's local BA: test again after the second solve and drop what still
-        // fails (mostly observations of landmarks that had absorbed an outlier) without a
-        // third solve.
-        part->num_outliers_removed += RejectOutliers(problem);
-      }
+    part->normal_weight_in_solve = NormalWeightInSolve();
+    // The second solve runs when the χ² test removed observations, or when the measured σ
+    // changed the losses or the normal terms' weight.
+    const bool sigma_changed =
+        pixel_sigma_ != options_.pixel_sigma || noise_sigma_ != options_.pixel_sigma;
+    const int rejected = options_.reject_outliers ? RejectOutliers(problem) : 0;
+    part->num_outliers_removed = rejected;
+    const bool second_solve = rejected > 0 || sigma_changed;
+    if (second_solve) {
+      Solve(problem, anchor, &part->second_solve, nullptr);
+      // As ORB-SLAM2's local BA: test again after the second solve and drop what still
+      // fails (mostly observations of landmarks that had absorbed an outlier) without a
+      // third solve.
+      if (options_.reject_outliers) part->num_outliers_removed += RejectOutliers(problem);
     }
     part->initial_cost = part->first_solve.initial_cost;
-    part->final_cost = part->num_outliers_removed > 0 ? part->second_solve.final_cost
-                                                      : part->first_solve.final_cost;
+    part->final_cost = second_solve ? part->second_solve.final_cost : part->first_solve.final_cost;
   }
 
   // Long flights (BaOptions::segment_min_keyframes): the keyframes in time order, solved in
@@ -251,6 +257,11 @@ class FullBaRun {
     summary->pixel_sigma_measured = Median(measured_sigmas);
     summary->pixel_sigma_used = Median(used_sigmas);
     pixel_sigma_ = summary->pixel_sigma_used;
+    if (summary->pixel_sigma_measured > 0.0) {
+      noise_sigma_ = std::clamp(summary->pixel_sigma_measured, options_.min_pixel_sigma,
+                                options_.pixel_sigma);
+    }
+    summary->normal_weight_in_solve = NormalWeightInSolve();
     summary->num_keyframes =
         static_cast<int>(std::count(solved_frame_.begin(), solved_frame_.end(), 1));
     summary->num_landmarks = 0;
@@ -416,7 +427,7 @@ class FullBaRun {
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale * pixel_sigma_);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
-        new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
+        new ceres::HuberLoss(options_.normal_loss_scale), NormalWeightInSolve(),
         ceres::TAKE_OWNERSHIP);
 
     // Reprojection residuals, in observation order (deterministic problem layout).
@@ -587,6 +598,15 @@ class FullBaRun {
     }
     for (MapFrame& frame : map_->frames) frame.cam_from_world.rotation.normalize();
   }
+
+  // λ as the normal residuals' weight against the reprojection residuals. λ (normal_weight,
+  // or estimated as 1 / (τ σ_n²)) is the information of a normal residual, and the
+  // reprojection residuals are whitened for a 1-px σ; their information is really 1 / σ²,
+  // so the normal terms weigh λ σ² against them (as in the normal test,
+  // normal_consistency.h). With 1-px corners that is λ; aligned features (σ ≈ 0.03–0.05 px)
+  // would otherwise hold the tilt ~500 times more to the frame normals than the images
+  // warrant.
+  double NormalWeightInSolve() const { return normal_weight_ * noise_sigma_ * noise_sigma_; }
 
   // The χ² bound of `observation` at the current pixel σ.
   double Chi2Threshold(const StereoObservation& observation) const {
@@ -913,7 +933,7 @@ class FullBaRun {
     const std::unique_ptr<ceres::LossFunction> reprojection_loss =
         MakeLoss(options_.reprojection_loss, options_.reprojection_loss_scale * pixel_sigma_);
     const std::unique_ptr<ceres::LossFunction> normal_loss = std::make_unique<ceres::ScaledLoss>(
-        new ceres::HuberLoss(options_.normal_loss_scale), normal_weight_,
+        new ceres::HuberLoss(options_.normal_loss_scale), NormalWeightInSolve(),
         ceres::TAKE_OWNERSHIP);
     int inliers = 0;
     // The cost functions are made once and shared by the rounds (each round's problem holds
@@ -1018,9 +1038,11 @@ class FullBaRun {
   const BaOptions& options_;
   const BaProblemConfig& config_;
   double normal_weight_ = 0.0;  // λ of this run (ChooseNormalWeight)
-  // σ of a whitened reprojection residual component, the unit of the losses and χ² bounds
-  // (BaOptions::pixel_sigma, or measured: SolveKeyframes).
+  // The unit of the losses and χ² bounds (BaOptions::pixel_sigma, or measured_sigma_factor
+  // times the measured σ: SolveKeyframes), and the σ itself (pixel_sigma, or the measured
+  // one), which sets the normal terms' weight (NormalWeightInSolve).
   double pixel_sigma_ = 1.0;
+  double noise_sigma_ = 1.0;
   SparseMap* map_;
   ObservationSource* source_;             // null: every observation is in the map
   bool streamed_ = false;                 // source_ has been read
@@ -1087,6 +1109,7 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   j["second_solve"] = SolveToJson(summary.second_solve);
   j["pixel_sigma_measured"] = summary.pixel_sigma_measured;
   j["pixel_sigma_used"] = summary.pixel_sigma_used;
+  j["normal_weight_in_solve"] = summary.normal_weight_in_solve;
   j["outliers_removed"] = summary.num_outliers_removed;
   j["behind_camera_removed"] = summary.num_behind_camera_removed;
   j["landmarks_invalidated"] = summary.num_landmarks_invalidated;

@@ -112,6 +112,10 @@ struct BaSummary {
   // (measured_sigma_factor times it, or BaOptions::pixel_sigma).
   double pixel_sigma_measured = 0.0;
   double pixel_sigma_used = 0.0;
+  // The normal terms' weight in the second solve and the frame re-estimation: λ
+  // (normal_weight_used) times the measured σ² (pixel_sigma² when not measured), the
+  // reprojection residuals being whitened for 1 px.
+  double normal_weight_in_solve = 0.0;
 
   // Outliers.
   int num_outliers_removed = 0;        // keyframe observations rejected by the χ² test

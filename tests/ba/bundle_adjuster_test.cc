@@ -449,6 +449,38 @@ TEST(BundleAdjuster, MeasuredPixelSigmaRejectsOutliersThatAOnePixelUnitKeeps) {
   EXPECT_LT(measured_rms, 0.6 * one_pixel_rms) << "one-pixel unit " << one_pixel_rms;
 }
 
+// Images good to 0.1 px (few landmarks) and frame normals good to 3°: weighing the normal
+// terms λ = 1 / σ_n² against reprojection residuals whitened for 1 px would trust the
+// normals 100 times more than the images warrant. With the measured σ they weigh λ σ², and
+// the keyframes' tilt follows the images rather than the normals' noise.
+TEST(BundleAdjuster, NormalTermsWeighAgainstTheMeasuredPixelSigma) {
+  SyntheticBaWorldOptions world_options;
+  world_options.pixel_noise = 0.1;
+  world_options.normal_noise_deg = 3.0;
+  world_options.landmarks_per_m2 = 0.5;
+  const SyntheticBaWorld world = MakeSyntheticBaWorld(world_options);
+  BaOptions options;
+  options.normal_weight_mode = NormalWeightMode::kFixed;
+  options.normal_weight = 1.0 / std::pow(3.0 * kDeg, 2);  // 1 / σ_n²
+  SyntheticBaWorld measured = world;
+  const BaSummary summary =
+      BundleAdjuster(options).Solve(BaProblemConfig::AllKeyframes(measured.map), &measured.map);
+  EXPECT_NEAR(summary.normal_weight_in_solve,
+              options.normal_weight * std::pow(summary.pixel_sigma_measured, 2),
+              1e-9 * options.normal_weight);
+  BaOptions one_pixel = options;
+  one_pixel.measure_pixel_sigma = false;
+  SyntheticBaWorld unscaled = world;
+  const BaSummary unscaled_summary =
+      BundleAdjuster(one_pixel).Solve(BaProblemConfig::AllKeyframes(unscaled.map), &unscaled.map);
+  EXPECT_EQ(unscaled_summary.normal_weight_in_solve, options.normal_weight);
+  // Measured: mean tilt error 0.26° against 0.51°, centre RMS 2.7 against 4.6 cm.
+  const PoseErrors errors = ErrorsOf(measured.map, world, true);
+  const PoseErrors unscaled_errors = ErrorsOf(unscaled.map, world, true);
+  EXPECT_LT(errors.mean_tilt_rad, 0.7 * unscaled_errors.mean_tilt_rad);
+  EXPECT_LT(KeyframeCenterRms(measured.map, world), 0.8 * KeyframeCenterRms(unscaled.map, world));
+}
+
 TEST(BundleAdjuster, NonKeyframesAreReestimatedAgainstTheOptimisedMap) {
   for (const double pixel_noise : {0.0, 0.5}) {
     SyntheticBaWorldOptions world_options;
@@ -693,17 +725,26 @@ BaOptions SegmentedOptions() {
 // A long flight solved in overlapping segments ([0,20) [14,34) [28,48) [42,60)) is as good
 // as the one solve: each segment's anchors carry the previous solution on, so there is no
 // jump at the joins, and the errors stay those of the noise.
-TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
+// With the measured pixel σ (the default) every segment measures its own, and the normal
+// terms' weight follows it; the σ's differ by their noise, which moves the weakly determined
+// drift of an open chain: the segments are then as accurate as the one solve but do not
+// follow its drift as closely, so that is checked at a fixed σ.
+void CheckSegmentedAgainstWhole(bool measure_pixel_sigma) {
+  SCOPED_TRACE(measure_pixel_sigma ? "measured pixel sigma" : "fixed pixel sigma");
   SyntheticBaWorldOptions world_options;
   world_options.num_keyframes = 60;
   world_options.frames_between_keyframes = 1;
   world_options.seed = 7;
+  BaOptions whole_options;
+  whole_options.measure_pixel_sigma = measure_pixel_sigma;
+  BaOptions segmented_options = SegmentedOptions();
+  segmented_options.measure_pixel_sigma = measure_pixel_sigma;
   SyntheticBaWorld whole = MakeSyntheticBaWorld(world_options);
   const BaSummary whole_summary =
-      BundleAdjuster(BaOptions{}).Solve(BaProblemConfig::AllKeyframes(whole.map), &whole.map);
+      BundleAdjuster(whole_options).Solve(BaProblemConfig::AllKeyframes(whole.map), &whole.map);
   SyntheticBaWorld segmented = MakeSyntheticBaWorld(world_options);
   const PoseErrors before = ErrorsOf(segmented.map, segmented, true);
-  const BaSummary summary = BundleAdjuster(SegmentedOptions())
+  const BaSummary summary = BundleAdjuster(segmented_options)
                                 .Solve(BaProblemConfig::AllKeyframes(segmented.map), &segmented.map);
   EXPECT_EQ(whole_summary.num_segments, 1);
   EXPECT_EQ(summary.num_segments, 4);
@@ -735,7 +776,10 @@ TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
     max_difference_m = std::max(max_difference_m, CenterError(segmented.map.frames[i].cam_from_world,
                                                                whole.map.frames[i].cam_from_world));
   }
-  EXPECT_LT(max_difference_m, 0.2 * whole_keyframes.max_center_m);  // measured 1.3 of 9.4 cm
+  // Fixed σ: measured 1.3 of 9.4 cm.
+  if (!measure_pixel_sigma) {
+    EXPECT_LT(max_difference_m, 0.2 * whole_keyframes.max_center_m);
+  }
   // No jump at the joins: consecutive keyframes' relative poses are as accurate as in the
   // whole solve.
   auto max_step_error = [](const SyntheticBaWorld& world) {
@@ -750,6 +794,11 @@ TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
     return error;
   };
   EXPECT_LT(max_step_error(segmented), 1.2 * max_step_error(whole) + 0.001);
+}
+
+TEST(BundleAdjuster, SegmentedSolveMatchesTheWholeSolve) {
+  CheckSegmentedAgainstWhole(false);
+  CheckSegmentedAgainstWhole(true);
 }
 
 // A flight over the same road and back (the replays of the memory benchmark): keyframes
