@@ -8,9 +8,10 @@
 //   BaSummary summary = adjuster.Solve(config, &map);
 //
 // Steps: (1) solve with robust reprojection residuals (stereo 3-D, mono 2-D, weighted by the
-// pyramid level) and λ·ρ(|e_k|²) normal residuals, n_w on the unit sphere; (2) χ² test of
-// every observation at 7.815 (stereo) / 5.991 (mono), rejected observations leave the map;
-// (3) solve again without them; (4) landmarks seen by too few keyframes to be in the problem
+// pyramid level) and λ·ρ(|e_k|²) normal residuals, n_w on the unit sphere; (2) measure the
+// residuals' pixel σ (BaOptions::measure_pixel_sigma) and χ² test every observation at
+// 7.815 (stereo) / 5.991 (mono) in units of 2σ, rejected observations leave the map; (3)
+// solve again without them, the losses in that unit and the normal terms at λσ²; (4) landmarks seen by too few keyframes to be in the problem
 // follow their keyframe's correction; (5) each non-keyframe gets the interpolated correction
 // of its neighbouring keyframes, then a pose-only optimisation against the optimised
 // landmarks with its own normal factor (n_w constant) and χ² rejection.
