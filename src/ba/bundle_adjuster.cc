@@ -614,6 +614,26 @@ class FullBaRun {
     return chi2 * pixel_sigma_ * pixel_sigma_;
   }
 
+  // Calls visit(i, observation, in_front, chi2) for every live observation i of `problem`'s
+  // frames whose landmark a solve optimised (a landmark outside the problem was placed by
+  // this very observation: nothing to test it against), with its χ² at the current solution.
+  template <typename Visit>
+  void ForEachTestedObservation(const BaProblemConfig& problem, Visit visit) const {
+    for (size_t i = 0; i < map_->observations.size(); ++i) {
+      const StereoObservation& observation = map_->observations[i];
+      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
+      if (!optimised_landmark_[observation.landmark_id]) continue;
+      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
+      if (!landmark.valid) continue;
+      double chi2 = 0.0;
+      const bool in_front =
+          ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
+                    landmark.point_in_world, SqrtWeight(observation),
+                    options_.stereo_disparity_weight, &chi2);
+      visit(i, observation, in_front, chi2);
+    }
+  }
+
   // σ of one whitened residual component over the live observations of `problem` at the
   // current solution; 0 when they are too few to say. The median of chi2 / (median of the
   // χ² distribution of the observation's dof) is robust to the outliers the χ² test is
@@ -628,18 +648,9 @@ class FullBaRun {
     std::vector<char> frame_seen(map_->frames.size(), 0);
     double num_residuals = 0.0;
     double num_parameters = 0.0;
-    for (size_t i = 0; i < map_->observations.size(); ++i) {
-      const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
-      if (!optimised_landmark_[observation.landmark_id]) continue;
-      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
-      if (!landmark.valid) continue;
-      double chi2 = 0.0;
-      if (!ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
-                     landmark.point_in_world, SqrtWeight(observation),
-                     options_.stereo_disparity_weight, &chi2)) {
-        continue;
-      }
+    ForEachTestedObservation(problem, [&](size_t, const StereoObservation& observation,
+                                          bool in_front, double chi2) {
+      if (!in_front) return;
       normalised.push_back(chi2 / (observation.has_right ? kChi2MedianStereo : kChi2MedianMono));
       num_residuals += observation.has_right ? 3.0 : 2.0;
       if (!landmark_seen[observation.landmark_id]) {
@@ -650,7 +661,7 @@ class FullBaRun {
         frame_seen[observation.frame_id] = 1;
         num_parameters += 6.0;
       }
-    }
+    });
     if (normalised.size() < kMinObservations || num_residuals <= num_parameters) return 0.0;
     return std::sqrt(Median(std::move(normalised)) * num_residuals /
                      (num_residuals - num_parameters));
@@ -659,24 +670,13 @@ class FullBaRun {
   // χ² test of every live observation in the problem frames; returns how many it rejected.
   int RejectOutliers(const BaProblemConfig& problem) {
     int rejected = 0;
-    for (size_t i = 0; i < map_->observations.size(); ++i) {
-      const StereoObservation& observation = map_->observations[i];
-      if (rejected_[i] || !problem.HasFrame(observation.frame_id)) continue;
-      // A landmark outside the problem was placed by this very observation: no test.
-      if (!optimised_landmark_[observation.landmark_id]) continue;
-      const MapLandmark& landmark = map_->landmarks[observation.landmark_id];
-      if (!landmark.valid) continue;
-      double chi2 = 0.0;
-      const bool in_front =
-          ChiSquare(map_->rig, observation, map_->frames[observation.frame_id].cam_from_world,
-                    landmark.point_in_world, SqrtWeight(observation),
-                    options_.stereo_disparity_weight, &chi2);
-      const double threshold = Chi2Threshold(observation);
-      if (!in_front || chi2 > threshold) {
+    ForEachTestedObservation(problem, [&](size_t i, const StereoObservation& observation,
+                                          bool in_front, double chi2) {
+      if (!in_front || chi2 > Chi2Threshold(observation)) {
         rejected_[i] = 1;
         ++rejected;
       }
-    }
+    });
     return rejected;
   }
 
