@@ -451,7 +451,7 @@ TEST(BundleAdjuster, MeasuredPixelSigmaRejectsOutliersThatAOnePixelUnitKeeps) {
 
 // Images good to 0.1 px (few landmarks) and frame normals good to 3°: weighing the normal
 // terms λ = 1 / σ_n² against reprojection residuals whitened for 1 px would trust the
-// normals 100 times more than the images warrant. With the measured σ they weigh λ σ², and
+// normals some 70 times more than the images warrant (measured σ 0.12 px). With the measured σ they weigh λ σ², and
 // the keyframes' tilt follows the images rather than the normals' noise.
 TEST(BundleAdjuster, NormalTermsWeighAgainstTheMeasuredPixelSigma) {
   SyntheticBaWorldOptions world_options;
@@ -728,7 +728,7 @@ BaOptions SegmentedOptions() {
 // With the measured pixel σ (the default) every segment measures its own, and the normal
 // terms' weight follows it; the σ's differ by their noise, which moves the weakly determined
 // drift of an open chain: the segments are then as accurate as the one solve but do not
-// follow its drift as closely, so that is checked at a fixed σ.
+// follow its drift as closely (2.8 of 9.3 cm apart), so that is checked at a fixed σ.
 void CheckSegmentedAgainstWhole(bool measure_pixel_sigma) {
   SCOPED_TRACE(measure_pixel_sigma ? "measured pixel sigma" : "fixed pixel sigma");
   SyntheticBaWorldOptions world_options;
