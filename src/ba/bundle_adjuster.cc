@@ -143,17 +143,11 @@ class FullBaRun {
   // problem counts, the two solves, the outliers and the final cost of `part`.
   void SolveKeyframes(const BaProblemConfig& problem, const std::vector<char>* anchor,
                       BaSummary* part) {
-    pixel_sigma_ = options_.pixel_sigma;
-    noise_sigma_ = options_.pixel_sigma;
+    UseMeasuredSigma(0.0);
     Solve(problem, anchor, &part->first_solve, part);
     if (options_.measure_pixel_sigma) {
       part->pixel_sigma_measured = MeasurePixelSigma(problem);
-      if (part->pixel_sigma_measured > 0.0) {
-        noise_sigma_ = std::clamp(part->pixel_sigma_measured, options_.min_pixel_sigma,
-                                  options_.pixel_sigma);
-        pixel_sigma_ = std::clamp(options_.measured_sigma_factor * part->pixel_sigma_measured,
-                                  options_.min_pixel_sigma, options_.pixel_sigma);
-      }
+      UseMeasuredSigma(part->pixel_sigma_measured);
     }
     part->pixel_sigma_used = pixel_sigma_;
     part->normal_weight_in_solve = NormalWeightInSolve();
@@ -200,7 +194,6 @@ class FullBaRun {
     for (int i = 0; i < num; ++i) position[frames[i]] = i;
     std::vector<char> held(map_->landmarks.size(), 0);
     std::vector<double> measured_sigmas;
-    std::vector<double> used_sigmas;
     summary->num_segments = 0;
     for (int start = 0;; start += length - overlap) {
       const int end = std::min(num, start + length);
@@ -248,19 +241,14 @@ class FullBaRun {
       if (summary->linear_solver.empty()) summary->linear_solver = part.linear_solver;
       summary->ceres_threads = part.ceres_threads;
       if (part.pixel_sigma_measured > 0.0) measured_sigmas.push_back(part.pixel_sigma_measured);
-      used_sigmas.push_back(part.pixel_sigma_used);
       ++summary->num_segments;
       if (end == num) break;
       PropagateCorrection(frames, position, end);
     }
     // The frame re-estimation, which spans the segments, uses their median σ.
     summary->pixel_sigma_measured = Median(measured_sigmas);
-    summary->pixel_sigma_used = Median(used_sigmas);
-    pixel_sigma_ = summary->pixel_sigma_used;
-    if (summary->pixel_sigma_measured > 0.0) {
-      noise_sigma_ = std::clamp(summary->pixel_sigma_measured, options_.min_pixel_sigma,
-                                options_.pixel_sigma);
-    }
+    UseMeasuredSigma(summary->pixel_sigma_measured);
+    summary->pixel_sigma_used = pixel_sigma_;
     summary->normal_weight_in_solve = NormalWeightInSolve();
     summary->num_keyframes =
         static_cast<int>(std::count(solved_frame_.begin(), solved_frame_.end(), 1));
@@ -597,6 +585,16 @@ class FullBaRun {
       summary->ceres_threads = solver_options.num_threads;
     }
     for (MapFrame& frame : map_->frames) frame.cam_from_world.rotation.normalize();
+  }
+
+  // The σ and the unit of what follows from a measured σ; 0 (not measured): pixel_sigma.
+  void UseMeasuredSigma(double measured) {
+    noise_sigma_ = options_.pixel_sigma;
+    pixel_sigma_ = options_.pixel_sigma;
+    if (!(measured > 0.0)) return;
+    noise_sigma_ = std::clamp(measured, options_.min_pixel_sigma, options_.pixel_sigma);
+    pixel_sigma_ = std::clamp(options_.measured_sigma_factor * measured, options_.min_pixel_sigma,
+                              options_.pixel_sigma);
   }
 
   // λ as the normal residuals' weight against the reprojection residuals. λ (normal_weight,
