@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
@@ -29,11 +30,40 @@ struct SolveResult {
   double sum_of_squares = 0.0;  // of every residual at the end (Ceres' cost is half of it)
 };
 
+// Ends the joint solve once the flight's χ² is sure to exceed `chi2_limit`
+// (internal::LeastReachableCost).
+class DecideAboveLimit : public ceres::IterationCallback {
+ public:
+  // χ² of an iterate of cost C (Ceres' half sum of squares): chi2_before + (2 C − offset) /
+  // sigma_px2, the segment's offset being its image-only sum of squares.
+  DecideAboveLimit(double chi2_before, double offset, double sigma_px2, double chi2_limit)
+      : chi2_before_(chi2_before), offset_(offset), sigma_px2_(sigma_px2),
+        chi2_limit_(chi2_limit) {}
+
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (summary.iteration == 0 || !summary.step_is_successful) return ceres::SOLVER_CONTINUE;
+    decreases_.push_back(summary.cost_change);
+    const double least_cost = internal::LeastReachableCost(decreases_, summary.cost);
+    if (chi2_before_ + (2.0 * least_cost - offset_) / sigma_px2_ <= chi2_limit_) {
+      return ceres::SOLVER_CONTINUE;
+    }
+    decided_ = true;
+    return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+  }
+
+  bool decided() const { return decided_; }
+
+ private:
+  const double chi2_before_, offset_, sigma_px2_, chi2_limit_;
+  std::vector<double> decreases_;
+  bool decided_ = false;
+};
+
 // The final cost comes from the solver (Problem::Evaluate over a subset of the blocks would
-// build a new program over them on every call).
+// build a new program over them on every call). `callback` may be null.
 SolveResult SolveInPlace(ceres::Problem* problem, std::vector<Eigen::Vector3d>* points,
-                         Eigen::Vector3d* normal_in_world,
-                         const NormalConsistencyOptions& options) {
+                         Eigen::Vector3d* normal_in_world, const NormalConsistencyOptions& options,
+                         ceres::IterationCallback* callback = nullptr) {
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
   if (solver_options.sparse_linear_algebra_library_type == ceres::NO_SPARSE) {
@@ -55,6 +85,7 @@ SolveResult SolveInPlace(ceres::Problem* problem, std::vector<Eigen::Vector3d>* 
   solver_options.num_threads = 1;  // deterministic, as the full BA (BaOptions::deterministic)
   solver_options.function_tolerance = options.function_tolerance;
   solver_options.logging_type = ceres::SILENT;
+  if (callback != nullptr) solver_options.callbacks.push_back(callback);
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, problem, &summary);
   return {summary.num_successful_steps + summary.num_unsuccessful_steps,
@@ -85,7 +116,9 @@ class SegmentTest {
       : map_(map), keyframes_(keyframes), observations_of_frame_(observations_of_frame),
         options_(options), problem_(ProblemOptions()) {}
 
-  void Run(NormalConsistency* result) {
+  // `chi2_limit` > 0: the joint solve stops once the flight's χ² (the segments' before this
+  // one, in `result`, and this one's) is sure to exceed it; then result->decided_early.
+  void Run(double chi2_limit, NormalConsistency* result) {
     BuildReprojection();
     std::vector<int> normal_frames;  // local indices
     for (size_t i = 0; i < keyframes_.size(); ++i) {
@@ -125,9 +158,17 @@ class SegmentTest {
       problem_.AddResidualBlock(cost, nullptr, Rotation(&poses_[i]), normal_in_world_.data());
       normal_costs.push_back(cost);
     }
-    const SolveResult joint = SolveInPlace(&problem_, &points_, &normal_in_world_, options_);
-    result->joint_iterations += joint.iterations;
     const double sigma_px2 = sigma_px * sigma_px;
+    std::unique_ptr<DecideAboveLimit> decide;
+    if (chi2_limit > 0.0) {
+      decide = std::make_unique<DecideAboveLimit>(
+          result->reprojection_increase + result->normal_remaining, reprojection_x0, sigma_px2,
+          chi2_limit);
+    }
+    const SolveResult joint =
+        SolveInPlace(&problem_, &points_, &normal_in_world_, options_, decide.get());
+    result->joint_iterations += joint.iterations;
+    result->decided_early = decide != nullptr && decide->decided();
     double normal_sum = 0.0;
     for (size_t k = 0; k < normal_frames.size(); ++k) {
       const double* parameters[] = {Rotation(&poses_[normal_frames[k]]), normal_in_world_.data()};
@@ -283,6 +324,23 @@ std::vector<std::vector<int>> Segments(const std::vector<int>& keyframes, int le
 
 }  // namespace
 
+namespace internal {
+
+double LeastReachableCost(const std::vector<double>& decreases, double cost) {
+  constexpr double kMaxRatio = 0.9;
+  constexpr double kSafety = 10.0;
+  const size_t n = decreases.size();
+  if (n < 3 || !(decreases[n - 3] > 0.0) || !(decreases[n - 2] > 0.0)) {
+    return -std::numeric_limits<double>::infinity();
+  }
+  const double ratio =
+      std::max(decreases[n - 1] / decreases[n - 2], decreases[n - 2] / decreases[n - 3]);
+  if (!(ratio < kMaxRatio) || !(ratio >= 0.0)) return -std::numeric_limits<double>::infinity();
+  return cost - kSafety * decreases[n - 1] * ratio / (1.0 - ratio);
+}
+
+}  // namespace internal
+
 NormalConsistency TestNormalConsistency(const SparseMap& map,
                                         const NormalConsistencyOptions& options) {
   Timer timer;
@@ -298,8 +356,19 @@ NormalConsistency TestNormalConsistency(const SparseMap& map,
   for (size_t f = 0; f < map.frames.size(); ++f) {
     if (!observations_of_frame[f].empty()) keyframes.push_back(static_cast<int>(f));
   }
-  for (const std::vector<int>& segment : Segments(keyframes, options.segment_keyframes)) {
-    SegmentTest(map, segment, observations_of_frame, options).Run(&result);
+  // The limit on χ² that decides the flight: the threshold times a bound on the dof (every
+  // keyframe with a normal, two each), since the segments' dof are known only once built.
+  double chi2_limit = 0.0;
+  if (options.decide_above_chi2_per_dof > 0.0) {
+    int keyframes_with_normal = 0;
+    for (int f : keyframes) keyframes_with_normal += map.frames[f].ground.valid ? 1 : 0;
+    chi2_limit = options.decide_above_chi2_per_dof * 2.0 * keyframes_with_normal;
+  }
+  const std::vector<std::vector<int>> segments = Segments(keyframes, options.segment_keyframes);
+  result.segments_in_map = static_cast<int>(segments.size());
+  for (const std::vector<int>& segment : segments) {
+    SegmentTest(map, segment, observations_of_frame, options).Run(chi2_limit, &result);
+    if (result.decided_early) break;
   }
   if (result.num_segments > 0) {
     result.valid = true;
@@ -329,6 +398,8 @@ void to_json(nlohmann::ordered_json& j, const NormalConsistency& result) {
       {"normal_remaining", result.normal_remaining},
       {"image_only_iterations", result.image_only_iterations},
       {"joint_iterations", result.joint_iterations},
+      {"decided_early", result.decided_early},
+      {"segments_in_map", result.segments_in_map},
       {"time_s", result.time_s},
   };
 }

@@ -26,6 +26,7 @@
 // planar flights at 2.5–3 m of results/normal_test.md; 11.7–28.0 on the curved roads).
 
 #include <nlohmann/json_fwd.hpp>
+#include <vector>
 
 #include "ba/sparse_map.h"
 
@@ -46,6 +47,13 @@ struct NormalConsistencyOptions {
   double pyramid_scale_factor = 1.2;
   // The stereo residual's disparity weight (BaOptions::stereo_disparity_weight).
   double stereo_disparity_weight = 0.0;
+  // The χ² / dof above which the caller leaves the factor out (0: no decision, every solve
+  // runs to convergence). Given, the test stops as soon as the flight's χ² / dof is sure to
+  // exceed it: the joint solve of a bending road converges linearly (decrease ratios
+  // 0.5–0.6 per iteration on the curved benchmark flights, 17 iterations), and its χ² stays
+  // far above the threshold from the first iterations (14–57 per dof against 3). χ² and the
+  // other sums then cover the segments tested, the last one where its solve stopped.
+  double decide_above_chi2_per_dof = 0.0;
 };
 
 struct NormalConsistency {
@@ -65,6 +73,11 @@ struct NormalConsistency {
   double normal_remaining = 0.0;       // second term of χ²
   int image_only_iterations = 0;
   int joint_iterations = 0;
+  // NormalConsistencyOptions::decide_above_chi2_per_dof: the test stopped once χ² / dof was
+  // sure to exceed it (χ² is then at least that of the segments' optima, not equal to it),
+  // before `num_segments` reached `segments_in_map`.
+  bool decided_early = false;
+  int segments_in_map = 0;
   double time_s = 0.0;
 };
 
@@ -75,5 +88,16 @@ NormalConsistency TestNormalConsistency(const SparseMap& map,
                                         const NormalConsistencyOptions& options);
 
 void to_json(nlohmann::ordered_json& j, const NormalConsistency& result);
+
+namespace internal {
+
+// The least cost a solve at `cost` can still reach, given its successive cost decreases
+// (oldest first): near its optimum the joint solve converges linearly, each decrease a ratio
+// q of the one before, so what is left after a decrease d is about d q / (1 − q). Returned:
+// `cost` less ten times that, with q the larger of the last two ratios; −infinity while the
+// decreases do not shrink yet (fewer than three, or q >= 0.9), when nothing can be said.
+double LeastReachableCost(const std::vector<double>& decreases, double cost);
+
+}  // namespace internal
 
 }  // namespace pavemap

@@ -80,6 +80,7 @@ BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input
   test_options.function_tolerance = options.function_tolerance;
   test_options.pyramid_scale_factor = options.pyramid_scale_factor;
   test_options.stereo_disparity_weight = options.stereo_disparity_weight;
+  test_options.decide_above_chi2_per_dof = options.normal_test_max_chi2_per_dof;
   const NormalConsistency test = TestNormalConsistency(tested, test_options);
   // A map too small to test gets the factor, as the method has it.
   const bool use_normals =
@@ -110,9 +111,11 @@ void LogNormalTest(const BaSummary& summary) {
                  "factor is used as configured";
     return;
   }
-  LOG(INFO) << "ba: normal test: chi2 " << test.chi2 << " over " << test.dof << " dof = "
-            << test.chi2_per_dof << " per dof (sigma_px " << test.sigma_px << ", sigma_n "
-            << test.sigma_normal_deg << " deg, " << test.num_segments << " segment(s), "
+  LOG(INFO) << "ba: normal test: chi2 " << (test.decided_early ? "at least " : "") << test.chi2
+            << " over " << test.dof << " dof = " << test.chi2_per_dof << " per dof (sigma_px "
+            << test.sigma_px << ", sigma_n " << test.sigma_normal_deg << " deg, "
+            << test.num_segments << " of " << test.segments_in_map << " segment(s)"
+            << (test.decided_early ? ", stopped once above the threshold" : "") << ", "
             << test.time_s << " s): "
             << (summary.normal_factor_used
                     ? "the frame normals agree with the images, the normal factor is used"

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <vector>
 
 #include "synthetic_ba_world.h"
 
@@ -73,6 +75,60 @@ TEST(NormalConsistency, SegmentsAddTheirDegreesOfFreedom) {
   const NormalConsistency two = TestNormalConsistency(world.map, options);
   EXPECT_EQ(two.num_segments, 2);
   EXPECT_EQ(two.dof, (2 * 25 - 2) + (2 * 35 - 2));
+}
+
+TEST(NormalConsistency, LeastReachableCostExtrapolatesShrinkingDecreases) {
+  // Decreases shrinking by 0.5: 1 + 0.5 + 0.25 + ... is left after a decrease of 2, and ten
+  // times it is taken off.
+  EXPECT_DOUBLE_EQ(internal::LeastReachableCost({8.0, 4.0, 2.0}, 100.0), 100.0 - 10.0 * 2.0);
+  // The larger of the last two ratios counts (0.25 and 0.5 here: 0.5).
+  EXPECT_DOUBLE_EQ(internal::LeastReachableCost({16.0, 8.0, 2.0}, 50.0),
+                   50.0 - 10.0 * 2.0 * 0.5 / 0.5);
+  // Nothing is said before three decreases, or while they do not shrink clearly.
+  const double nothing = -std::numeric_limits<double>::infinity();
+  EXPECT_EQ(internal::LeastReachableCost({8.0, 4.0}, 100.0), nothing);
+  EXPECT_EQ(internal::LeastReachableCost({1.0, 2.0, 1.0}, 100.0), nothing);
+  EXPECT_EQ(internal::LeastReachableCost({4.0, 3.8, 3.6}, 100.0), nothing);
+  EXPECT_EQ(internal::LeastReachableCost({0.0, 1.0, 0.5}, 100.0), nothing);
+  // A real geometric tail (ratio 0.6, as the curved benchmark flights' joint solves): from
+  // any of its iterates, the bound lies below the cost the tail ends at.
+  std::vector<double> decreases;
+  double cost = 100.0;
+  double decrease = 4.0;
+  for (int i = 0; i < 40; ++i, decrease *= 0.6) {
+    decreases.push_back(decrease);
+    cost -= decrease;
+  }
+  const double final_cost = cost;
+  decreases.clear();
+  cost = 100.0;
+  decrease = 4.0;
+  for (int i = 0; i < 10; ++i, decrease *= 0.6) {
+    decreases.push_back(decrease);
+    cost -= decrease;
+    EXPECT_LT(internal::LeastReachableCost(decreases, cost), final_cost);
+  }
+}
+
+TEST(NormalConsistency, TheDecisionLimitLeavesAConvergedTestAlone) {
+  // The synthetic worlds' joint solves converge in two steps per segment, before anything
+  // can be extrapolated: with the limit, the same χ² and iterations, plane or bent road.
+  NormalConsistencyOptions options;
+  options.segment_keyframes = 20;
+  for (const double bend_deg : {0.0, 5.0}) {
+    SyntheticBaWorld world = MakeSyntheticBaWorld(PlanarWorld());
+    if (bend_deg > 0.0) testing::BendRoadNormals(bend_deg, &world.map);
+    options.decide_above_chi2_per_dof = 0.0;
+    const NormalConsistency converged = TestNormalConsistency(world.map, options);
+    options.decide_above_chi2_per_dof = 3.0;
+    const NormalConsistency decided = TestNormalConsistency(world.map, options);
+    EXPECT_FALSE(decided.decided_early);
+    EXPECT_EQ(decided.num_segments, 3);
+    EXPECT_EQ(decided.segments_in_map, 3);
+    EXPECT_EQ(decided.chi2, converged.chi2);
+    EXPECT_EQ(decided.joint_iterations, converged.joint_iterations);
+    EXPECT_EQ(converged.chi2_per_dof > 3.0, bend_deg > 0.0);
+  }
 }
 
 TEST(NormalConsistency, TooFewKeyframesAreNoTest) {
