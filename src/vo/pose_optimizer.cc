@@ -3,6 +3,8 @@
 #include <ceres/ceres.h>
 
 #include <cmath>
+#include <memory>
+#include <vector>
 
 #include "ba/cost_functions.h"
 #include "ba/pose_parameterization.h"
@@ -48,37 +50,55 @@ PoseOptimizationResult OptimizePose(const StereoRig& rig,
   solver_options.function_tolerance = 1e-8;
   solver_options.parameter_tolerance = 1e-10;
 
+  // One loss object per kind and one cost function per observation, made once and shared by
+  // the rounds (the problem owns neither), and no per-block safety checks (the blocks are
+  // distinct by construction): the tracker runs this for every frame, and the per-round
+  // allocations and ownership-set insertions were a good part of its time. The same problem
+  // and solution as one problem built from scratch per round.
+  ceres::HuberLoss stereo_loss(huber_stereo);
+  ceres::HuberLoss mono_loss(huber_mono);
+  ceres::ScaledLoss normal_loss(new ceres::HuberLoss(options.normal_huber), options.normal_weight,
+                                ceres::TAKE_OWNERSHIP);
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs(n);
+  std::unique_ptr<ceres::CostFunction> normal_cost;
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.disable_all_safety_checks = true;
+
   const int rounds = std::max(1, options.rounds);
   for (int round = 0; round < rounds; ++round) {
-    ceres::Problem problem;
+    ceres::Problem problem(problem_options);
     AddPoseParameterBlocks(&problem, cam_from_world);
     int num_residuals = 0;
+    // The last round runs without the robust loss: the outliers are gone by then.
+    const bool robust = round + 1 < rounds;
     for (int i = 0; i < n; ++i) {
       if (!(*inliers)[i]) continue;
       const PoseObservation& observation = observations[i];
-      // The last round runs without the robust loss: the outliers are gone by then.
-      const bool robust = round + 1 < rounds;
-      if (observation.has_right) {
-        problem.AddResidualBlock(StereoReprojectionPoseOnlyCost::Create(
-                                     rig, observation.measurement, observation.point_in_world,
-                                     sqrt_weights[i], options.disparity_weight),
-                                 robust ? new ceres::HuberLoss(huber_stereo) : nullptr,
-                                 Rotation(cam_from_world), Translation(cam_from_world));
-      } else {
-        problem.AddResidualBlock(
-            MonoReprojectionPoseOnlyCost::Create(rig, observation.measurement.head<2>(),
-                                                 observation.point_in_world, sqrt_weights[i]),
-            robust ? new ceres::HuberLoss(huber_mono) : nullptr, Rotation(cam_from_world),
-            Translation(cam_from_world));
+      if (costs[i] == nullptr) {
+        costs[i].reset(observation.has_right
+                           ? StereoReprojectionPoseOnlyCost::Create(
+                                 rig, observation.measurement, observation.point_in_world,
+                                 sqrt_weights[i], options.disparity_weight)
+                           : MonoReprojectionPoseOnlyCost::Create(
+                                 rig, observation.measurement.head<2>(),
+                                 observation.point_in_world, sqrt_weights[i]));
       }
+      ceres::LossFunction* loss =
+          robust ? (observation.has_right ? static_cast<ceres::LossFunction*>(&stereo_loss)
+                                          : &mono_loss)
+                 : nullptr;
+      problem.AddResidualBlock(costs[i].get(), loss, Rotation(cam_from_world),
+                               Translation(cam_from_world));
       ++num_residuals;
     }
     if (use_normal) {
-      problem.AddResidualBlock(
-          GroundNormalFixedWorldCost::Create(ground->normal_in_cam, normal_in_world),
-          new ceres::ScaledLoss(new ceres::HuberLoss(options.normal_huber), options.normal_weight,
-                                ceres::TAKE_OWNERSHIP),
-          Rotation(cam_from_world));
+      if (normal_cost == nullptr) {
+        normal_cost.reset(
+            GroundNormalFixedWorldCost::Create(ground->normal_in_cam, normal_in_world));
+      }
+      problem.AddResidualBlock(normal_cost.get(), &normal_loss, Rotation(cam_from_world));
     }
     if (num_residuals == 0 && !use_normal) break;
     if (num_residuals == 0) {
