@@ -4,6 +4,7 @@ pavemap_add_library(NAME pavemap_ba
   SRCS
     ba_options.cc
     bundle_adjuster.cc
+    cost_functions.cc
     normal_consistency.cc
     normal_weight.cc
     pose_parameterization.cc

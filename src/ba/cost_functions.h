@@ -23,6 +23,9 @@
 //
 // The functors are templated on the scalar, so they also evaluate plain doubles, e.g. for the
 // χ² test:  double r[3]; StereoReprojectionCost(...)(q, t, p, r);
+// Their Create functions return the Ceres cost function: the reprojection ones an
+// AnalyticReprojectionCost (the functor's residuals with Jacobians written out), the normal
+// ones an AutoDiffCostFunction of the functor.
 
 #include <ceres/autodiff_cost_function.h>
 
@@ -91,7 +94,54 @@ void MonoResidual(const StereoIntrinsics& k, const Eigen::Vector2d& measurement,
   residuals[1] = T(sqrt_weight) * (T(k.fy) * point_in_cam(1) * inv_z + T(k.cy) - T(measurement(1)));
 }
 
+// d (q * v) / d q (3 × 4, q's ambient coefficients in Eigen's order x, y, z, w) and
+// d (q * v) / d v (3 × 3) of Eigen's quaternion-vector product, either may be null.
+void RotatedVectorJacobians(const double* rotation, const Eigen::Vector3d& v,
+                            Eigen::Matrix<double, 3, 4>* d_rotation, Eigen::Matrix3d* d_vector);
+
+// One reprojection measurement: its whitened residuals (u_l, v, u_r) or (u_l, v, w d), or
+// (u_l, v, 0) for a monocular one, as StereoResidual / MonoResidual compute them, and their
+// derivatives with respect to point_in_cam (the third row 0 for a monocular one).
+struct ReprojectionModel {
+  StereoIntrinsics intrinsics;
+  Eigen::Vector3d measurement;
+  bool has_right = true;
+  double sqrt_weight = 1.0;
+  double disparity_weight = 0.0;
+  void Residuals(const Eigen::Vector3d& point_in_cam, double* residuals,
+                 Eigen::Matrix3d* d_point) const;
+};
+
 }  // namespace internal
+
+// The reprojection cost functions' Ceres form (what the Create functions below return): the
+// residuals of the functor classes, with their Jacobians written out instead of
+// differentiated by Ceres' Jets. The reprojection residuals are the bulk of every problem of
+// the VO and the BA, and automatic differentiation of the quaternion rotation was most of
+// their evaluation time; the functors stay the definition (the tests check the two agree).
+// Layouts: kCamFromWorld (rotation, translation, point), kPoseOnly (rotation, translation;
+// the point a constant), kFromCentre (rotation, centre, point; point_in_cam =
+// R (point − centre)).
+class AnalyticReprojectionCost : public ceres::CostFunction {
+ public:
+  enum class Layout { kCamFromWorld, kPoseOnly, kFromCentre };
+  // `num_residuals` 3, or 2 for a monocular pose-only cost (no padding row).
+  AnalyticReprojectionCost(Layout layout, const internal::ReprojectionModel& model,
+                           int num_residuals,
+                           const Eigen::Vector3d& point_in_world = Eigen::Vector3d::Zero())
+      : layout_(layout), model_(model), point_in_world_(point_in_world) {
+    set_num_residuals(num_residuals);
+    mutable_parameter_block_sizes()->assign(layout == Layout::kPoseOnly ? 2 : 3, 3);
+    (*mutable_parameter_block_sizes())[0] = 4;
+  }
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override;
+
+ private:
+  const Layout layout_;
+  const internal::ReprojectionModel model_;
+  const Eigen::Vector3d point_in_world_;  // kPoseOnly
+};
 
 // The χ² value (squared whitened residual) of a stereo observation (u_l, v, u_r) of a point at
 // point_in_cam (z > 0), or of its (u_l, v) when has_right is false: what the χ² tests of the
@@ -126,8 +176,10 @@ class StereoReprojectionCost {
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                      double sqrt_weight = 1.0, double disparity_weight = 0.0) {
-    return new ceres::AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
-        new StereoReprojectionCost(rig, measurement, sqrt_weight, disparity_weight));
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kCamFromWorld,
+                                        {internal::StereoIntrinsics(rig), measurement, true,
+                                         sqrt_weight, disparity_weight},
+                                        3);
   }
 
   template <typename T>
@@ -165,9 +217,10 @@ class StereoReprojectionPoseOnlyCost {
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                      const Eigen::Vector3d& point_in_world,
                                      double sqrt_weight = 1.0, double disparity_weight = 0.0) {
-    return new ceres::AutoDiffCostFunction<StereoReprojectionPoseOnlyCost, 3, 4, 3>(
-        new StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight,
-                                           disparity_weight));
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kPoseOnly,
+                                        {internal::StereoIntrinsics(rig), measurement, true,
+                                         sqrt_weight, disparity_weight},
+                                        3, point_in_world);
   }
 
   template <typename T>
@@ -206,8 +259,11 @@ class MonoReprojectionCost {
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                      double sqrt_weight = 1.0) {
-    return new ceres::AutoDiffCostFunction<MonoReprojectionCost, 3, 4, 3, 3>(
-        new MonoReprojectionCost(rig, measurement, sqrt_weight));
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kCamFromWorld,
+        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
+         false, sqrt_weight, 0.0},
+        3);
   }
 
   template <typename T>
@@ -241,8 +297,11 @@ class MonoReprojectionPoseOnlyCost {
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                      const Eigen::Vector3d& point_in_world,
                                      double sqrt_weight = 1.0) {
-    return new ceres::AutoDiffCostFunction<MonoReprojectionPoseOnlyCost, 2, 4, 3>(
-        new MonoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight));
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kPoseOnly,
+        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
+         false, sqrt_weight, 0.0},
+        2, point_in_world);
   }
 
   template <typename T>
@@ -279,14 +338,18 @@ class ReprojectionFromCentreCost {
   static ceres::CostFunction* CreateStereo(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                            double sqrt_weight = 1.0,
                                            double disparity_weight = 0.0) {
-    return new ceres::AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(
-        new ReprojectionFromCentreCost(rig, measurement, true, sqrt_weight, disparity_weight));
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kFromCentre,
+                                        {internal::StereoIntrinsics(rig), measurement, true,
+                                         sqrt_weight, disparity_weight},
+                                        3);
   }
   static ceres::CostFunction* CreateMono(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                          double sqrt_weight = 1.0) {
-    return new ceres::AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(
-        new ReprojectionFromCentreCost(rig, Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
-                                       false, sqrt_weight));
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kFromCentre,
+        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
+         false, sqrt_weight, 0.0},
+        3);
   }
 
   ReprojectionFromCentreCost(const StereoRig& rig, const Eigen::Vector3d& measurement,

@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <memory>
 #include <random>
 #include <vector>
@@ -258,6 +260,128 @@ TEST(ReprojectionFromCentreCost, MatchesTheTranslationLayoutAndGradientChecker) 
                            {Rotation(&rotation_and_centre), Centre(&rotation_and_centre),
                             point_in_world.data()});
   }
+}
+
+// The analytic Jacobians of the Create functions against Ceres' automatic differentiation
+// of the functors they stand for, in the ambient (4-coefficient) quaternion, which Ceres
+// hands a cost function slightly off unit length between steps: the residuals to the bit,
+// every Jacobian entry to 1e-12 of its block's largest.
+void ExpectSameAsAutoDiff(const ceres::CostFunction& analytic, const ceres::CostFunction& autodiff,
+                          const std::vector<const double*>& parameters) {
+  ASSERT_EQ(analytic.num_residuals(), autodiff.num_residuals());
+  ASSERT_EQ(analytic.parameter_block_sizes(), autodiff.parameter_block_sizes());
+  const int rows = analytic.num_residuals();
+  const std::vector<int32_t>& sizes = analytic.parameter_block_sizes();
+  std::vector<std::vector<double>> jacobians_a, jacobians_b;
+  std::vector<double*> pointers_a, pointers_b;
+  for (int size : sizes) {
+    jacobians_a.emplace_back(rows * size);
+    jacobians_b.emplace_back(rows * size);
+  }
+  for (size_t block = 0; block < sizes.size(); ++block) {
+    pointers_a.push_back(jacobians_a[block].data());
+    pointers_b.push_back(jacobians_b[block].data());
+  }
+  double residuals_a[3], residuals_b[3], residuals_only[3];
+  ASSERT_TRUE(analytic.Evaluate(parameters.data(), residuals_a, pointers_a.data()));
+  ASSERT_TRUE(autodiff.Evaluate(parameters.data(), residuals_b, pointers_b.data()));
+  ASSERT_TRUE(analytic.Evaluate(parameters.data(), residuals_only, nullptr));
+  for (int r = 0; r < rows; ++r) {
+    EXPECT_EQ(residuals_a[r], residuals_b[r]);
+    EXPECT_EQ(residuals_only[r], residuals_b[r]);
+  }
+  for (size_t block = 0; block < sizes.size(); ++block) {
+    double scale = 0.0;
+    for (double x : jacobians_b[block]) scale = std::max(scale, std::abs(x));
+    for (size_t i = 0; i < jacobians_b[block].size(); ++i) {
+      EXPECT_NEAR(jacobians_a[block][i], jacobians_b[block][i], 1e-12 * std::max(1.0, scale))
+          << "block " << block << " entry " << i;
+    }
+  }
+}
+
+TEST(AnalyticReprojectionCost, EqualsAutomaticDifferentiationOfTheFunctors) {
+  const StereoRig rig;
+  std::mt19937 random(5);
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    // A rotation a little off unit length, a camera and a point in front of it.
+    Eigen::Quaterniond rotation(Eigen::AngleAxisd(
+        0.5 * uniform(random), Eigen::Vector3d(uniform(random), uniform(random), 1.0).normalized()));
+    rotation.coeffs() *= 1.0 + 1e-3 * uniform(random);
+    const Eigen::Vector3d translation(uniform(random), uniform(random), uniform(random));
+    const Rigid3d cam_from_world(rotation.normalized(), translation);
+    const Eigen::Vector3d point_in_world =
+        cam_from_world.Inverse() *
+        Eigen::Vector3d(2.0 * uniform(random), 1.5 * uniform(random), 4.0 + 2.0 * uniform(random));
+    const Eigen::Vector3d centre = -(rotation.normalized().conjugate() * translation);
+    const Eigen::Vector3d measurement =
+        rig.ProjectStereo(cam_from_world * point_in_world) +
+        Eigen::Vector3d(uniform(random), uniform(random), uniform(random));
+    const Eigen::Vector2d left = measurement.head<2>();
+    const double sqrt_weight = PyramidLevelSqrtWeight(trial % 4, 1.2);
+    const double disparity_weight = trial % 2 == 0 ? 0.0 : 7.0;
+    const double* q = rotation.coeffs().data();
+    const std::vector<const double*> full = {q, translation.data(), point_in_world.data()};
+    const std::vector<const double*> pose_only = {q, translation.data()};
+    const std::vector<const double*> from_centre = {q, centre.data(), point_in_world.data()};
+    using ceres::AutoDiffCostFunction;
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(
+            StereoReprojectionCost::Create(rig, measurement, sqrt_weight, disparity_weight)),
+        AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
+            new StereoReprojectionCost(rig, measurement, sqrt_weight, disparity_weight)),
+        full);
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(StereoReprojectionPoseOnlyCost::Create(
+            rig, measurement, point_in_world, sqrt_weight, disparity_weight)),
+        AutoDiffCostFunction<StereoReprojectionPoseOnlyCost, 3, 4, 3>(
+            new StereoReprojectionPoseOnlyCost(rig, measurement, point_in_world, sqrt_weight,
+                                               disparity_weight)),
+        pose_only);
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(MonoReprojectionCost::Create(rig, left, sqrt_weight)),
+        AutoDiffCostFunction<MonoReprojectionCost, 3, 4, 3, 3>(
+            new MonoReprojectionCost(rig, left, sqrt_weight)),
+        full);
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(
+            MonoReprojectionPoseOnlyCost::Create(rig, left, point_in_world, sqrt_weight)),
+        AutoDiffCostFunction<MonoReprojectionPoseOnlyCost, 2, 4, 3>(
+            new MonoReprojectionPoseOnlyCost(rig, left, point_in_world, sqrt_weight)),
+        pose_only);
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(ReprojectionFromCentreCost::CreateStereo(
+            rig, measurement, sqrt_weight, disparity_weight)),
+        AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(new ReprojectionFromCentreCost(
+            rig, measurement, true, sqrt_weight, disparity_weight)),
+        from_centre);
+    ExpectSameAsAutoDiff(
+        *std::unique_ptr<ceres::CostFunction>(
+            ReprojectionFromCentreCost::CreateMono(rig, left, sqrt_weight)),
+        AutoDiffCostFunction<ReprojectionFromCentreCost, 3, 4, 3, 3>(new ReprojectionFromCentreCost(
+            rig, Eigen::Vector3d(left.x(), left.y(), 0.0), false, sqrt_weight)),
+        from_centre);
+  }
+}
+
+TEST(AnalyticReprojectionCost, RejectsPointsBehindTheCamera) {
+  const StereoRig rig;
+  const Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
+  const Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d behind(0.1, 0.2, -3.0);
+  const std::vector<const double*> full = {rotation.coeffs().data(), translation.data(),
+                                           behind.data()};
+  double residuals[3];
+  const std::unique_ptr<ceres::CostFunction> stereo(
+      StereoReprojectionCost::Create(rig, Eigen::Vector3d(400, 200, 390)));
+  EXPECT_FALSE(stereo->Evaluate(full.data(), residuals, nullptr));
+  const std::unique_ptr<ceres::CostFunction> pose_only(
+      MonoReprojectionPoseOnlyCost::Create(rig, Eigen::Vector2d(400, 200), behind));
+  EXPECT_FALSE(pose_only->Evaluate(full.data(), residuals, nullptr));
+  const std::unique_ptr<ceres::CostFunction> from_centre(
+      ReprojectionFromCentreCost::CreateMono(rig, Eigen::Vector2d(400, 200)));
+  EXPECT_FALSE(from_centre->Evaluate(full.data(), residuals, nullptr));
 }
 
 TEST(TangentBasis, OrthonormalAndOrthogonalToNormal) {
