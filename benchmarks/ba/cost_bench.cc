@@ -42,10 +42,9 @@ void BM_StereoReprojection(benchmark::State& state) {
   const Block block;
   const StereoRig rig;
   const std::unique_ptr<ceres::CostFunction> cost(
-      state.range(0) == 1
-          ? StereoReprojectionCost::Create(rig, block.measurement(), 0.7)
-          : new ceres::AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
-                new StereoReprojectionCost(rig, block.measurement(), 0.7)));
+      state.range(0) == 1 ? StereoReprojectionCost::Create(rig, block.measurement(), 0.7)
+                          : new ceres::AutoDiffCostFunction<StereoReprojectionCost, 3, 4, 3, 3>(
+                                new StereoReprojectionCost(rig, block.measurement(), 0.7)));
   Run(state, *cost,
       {block.rotation.coeffs().data(), block.translation.data(), block.point_in_world.data()});
 }

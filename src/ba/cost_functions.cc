@@ -25,8 +25,8 @@ void RotatedVectorJacobians(const double* rotation, const Eigen::Vector3d& v,
   const double w = rotation[3];
   if (d_rotation != nullptr) {
     d_rotation->leftCols<3>() =
-        -2.0 * w * Skew(v) +
-        2.0 * (u.dot(v) * Eigen::Matrix3d::Identity() + u * v.transpose() - 2.0 * v * u.transpose());
+        -2.0 * w * Skew(v) + 2.0 * (u.dot(v) * Eigen::Matrix3d::Identity() + u * v.transpose() -
+                                    2.0 * v * u.transpose());
     d_rotation->col(3) = 2.0 * u.cross(v);
   }
   if (d_vector != nullptr) {
@@ -80,8 +80,9 @@ bool AnalyticReprojectionCost::Evaluate(double const* const* parameters, double*
                                         double** jacobians) const {
   const double* rotation = parameters[0];
   const Eigen::Map<const Eigen::Vector3d> second(parameters[1]);  // translation or centre
-  const Eigen::Vector3d point_in_world =
-      layout_ == Layout::kPoseOnly ? point_in_world_ : Eigen::Map<const Eigen::Vector3d>(parameters[2]);
+  const Eigen::Vector3d point_in_world = layout_ == Layout::kPoseOnly
+                                             ? point_in_world_
+                                             : Eigen::Map<const Eigen::Vector3d>(parameters[2]);
   const Eigen::Map<const Eigen::Quaterniond> cam_from_world_rotation(rotation);
   // The rotated vector and the camera point as the autodiff functors compute them.
   const Eigen::Vector3d rotated =
@@ -106,7 +107,8 @@ bool AnalyticReprojectionCost::Evaluate(double const* const* parameters, double*
       (layout_ == Layout::kFromCentre && (jacobians[1] != nullptr || jacobians[2] != nullptr));
   Eigen::Matrix<double, 3, 4> d_rotation;
   Eigen::Matrix3d d_vector;
-  internal::RotatedVectorJacobians(rotation, rotated, jacobians[0] != nullptr ? &d_rotation : nullptr,
+  internal::RotatedVectorJacobians(rotation, rotated,
+                                   jacobians[0] != nullptr ? &d_rotation : nullptr,
                                    need_vector ? &d_vector : nullptr);
   const int rows = num_residuals();
   if (jacobians[0] != nullptr) WriteJacobian<4>(d_point * d_rotation, rows, jacobians[0]);

@@ -110,6 +110,16 @@ struct ReprojectionModel {
   double disparity_weight = 0.0;
   void Residuals(const Eigen::Vector3d& point_in_cam, double* residuals,
                  Eigen::Matrix3d* d_point) const;
+
+  static ReprojectionModel Stereo(const StereoRig& rig, const Eigen::Vector3d& measurement,
+                                  double sqrt_weight, double disparity_weight) {
+    return {StereoIntrinsics(rig), measurement, true, sqrt_weight, disparity_weight};
+  }
+  static ReprojectionModel Mono(const StereoRig& rig, const Eigen::Vector2d& measurement,
+                                double sqrt_weight) {
+    return {StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0), false,
+            sqrt_weight, 0.0};
+  }
 };
 
 }  // namespace internal
@@ -176,10 +186,9 @@ class StereoReprojectionCost {
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                      double sqrt_weight = 1.0, double disparity_weight = 0.0) {
-    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kCamFromWorld,
-                                        {internal::StereoIntrinsics(rig), measurement, true,
-                                         sqrt_weight, disparity_weight},
-                                        3);
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kCamFromWorld,
+        internal::ReprojectionModel::Stereo(rig, measurement, sqrt_weight, disparity_weight), 3);
   }
 
   template <typename T>
@@ -217,10 +226,10 @@ class StereoReprojectionPoseOnlyCost {
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                      const Eigen::Vector3d& point_in_world,
                                      double sqrt_weight = 1.0, double disparity_weight = 0.0) {
-    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kPoseOnly,
-                                        {internal::StereoIntrinsics(rig), measurement, true,
-                                         sqrt_weight, disparity_weight},
-                                        3, point_in_world);
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kPoseOnly,
+        internal::ReprojectionModel::Stereo(rig, measurement, sqrt_weight, disparity_weight), 3,
+        point_in_world);
   }
 
   template <typename T>
@@ -259,11 +268,10 @@ class MonoReprojectionCost {
 
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                      double sqrt_weight = 1.0) {
-    return new AnalyticReprojectionCost(
-        AnalyticReprojectionCost::Layout::kCamFromWorld,
-        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
-         false, sqrt_weight, 0.0},
-        3);
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kCamFromWorld,
+                                        internal::ReprojectionModel::Mono(rig, measurement,
+                                                                          sqrt_weight),
+                                        3);
   }
 
   template <typename T>
@@ -297,11 +305,10 @@ class MonoReprojectionPoseOnlyCost {
   static ceres::CostFunction* Create(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                      const Eigen::Vector3d& point_in_world,
                                      double sqrt_weight = 1.0) {
-    return new AnalyticReprojectionCost(
-        AnalyticReprojectionCost::Layout::kPoseOnly,
-        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
-         false, sqrt_weight, 0.0},
-        2, point_in_world);
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kPoseOnly,
+                                        internal::ReprojectionModel::Mono(rig, measurement,
+                                                                          sqrt_weight),
+                                        2, point_in_world);
   }
 
   template <typename T>
@@ -338,18 +345,16 @@ class ReprojectionFromCentreCost {
   static ceres::CostFunction* CreateStereo(const StereoRig& rig, const Eigen::Vector3d& measurement,
                                            double sqrt_weight = 1.0,
                                            double disparity_weight = 0.0) {
-    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kFromCentre,
-                                        {internal::StereoIntrinsics(rig), measurement, true,
-                                         sqrt_weight, disparity_weight},
-                                        3);
+    return new AnalyticReprojectionCost(
+        AnalyticReprojectionCost::Layout::kFromCentre,
+        internal::ReprojectionModel::Stereo(rig, measurement, sqrt_weight, disparity_weight), 3);
   }
   static ceres::CostFunction* CreateMono(const StereoRig& rig, const Eigen::Vector2d& measurement,
                                          double sqrt_weight = 1.0) {
-    return new AnalyticReprojectionCost(
-        AnalyticReprojectionCost::Layout::kFromCentre,
-        {internal::StereoIntrinsics(rig), Eigen::Vector3d(measurement.x(), measurement.y(), 0.0),
-         false, sqrt_weight, 0.0},
-        3);
+    return new AnalyticReprojectionCost(AnalyticReprojectionCost::Layout::kFromCentre,
+                                        internal::ReprojectionModel::Mono(rig, measurement,
+                                                                          sqrt_weight),
+                                        3);
   }
 
   ReprojectionFromCentreCost(const StereoRig& rig, const Eigen::Vector3d& measurement,

@@ -306,8 +306,9 @@ TEST(AnalyticReprojectionCost, EqualsAutomaticDifferentiationOfTheFunctors) {
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   for (int trial = 0; trial < 20; ++trial) {
     // A rotation a little off unit length, a camera and a point in front of it.
-    Eigen::Quaterniond rotation(Eigen::AngleAxisd(
-        0.5 * uniform(random), Eigen::Vector3d(uniform(random), uniform(random), 1.0).normalized()));
+    const Eigen::Vector3d axis =
+        Eigen::Vector3d(uniform(random), uniform(random), 1.0).normalized();
+    Eigen::Quaterniond rotation(Eigen::AngleAxisd(0.5 * uniform(random), axis));
     rotation.coeffs() *= 1.0 + 1e-3 * uniform(random);
     const Eigen::Vector3d translation(uniform(random), uniform(random), uniform(random));
     const Rigid3d cam_from_world(rotation.normalized(), translation);
