@@ -109,7 +109,7 @@ nlohmann::ordered_json ReadOrderedJson(const std::string& path) {
 // Spill budget of the rig stereo prefetch: 7.3 MB per keyframe at 824x449 (depth, confidence
 // and full-resolution normals), so 290 keyframes, all 231 of a 60 s flight (1 GiB held 146,
 // and the second core then idled through the rest of the BA: the 60 s flight's map stage
-// took 18.3 s against 16.9 s with all of them prefetched, results/speed_s28.md); on longer
+// took 18.3 s against 16.9 s with all of them prefetched, results/speed_map.md); on longer
 // flights the prefetch stops there (bounded disk, and the map stage does the rest).
 constexpr uint64_t kRigStereoPrefetchBytes = 2048ull << 20;
 
