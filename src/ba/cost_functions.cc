@@ -91,15 +91,11 @@ bool AnalyticReprojectionCost::Evaluate(double const* const* parameters, double*
   if (layout_ != Layout::kFromCentre) point_in_cam += second;
   if (!(point_in_cam.z() > 1e-9)) return false;
 
-  double all_residuals[3];
-  if (jacobians == nullptr) {
-    model_.Residuals(point_in_cam, all_residuals, nullptr);
-    for (int r = 0; r < num_residuals(); ++r) residuals[r] = all_residuals[r];
-    return true;
-  }
+  double all_residuals[3];  // the model's three rows, of which the first num_residuals()
   Eigen::Matrix3d d_point;
-  model_.Residuals(point_in_cam, all_residuals, &d_point);
+  model_.Residuals(point_in_cam, all_residuals, jacobians != nullptr ? &d_point : nullptr);
   for (int r = 0; r < num_residuals(); ++r) residuals[r] = all_residuals[r];
+  if (jacobians == nullptr) return true;
   // d (rotated) / d point is needed for the point's block, and the centre's (kPoseOnly has
   // two blocks only).
   const bool need_vector =
