@@ -4,6 +4,7 @@ pavemap_add_library(NAME pavemap_pipelines
     batch.cc
     check_flight.cc
     fuse_stage.cc
+    ground_measurer.cc
     rig_stereo.cc
     reconstruct.cc
     stage_cache.cc

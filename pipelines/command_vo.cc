@@ -12,6 +12,7 @@
 #include "io/atomic_write.h"
 #include "io/json_file.h"
 #include "pipelines/cli_common.h"
+#include "pipelines/ground_measurer.h"
 #include "pipelines/pipeline_config.h"
 #include "stereo/stereo_matcher.h"
 #include "vo/run_vo.h"
@@ -43,31 +44,38 @@ void AddVoCommand(CLI::App* app) {
     WriteJsonFile(options->output_dir + "/config_used.json", PipelineConfigToJson(config));
     std::unique_ptr<StereoMatcher> matcher;
     VoFramePreprocessor preprocess;
+    VoGroundMeasurer measure_ground;
     if (!*no_normals || *dense_prior) {
       const FlightReader probe(options->flight_dir, options->input);
       matcher = std::make_unique<StereoMatcher>(probe.rig(), config.stereo);
-      const StereoMatcher* stereo = matcher.get();
-      const bool dense = *dense_prior;
-      const bool normals = !*no_normals;
-      preprocess = [stereo, dense, normals](const StereoFrame& frame, VoFrameInput* input) {
-        GroundPlane plane;
-        if (dense) {
-          StereoOutputs outputs;
-          outputs.plane = normals;
-          const FrameStereo result = stereo->Compute(frame.left_gray, frame.right_gray, outputs);
-          if (result.ok) input->disparity = result.disparity;
-          plane = result.plane;
-        } else {
-          plane = stereo->ComputeGroundPlane(frame.left_gray, frame.right_gray);
-        }
-        if (normals && plane.valid) {
-          input->ground.normal_in_cam = plane.normal_in_cam;
-          input->ground.distance_m = plane.distance_m;
-          input->ground.valid = true;
-        }
+    }
+    const StereoMatcher* stereo = matcher.get();
+    const bool dense = *dense_prior;
+    const bool normals = !*no_normals;
+    // With the VO's normal factor every frame needs its ground before it is tracked; without,
+    // only the keyframes (RunVo measures those after they are made).
+    const bool every_frame = options->vo.normal_weight > 0.0;
+    if (dense) {
+      // One dense pass gives the prior and, when every frame needs it, the plane.
+      const bool plane_too = normals && every_frame;
+      preprocess = [stereo, plane_too](const StereoFrame& frame, VoFrameInput* input) {
+        StereoOutputs outputs;
+        outputs.plane = plane_too;
+        const FrameStereo result = stereo->Compute(frame.left_gray, frame.right_gray, outputs);
+        if (result.ok) input->disparity = result.disparity;
+        if (plane_too) input->ground = GroundFromPlane(result.plane);
       };
     }
-    RunVo(*options, preprocess);
+    if (normals && !(dense && every_frame)) {
+      // The keyframes' with the dense prior come from the dense disparity's plane too.
+      measure_ground = [stereo, dense](const cv::Mat& left_gray, const cv::Mat& right_gray) {
+        if (!dense) return MeasureGround(*stereo, left_gray, right_gray);
+        StereoOutputs outputs;
+        outputs.plane = true;
+        return GroundFromPlane(stereo->Compute(left_gray, right_gray, outputs).plane);
+      };
+    }
+    RunVo(*options, preprocess, measure_ground);
   });
 }
 

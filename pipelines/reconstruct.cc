@@ -33,6 +33,7 @@
 #include "mapping/mapping_options.h"
 #include "pavemap/version.h"
 #include "pipelines/fuse_stage.h"
+#include "pipelines/ground_measurer.h"
 #include "pipelines/rig_stereo.h"
 #include "stereo/stereo_matcher.h"
 #include "stereo/stereo_options.h"
@@ -280,33 +281,26 @@ void RunReconstruct(const ReconstructOptions& options) {
        "vo/" + std::string(kVoReportFileName)},
       [&] {
         const StereoMatcher matcher(reader.rig(), config.stereo);
-        // RunVo computes the ground normals of the next frames on its prefetch threads while
-        // it tracks the current one, so the per-frame records are keyed by frame index (which
-        // need not run 0..N-1) under a lock, and read in frame order afterwards.
+        // RunVo measures the grounds on other threads (several frames at once), so the
+        // timings are collected under a lock; their statistics do not depend on the order.
         std::mutex ground_mutex;
-        std::map<int, std::pair<double, bool>> ground_by_frame;  // frame index -> (ms, valid)
+        std::vector<double> ground_ms;
+        int num_valid_normals = 0;
         VoRunOptions run;
         run.flight_dir = options.flight_dir;
         run.output_dir = vo_dir;
         run.input = config.input;
         run.vo = config.vo;
-        const VoRunSummary summary =
-            RunVo(run, [&](const StereoFrame& frame, VoFrameInput* input) {
+        const VoRunSummary summary = RunVo(
+            run, nullptr, [&](const cv::Mat& left_gray, const cv::Mat& right_gray) {
               const Timer timer;
-              const GroundPlane plane = matcher.ComputeGroundPlane(frame.left_gray, frame.right_gray);
-              input->ground.normal_in_cam = plane.normal_in_cam;
-              input->ground.distance_m = plane.distance_m;
-              input->ground.valid = plane.valid;
+              const FrameGroundNormal ground = MeasureGround(matcher, left_gray, right_gray);
               const double elapsed_ms = timer.ElapsedMs();
               const std::lock_guard<std::mutex> lock(ground_mutex);
-              ground_by_frame[input->frame_index] = {elapsed_ms, plane.valid};
+              ground_ms.push_back(elapsed_ms);
+              if (ground.valid) ++num_valid_normals;
+              return ground;
             });
-        std::vector<double> ground_ms;
-        int num_valid_normals = 0;
-        for (const auto& [frame_index, record] : ground_by_frame) {
-          ground_ms.push_back(record.first);
-          if (record.second) ++num_valid_normals;
-        }
         const nlohmann::ordered_json vo_report =
             ReadOrderedJson(vo_dir + "/" + kVoReportFileName);
         std::vector<double> features_ms, tracking_ms, mapping_ms;
@@ -324,6 +318,8 @@ void RunReconstruct(const ReconstructOptions& options) {
         j["num_tracked"] = summary.num_tracked;
         j["num_keyframes"] = summary.num_keyframes;
         j["num_gaps"] = summary.num_gaps;
+        // Without the VO's normal factor only the keyframes are measured (RunVo).
+        j["num_ground_normals_measured"] = static_cast<int>(ground_ms.size());
         j["num_valid_ground_normals"] = num_valid_normals;
         j["ground_normal"] = TimingStats(ground_ms);
         j["features"] = TimingStats(features_ms);
@@ -362,6 +358,7 @@ void RunReconstruct(const ReconstructOptions& options) {
         run.input_map = vo_dir + "/" + kSparseMapFileName;
         run.ba = config.ba;
         if (options.num_threads > 0) run.ba.num_threads = options.num_threads;
+        run.measure_ground = FlightGroundMeasurer(options.flight_dir, config);
         const BaSummary summary = RunBa(run);
         CopyFileAtomically(ba_dir + "/trajectory.tum", out + "/trajectory.tum");
         CopyFileAtomically(ba_dir + "/keyframes.tum", out + "/keyframes.tum");

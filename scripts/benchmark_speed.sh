@@ -180,7 +180,7 @@ if busy:
 
 L.append("## Per-frame modules (ms per frame; the paper's Table III layout, extended)\n")
 L.append("| Module | Mean (ms) | Median (ms) | P95 (ms) | frames |\n|---|---|---|---|---|")
-for name, key in (("Ground normal (per frame, stereo fast path)", "ground_normal"),
+for name, key in (("Ground normal (per measured frame: keyframes without the VO factor)", "ground_normal"),
                   ("Features (FAST/ORB + stereo matching)", "features"),
                   ("Tracking (matching + pose optimisation)", "tracking"),
                   ("Local mapping (keyframes, local BA)", "local_mapping")):

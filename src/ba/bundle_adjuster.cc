@@ -67,8 +67,10 @@ class FullBaRun {
  public:
   // `source` null: every observation is in the map. Otherwise see BundleAdjuster::Solve.
   FullBaRun(const BaOptions& options, const BaProblemConfig& config, SparseMap* map,
-            ObservationSource* source, std::vector<char>* streamed_rejected)
+            ObservationSource* source, std::vector<char>* streamed_rejected,
+            const std::function<void()>& before_other_frames)
       : options_(options),
+        before_other_frames_(before_other_frames),
         config_(config),
         map_(map),
         source_(source),
@@ -105,6 +107,7 @@ class FullBaRun {
         180.0 / M_PI;
 
     FollowKeyframeCorrections();
+    if (before_other_frames_) before_other_frames_();
     Timer frames_timer;
     ReestimateOtherFrames(&summary);
     if (source_ != nullptr && !streamed_) RefineStreamedFrames(false, &summary);
@@ -1034,6 +1037,7 @@ class FullBaRun {
   }
 
   const BaOptions& options_;
+  const std::function<void()>& before_other_frames_;
   const BaProblemConfig& config_;
   double normal_weight_ = 0.0;  // λ of this run (ChooseNormalWeight)
   // The unit of the losses and χ² bounds (BaOptions::pixel_sigma, or measured_sigma_factor
@@ -1126,6 +1130,9 @@ nlohmann::ordered_json BaSummaryToJson(const BaSummary& summary) {
   j["frames_interpolated"] = summary.num_frames_interpolated;
   j["frame_outliers_removed"] = summary.num_frame_outliers_removed;
   j["frames_time_s"] = summary.frames_time_s;
+  j["grounds_measured"] = summary.num_grounds_measured;
+  j["grounds_time_s"] = summary.grounds_time_s;
+  j["grounds_missing"] = summary.num_grounds_missing;
   j["total_time_s"] = summary.total_time_s;
   j["usable"] = summary.IsSolutionUsable();
   return j;
@@ -1147,7 +1154,8 @@ void CheckConfigFrames(const BaProblemConfig& config, int num_frames) {
 
 BundleAdjuster::BundleAdjuster(const BaOptions& options) : options_(options) { options_.Check(); }
 
-BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) const {
+BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map,
+                                const std::function<void()>& before_other_frames) const {
   const int num_frames = static_cast<int>(map->frames.size());
   CheckConfigFrames(config, num_frames);
   for (const StereoObservation& observation : map->observations) {
@@ -1159,12 +1167,13 @@ BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map) c
                                   std::to_string(observation.landmark_id) + " outside the map");
     }
   }
-  FullBaRun run(options_, config, map, nullptr, nullptr);
+  FullBaRun run(options_, config, map, nullptr, nullptr, before_other_frames);
   return run.Run();
 }
 
 BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map,
-                                ObservationSource* source, std::vector<char>* rejected) const {
+                                ObservationSource* source, std::vector<char>* rejected,
+                                const std::function<void()>& before_other_frames) const {
   if (source == nullptr || rejected == nullptr) {
     throw std::invalid_argument("BundleAdjuster::Solve: the streamed variant needs a source");
   }
@@ -1180,7 +1189,7 @@ BaSummary BundleAdjuster::Solve(const BaProblemConfig& config, SparseMap* map,
                                   ": the streamed BA's map holds the problem frames' only");
     }
   }
-  FullBaRun run(options_, config, map, source, rejected);
+  FullBaRun run(options_, config, map, source, rejected, before_other_frames);
   return run.Run();
 }
 

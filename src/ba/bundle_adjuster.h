@@ -21,6 +21,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <set>
 #include <string>
 #include <vector>
@@ -144,6 +145,11 @@ struct BaSummary {
   int num_frames_interpolated = 0;  // too few observations: interpolated correction only
   int num_frame_outliers_removed = 0;
   double frames_time_s = 0.0;
+  // Frames whose ground the VO left unmeasured (FrameGroundNormal::measured) that RunBa
+  // measured for the normal factor, their time, and those left without (no measurer).
+  int num_grounds_measured = 0;
+  double grounds_time_s = 0.0;
+  int num_grounds_missing = 0;
 
   double total_time_s = 0.0;
 
@@ -169,7 +175,11 @@ class BundleAdjuster {
 
   // Optimises `map` in place: keyframe poses, landmarks, n_w (if free), then the other
   // frames. Throws std::invalid_argument when the config names frames outside the map.
-  BaSummary Solve(const BaProblemConfig& config, SparseMap* map) const;
+  // `before_other_frames` (optional) is called once, after the keyframe solves and before
+  // the other frames are re-estimated; until then nothing reads those frames' grounds, so
+  // another thread may be measuring them (RunBa).
+  BaSummary Solve(const BaProblemConfig& config, SparseMap* map,
+                  const std::function<void()>& before_other_frames = nullptr) const;
 
   // The same with the observations streamed, so that memory holds only the problem frames'
   // observations, never the other frames' (most of a flight's): `map->observations` must be
@@ -181,7 +191,8 @@ class BundleAdjuster {
   // bit-identical to Solve on the whole map. Throws std::invalid_argument when the source
   // breaks that contract.
   BaSummary Solve(const BaProblemConfig& config, SparseMap* map, ObservationSource* source,
-                  std::vector<char>* rejected) const;
+                  std::vector<char>* rejected,
+                  const std::function<void()>& before_other_frames = nullptr) const;
 
   const BaOptions& options() const { return options_; }
 

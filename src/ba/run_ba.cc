@@ -3,13 +3,20 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <atomic>
+#include <exception>
 #include <filesystem>
+#include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 #include "ba/normal_consistency.h"
 #include "ba/sparse_map_io.h"
 #include "core/error.h"
+#include "core/timer.h"
 #include "io/atomic_write.h"
 #include "io/json_file.h"
 #include "io/trajectory_io.h"
@@ -34,9 +41,11 @@ class FileObservationSource : public ObservationSource {
 // from the input file for the non-keyframe re-estimation); `rejected` flags the input's
 // observations the BA rejected, for WriteStreamed.
 BaSummary SolveStreamed(const BundleAdjuster& adjuster, const std::string& input, SparseMap* map,
-                        std::vector<char>* rejected) {
+                        std::vector<char>* rejected,
+                        const std::function<void()>& before_other_frames) {
   FileObservationSource source(input);
-  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, &source, rejected);
+  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, &source, rejected,
+                        before_other_frames);
 }
 
 // Writes the optimised map by streaming the input's observations again, without the
@@ -57,18 +66,115 @@ void WriteStreamed(const std::string& input, const std::string& output, const Sp
 }
 
 // One full BA of `map` with `options`, streamed or in memory (see RunBa).
+// The grounds the VO left unmeasured (it measures only the keyframes' when it runs without
+// the normal factor), measured for a BA with the factor: its re-estimation of the other
+// frames reads them, its keyframe solves do not. So they are measured on background threads
+// (one fewer than ba.num_threads, at least one) while the keyframes are solved, and Finish,
+// called before the re-estimation, measures what is left on the calling thread too and
+// waits. Each ground is a function of its frame's images: the map does not depend on the
+// order or on the thread count.
+class GroundMeasurement {
+ public:
+  GroundMeasurement(const BaRunOptions& options, SparseMap* map) : options_(options) {
+    for (MapFrame& frame : map->frames) {
+      if (!frame.ground.measured) unmeasured_.push_back(&frame);
+    }
+    if (unmeasured_.empty()) return;
+    if (!options.measure_ground) {
+      LOG(WARNING) << "ba: " << unmeasured_.size() << " frames have no ground normal (the VO "
+                   << "measured the keyframes' only) and nothing to measure them with here: "
+                   << "they are re-estimated without the normal factor";
+      return;
+    }
+    const int hardware = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    const int threads = options.ba.num_threads > 0 ? options.ba.num_threads : hardware;
+    const int background = std::min<int>(std::max(1, threads - 1), unmeasured_.size());
+    for (int t = 0; t < background; ++t) threads_.emplace_back([this] { Work(); });
+  }
+
+  ~GroundMeasurement() {
+    next_ = unmeasured_.size();  // an exception left Finish uncalled: stop soon
+    for (std::thread& thread : threads_) thread.join();
+  }
+
+  GroundMeasurement(const GroundMeasurement&) = delete;
+  GroundMeasurement& operator=(const GroundMeasurement&) = delete;
+
+  // Rethrows the measurer's first exception.
+  void Finish() {
+    if (finished_) return;
+    finished_ = true;
+    if (!threads_.empty()) Work();
+    for (std::thread& thread : threads_) thread.join();
+    threads_.clear();
+    if (error_) std::rethrow_exception(error_);
+    seconds_ = timer_.ElapsedSeconds();
+    if (options_.verbose && options_.measure_ground && !unmeasured_.empty()) {
+      LOG(INFO) << "ba: measured the ground normals of " << unmeasured_.size()
+                << " frames for the normal factor (" << seconds_ << " s, beside the solve)";
+    }
+  }
+
+  // Fills the summary's ground fields (after Finish).
+  void AddTo(BaSummary* summary) const {
+    const int count = static_cast<int>(unmeasured_.size());
+    summary->num_grounds_measured = options_.measure_ground ? count : 0;
+    summary->num_grounds_missing = options_.measure_ground ? 0 : count;
+    summary->grounds_time_s = seconds_;
+  }
+
+ private:
+  void Work() {
+    for (size_t k = next_++; k < unmeasured_.size(); k = next_++) {
+      try {
+        FrameGroundNormal ground = options_.measure_ground(unmeasured_[k]->frame_index);
+        if (ground.valid) ground.normal_in_cam.normalize();  // as the VO stores them
+        ground.measured = true;
+        unmeasured_[k]->ground = ground;  // this frame's alone: no lock
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(error_mutex_);
+        if (!error_) error_ = std::current_exception();
+        next_ = unmeasured_.size();
+      }
+    }
+  }
+
+  const BaRunOptions& options_;
+  std::vector<MapFrame*> unmeasured_;
+  const Timer timer_;
+  std::atomic<size_t> next_{0};
+  std::vector<std::thread> threads_;
+  std::mutex error_mutex_;
+  std::exception_ptr error_;
+  bool finished_ = false;
+  double seconds_ = 0.0;
+};
+
 BaSummary SolveMap(const BaOptions& options, const std::string& input, bool streamed,
-                   SparseMap* map, std::vector<char>* rejected) {
+                   SparseMap* map, std::vector<char>* rejected,
+                   const std::function<void()>& before_other_frames = nullptr) {
   const BundleAdjuster adjuster(options);
-  if (streamed) return SolveStreamed(adjuster, input, map, rejected);
-  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map);
+  if (streamed) return SolveStreamed(adjuster, input, map, rejected, before_other_frames);
+  return adjuster.Solve(BaProblemConfig::AllKeyframes(*map), map, before_other_frames);
+}
+
+// SolveMap with the factor: the unmeasured grounds are measured beside the keyframe solves.
+BaSummary SolveMapWithNormals(const BaRunOptions& run, const std::string& input, bool streamed,
+                              SparseMap* map, std::vector<char>* rejected) {
+  GroundMeasurement grounds(run, map);
+  BaSummary summary =
+      SolveMap(run.ba, input, streamed, map, rejected, [&] { grounds.Finish(); });
+  grounds.Finish();  // a map without other frames never calls it
+  grounds.AddTo(&summary);
+  return summary;
 }
 
 // BaOptions::normal_test: the image-only BA of `map`, the test on its result, and then
 // either that BA's result (the normals disagree with the images) or the BA with the normal
 // factor of the input map. Fills the summary's test fields.
-BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input,
+BaSummary SolveWithNormalTest(const BaRunOptions& run, const std::string& input,
                               bool streamed, SparseMap* map, std::vector<char>* rejected) {
+  const BaOptions& options = run.ba;
   BaOptions image_only = options;
   image_only.normal_weight = 0.0;
   SparseMap tested = *map;
@@ -89,7 +195,7 @@ BaSummary SolveWithNormalTest(const BaOptions& options, const std::string& input
   if (use_normals) {
     tested = SparseMap();  // not needed any more: free it before the second BA
     tested_rejected = {};
-    summary = SolveMap(options, input, streamed, map, rejected);
+    summary = SolveMapWithNormals(run, input, streamed, map, rejected);
   } else {
     *map = std::move(tested);
     *rejected = std::move(tested_rejected);
@@ -167,10 +273,12 @@ BaSummary RunBa(const BaRunOptions& options) {
   std::vector<char> rejected;
   BaSummary summary;
   if (options.ba.normal_weight > 0.0 && options.ba.normal_test) {
-    summary = SolveWithNormalTest(options.ba, input, streamed, &map, &rejected);
+    summary = SolveWithNormalTest(options, input, streamed, &map, &rejected);
     if (options.verbose) LogNormalTest(summary);
   } else {
-    summary = SolveMap(options.ba, input, streamed, &map, &rejected);
+    summary = options.ba.normal_weight > 0.0
+                  ? SolveMapWithNormals(options, input, streamed, &map, &rejected)
+                  : SolveMap(options.ba, input, streamed, &map, &rejected);
   }
   if (streamed) {
     WriteStreamed(input, output, map, rejected);

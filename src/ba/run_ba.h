@@ -14,6 +14,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <functional>
 #include <string>
 
 #include "ba/ba_options.h"
@@ -31,6 +32,12 @@ struct BaRunOptions {
   BaOptions ba;
   // Log the summary through glog when done.
   bool verbose = true;
+  // Measures the ground normal of the flight's frame `frame_index` (its index in the frame
+  // list, MapFrame::frame_index), for the frames the VO left unmeasured: the VO without the
+  // normal factor measures the keyframes' only. Called, on ba.num_threads threads (must be
+  // thread-safe), only when the BA uses the factor, whose re-estimation of the other frames
+  // reads them. Empty: such frames are re-estimated without the factor (a warning).
+  std::function<FrameGroundNormal(int frame_index)> measure_ground;
 
   // Throws std::invalid_argument naming the field.
   void Check() const;

@@ -25,10 +25,14 @@ struct StereoObservation {
 
 // The frame's ground plane measured by the stereo stage (normal n_k in the camera frame,
 // pointing toward the camera, and the plane's distance), and whether it may be used.
+// `measured` false: nobody measured it yet (the VO without the normal factor measures the
+// keyframes' only; `pavemap ba` measures the other frames when its normal factor needs
+// them). Such a ground is never valid.
 struct FrameGroundNormal {
   Eigen::Vector3d normal_in_cam = Eigen::Vector3d(0, 0, -1);
   double distance_m = 0.0;
   bool valid = false;
+  bool measured = true;
 };
 
 struct MapFrame {

@@ -16,7 +16,13 @@ namespace {
 
 constexpr char kMagic[8] = {'P', 'V', 'M', 'S', 'P', 'A', 'R', 'S'};
 constexpr char kTrailer[8] = {'P', 'V', 'M', 'S', 'E', 'N', 'D', '\0'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;
+// Version 1 differs only in the frames' ground byte, which cannot say "not measured".
+constexpr uint32_t kOldestReadVersion = 1;
+// The frame record's ground byte.
+constexpr uint8_t kGroundInvalid = 0;
+constexpr uint8_t kGroundValid = 1;
+constexpr uint8_t kGroundNotMeasured = 2;
 constexpr size_t kHeaderBytes = 8 + 4 + 3 * 8;
 constexpr size_t kRigBytes = 2 * 4 + 5 * 8 + 3 * 8;
 constexpr size_t kNormalBytes = 3 * 8;
@@ -166,6 +172,7 @@ struct Counts {
   uint64_t frames = 0;
   uint64_t landmarks = 0;
   uint64_t observations = 0;
+  uint32_t version = kVersion;  // of the file read (written files have kVersion)
 };
 
 // Header through frames, for num_landmarks landmarks to follow.
@@ -196,7 +203,8 @@ void WriteMapPrefix(const SparseMap& map, uint64_t num_landmarks, uint64_t num_o
     out->F64s(frame.cam_from_world.translation.data(), 3);
     out->F64s(frame.ground.normal_in_cam.data(), 3);
     out->F64(frame.ground.distance_m);
-    out->U8(frame.ground.valid ? 1 : 0);
+    out->U8(!frame.ground.measured ? kGroundNotMeasured
+                                   : frame.ground.valid ? kGroundValid : kGroundInvalid);
   }
 }
 
@@ -247,11 +255,12 @@ Counts ReadHeader(ByteSource* in) {
     in->Fail(0, "not a pavemap sparse map (expected the magic \"PVMSPARS\")");
   }
   const uint32_t version = in->U32();
-  if (version != kVersion) {
-    in->Fail(8, "unsupported sparse-map version " + std::to_string(version) +
-                    " (this build reads " + std::to_string(kVersion) + ")");
+  if (version < kOldestReadVersion || version > kVersion) {
+    in->Fail(8, "unsupported sparse-map version " + std::to_string(version) + " (this build reads " +
+                    std::to_string(kOldestReadVersion) + " to " + std::to_string(kVersion) + ")");
   }
   Counts counts;
+  counts.version = version;
   counts.frames = in->U64();
   counts.landmarks = in->U64();
   counts.observations = in->U64();
@@ -310,7 +319,14 @@ void ReadRigNormalFrames(const Counts& counts, ByteSource* in, SparseMap* map) {
     in->F64s(translation, 3);
     in->F64s(normal, 3);
     frame.ground.distance_m = in->F64();
-    frame.ground.valid = in->Bool(what + " ground valid");
+    const uint8_t ground = in->U8();
+    const uint8_t largest = counts.version >= 2 ? kGroundNotMeasured : kGroundValid;
+    if (ground > largest) {
+      in->Fail(in->offset() - 1, what + " ground must be 0 to " + std::to_string(largest) +
+                                     ", got " + std::to_string(ground));
+    }
+    frame.ground.valid = ground == kGroundValid;
+    frame.ground.measured = ground != kGroundNotMeasured;
     const Eigen::Quaterniond quaternion(rotation[3], rotation[0], rotation[1], rotation[2]);
     if (!AllFinite(rotation, 4) || !AllFinite(translation, 3) || !AllFinite(normal, 3) ||
         !std::isfinite(frame.timestamp_s) || !std::isfinite(frame.ground.distance_m)) {

@@ -4,14 +4,15 @@
 // rewritten by `pavemap ba`, read by fusion. Binary, little-endian, fixed-size records, so it
 // is fast to read and its layout is fully specified here (also in docs/ba.md):
 //
-//   header   char[8] magic "PVMSPARS", uint32 version (= 1),
+//   header   char[8] magic "PVMSPARS", uint32 version (= 2; 1 is read too),
 //            uint64 num_frames, uint64 num_landmarks, uint64 num_observations
 //   rig      int32 width, int32 height, f64 fx, fy, cx, cy, baseline_m, f64[3] gps_lever_arm_m
 //   normal   f64[3] normal_in_world (n_w)
 //   frames   num_frames × { int32 frame_index, f64 timestamp_s, uint8 is_keyframe,
 //                           f64[4] cam_from_world rotation [x y z w], f64[3] translation,
 //                           f64[3] ground normal_in_cam, f64 ground distance_m,
-//                           uint8 ground valid }                                  (102 bytes)
+//                           uint8 ground (0 invalid, 1 valid, 2 not measured:
+//                           FrameGroundNormal::measured; version 1 has 0 and 1) }  (102 bytes)
 //   landmarks num_landmarks × { f64[3] point_in_world, uint8 valid }              (25 bytes)
 //   observations num_observations × { int32 frame_id, int32 landmark_id,
 //                           f64[3] measurement (u_left, v, u_right), int32 octave,

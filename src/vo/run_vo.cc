@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <condition_variable>
+#include <deque>
 #include <exception>
 #include <map>
 #include <memory>
@@ -38,9 +39,16 @@ struct PreparedFrame {
 // extraction and stereo matching, which depend on the frame's images and disparity alone.
 // The same function serves the sequential and the prefetching paths, so both feed the VO the
 // same inputs.
+// How the frames get their ground normal (RunVo's `measure_ground`).
+struct GroundPolicy {
+  const VoGroundMeasurer* measure = nullptr;  // null: no measurer, grounds stay invalid
+  bool every_frame = false;                   // false: keyframes only, after Track
+};
+
 PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
                           const StereoFrame& frame, const VoFramePreprocessor& preprocess,
-                          const cv::Mat& black, const VoFrontEnd* front_end) {
+                          const GroundPolicy& ground, const cv::Mat& black,
+                          const VoFrontEnd* front_end) {
   PreparedFrame prepared;
   prepared.loaded = loaded;
   VoFrameInput& input = prepared.input;
@@ -50,6 +58,12 @@ PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
     input.left_gray = frame.left_gray;
     input.right_gray = frame.right_gray;
     if (preprocess) preprocess(frame, &input);
+    if (ground.measure != nullptr && ground.every_frame) {
+      input.ground = (*ground.measure)(frame.left_gray, frame.right_gray);
+    } else if (ground.measure != nullptr) {
+      input.ground = FrameGroundNormal();
+      input.ground.measured = false;
+    }
   } else {
     // A frame that could not be read is an untracked frame: the VO records it in a gap and
     // bridges it like a blacked-out frame.
@@ -74,10 +88,12 @@ PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
 class FramePrefetcher {
  public:
   FramePrefetcher(FlightReader* reader, int num_frames, const VoFramePreprocessor& preprocess,
-                  const cv::Mat& black, const VoFrontEnd& front_end, int num_threads)
+                  const GroundPolicy& ground, const cv::Mat& black, const VoFrontEnd& front_end,
+                  int num_threads)
       : reader_(reader),
         num_frames_(num_frames),
         preprocess_(preprocess),
+        ground_(ground),
         black_(black),
         front_end_(front_end),
         window_(2 * num_threads + 2) {
@@ -128,7 +144,8 @@ class FramePrefetcher {
         StereoFrame loaded_frame;
         const bool loaded = reader_->LoadFrame(i, &loaded_frame);
         load.unlock();
-        frame = FinishFrame(*reader_, i, loaded, loaded_frame, preprocess_, black_, &front_end_);
+        frame = FinishFrame(*reader_, i, loaded, loaded_frame, preprocess_, ground_, black_,
+                            &front_end_);
       } catch (...) {
         frame.error = std::current_exception();
       }
@@ -143,6 +160,7 @@ class FramePrefetcher {
   FlightReader* reader_;
   const int num_frames_;
   const VoFramePreprocessor& preprocess_;
+  const GroundPolicy ground_;
   const cv::Mat black_;
   const VoFrontEnd& front_end_;
   const int window_;
@@ -155,6 +173,93 @@ class FramePrefetcher {
   int consumed_ = 0;  // frames taken by the consumer
   bool stop_ = false;
   std::vector<std::thread> threads_;
+};
+
+// The keyframes' ground normals when only they are measured: on a thread of its own, so the
+// tracking does not wait for them (`background`), or at once in Add. Finish hands them over
+// in the order they were added, for StereoOdometry::SetGround.
+class KeyframeGroundQueue {
+ public:
+  KeyframeGroundQueue(const VoGroundMeasurer& measure, bool background) : measure_(measure) {
+    if (background) thread_ = std::thread([this] { Work(); });
+  }
+
+  ~KeyframeGroundQueue() { Stop(); }
+
+  KeyframeGroundQueue(const KeyframeGroundQueue&) = delete;
+  KeyframeGroundQueue& operator=(const KeyframeGroundQueue&) = delete;
+
+  void Add(int frame_index, const cv::Mat& left_gray, const cv::Mat& right_gray) {
+    if (!thread_.joinable()) {
+      results_.emplace_back(frame_index, Measure(left_gray, right_gray));
+      return;
+    }
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      jobs_.push_back({frame_index, left_gray, right_gray});
+    }
+    added_.notify_one();
+  }
+
+  // Waits for every measurement. Rethrows the first exception of the measurer.
+  std::vector<std::pair<int, FrameGroundNormal>> Finish() {
+    Stop();
+    if (error_) std::rethrow_exception(error_);
+    return std::move(results_);
+  }
+
+ private:
+  struct Job {
+    int frame_index = 0;
+    cv::Mat left_gray;  // shares the frame's pixels (the VO does not write them)
+    cv::Mat right_gray;
+  };
+
+  FrameGroundNormal Measure(const cv::Mat& left_gray, const cv::Mat& right_gray) const {
+    FrameGroundNormal ground = measure_(left_gray, right_gray);
+    ground.measured = true;
+    return ground;
+  }
+
+  void Work() {
+    pthread_setname_np(pthread_self(), "vo-ground");  // for profilers and top -H
+    for (;;) {
+      Job job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        added_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;  // stop_, and nothing left
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      if (error_) continue;  // after a failure only drain the queue
+      try {
+        results_.emplace_back(job.frame_index, Measure(job.left_gray, job.right_gray));
+      } catch (...) {
+        error_ = std::current_exception();
+      }
+    }
+  }
+
+  void Stop() {
+    if (!thread_.joinable()) return;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    added_.notify_one();
+    thread_.join();
+  }
+
+  const VoGroundMeasurer& measure_;
+  std::thread thread_;
+  std::mutex mutex_;  // guards jobs_ and stop_
+  std::condition_variable added_;
+  std::deque<Job> jobs_;
+  bool stop_ = false;
+  // Written by the worker alone, read after it is joined.
+  std::vector<std::pair<int, FrameGroundNormal>> results_;
+  std::exception_ptr error_;
 };
 
 }  // namespace
@@ -171,7 +276,8 @@ void VoRunOptions::Check() const {
   spill.Check();
 }
 
-VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess) {
+VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess,
+                   const VoGroundMeasurer& measure_ground) {
   options.Check();
   Timer timer;
   // The VO needs the gray pair only: no colour copy of each left image.
@@ -194,11 +300,20 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
   const cv::Mat black(reader.rig().height, reader.rig().width, CV_8UC1, cv::Scalar(0));
   int num_prefetch = options.prefetch_threads;
   if (num_prefetch == 0) num_prefetch = cv::getNumThreads() > 1 ? cv::getNumThreads() : -1;
+  GroundPolicy ground;
+  if (measure_ground) ground.measure = &measure_ground;
+  // The pose optimisation reads a frame's ground only with the factor (pose_optimizer.cc);
+  // otherwise the VO needs only the keyframes' (for n_w): ~9 ms a frame saved on 6 of 7.
+  ground.every_frame = options.vo.normal_weight > 0.0;
+  std::unique_ptr<KeyframeGroundQueue> keyframe_grounds;
+  if (ground.measure != nullptr && !ground.every_frame) {
+    keyframe_grounds = std::make_unique<KeyframeGroundQueue>(measure_ground, num_prefetch > 0);
+  }
   {
     std::unique_ptr<FramePrefetcher> prefetcher;
     if (num_prefetch > 0 && summary.num_frames > 1) {
       prefetcher = std::make_unique<FramePrefetcher>(&reader, summary.num_frames, preprocess,
-                                                     black, front_end, num_prefetch);
+                                                     ground, black, front_end, num_prefetch);
     }
     for (int i = 0; i < summary.num_frames; ++i) {
       PreparedFrame frame;
@@ -208,14 +323,26 @@ VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& prepr
         StereoFrame loaded_frame;
         const bool loaded = reader.LoadFrame(i, &loaded_frame);
         // Track extracts the features itself, both images side by side.
-        frame = FinishFrame(reader, i, loaded, loaded_frame, preprocess, black, nullptr);
+        frame = FinishFrame(reader, i, loaded, loaded_frame, preprocess, ground, black,
+                            nullptr);
       }
       if (frame.error) std::rethrow_exception(frame.error);  // ~FramePrefetcher joins first
       if (frame.loaded) ++summary.num_loaded;
       odometry.Track(frame.input);
+      const std::vector<VoFrameStats>& tracked = odometry.report().frames;
+      if (keyframe_grounds && frame.loaded && !tracked.empty() && tracked.back().keyframe &&
+          tracked.back().frame_index == frame.input.frame_index) {
+        keyframe_grounds->Add(frame.input.frame_index, frame.input.left_gray,
+                              frame.input.right_gray);
+      }
       if (options.verbose) progress.Update(i + 1);
     }
   }  // the prefetch threads are joined here, before the reader's warnings are read
+  if (keyframe_grounds) {
+    for (const auto& [frame_index, measured] : keyframe_grounds->Finish()) {
+      odometry.SetGround(frame_index, measured);
+    }
+  }
   if (options.verbose) progress.Finish();
 
   // Streamed from the tracker's records: the map's observations are never all in memory.

@@ -10,7 +10,8 @@
 //                    frames dropped from the frame list (timestamp jumps); per-frame timings
 //                    and counts, the tracking gaps (frames, reason, how tracking resumed)
 // The VO never includes the stereo module: the caller's FramePreprocessor fills each frame's
-// dense disparity and ground normal (pipelines/ use src/stereo), or leaves them empty.
+// dense disparity, and its VoGroundMeasurer the ground normals (pipelines/ use src/stereo),
+// or they stay empty.
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -57,6 +58,12 @@ struct VoRunOptions {
 // depend on the order of the calls (input->frame_index says which frame it is).
 using VoFramePreprocessor = std::function<void(const StereoFrame& frame, VoFrameInput* input)>;
 
+// Measures a frame's ground normal n_k from its rectified gray pair (pipelines/ use the stereo
+// module's plane fit). Thread-safe, a function of the images alone; may return an invalid
+// ground, must return a measured one.
+using VoGroundMeasurer =
+    std::function<FrameGroundNormal(const cv::Mat& left_gray, const cv::Mat& right_gray)>;
+
 struct VoRunSummary {
   int num_frames = 0;    // frames in the flight (or max_frames)
   int num_loaded = 0;    // frames that could be read
@@ -68,6 +75,15 @@ struct VoRunSummary {
 
 // Throws InputError for a bad flight directory. Unreadable frames under the skip policy are
 // warnings and count as untracked (they open or extend a gap in the report).
-VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess);
+//
+// `measure_ground` (optional) gives the frames their ground normal. With vo.normal_weight > 0
+// the pose optimisation of every frame needs it: every loaded frame is measured before it is
+// tracked (on the prefetch threads). With vo.normal_weight = 0 tracking reads none, so only
+// the keyframes are measured, after they are made (on a thread of its own beside the
+// tracking), and the other frames' grounds stay unmeasured in map.bin (`pavemap ba` measures
+// them if its normal factor needs them); map.bin is otherwise what measuring every frame
+// gives, and the trajectories are the same.
+VoRunSummary RunVo(const VoRunOptions& options, const VoFramePreprocessor& preprocess,
+                   const VoGroundMeasurer& measure_ground = nullptr);
 
 }  // namespace pavemap

@@ -332,6 +332,11 @@ struct StereoOdometry::Impl {
   int AddMapFrame(const VoFrameInput& input, const Rigid3d& cam_from_world);
   bool NeedKeyframe(const Rigid3d& cam_from_world, int num_tracked) const;
   void CreateKeyframe(const Frame& frame, int map_frame, const std::vector<int>& feature_landmark);
+  // A keyframe's ground, measured: initialises n_w (the first valid one) and counts it toward
+  // the n_w window.
+  void CountKeyframeGround(const FrameGroundNormal& ground,
+                           const Eigen::Quaterniond& world_from_cam_rotation);
+  void SetGround(int frame_index, const FrameGroundNormal& ground);
   void UpdateCovisibility(int keyframe);
   void LocalBundleAdjustment(int keyframe);
   // kAuto: λ from the residuals of the newest keyframes against the held n_w.
@@ -414,6 +419,10 @@ struct StereoOdometry::Impl {
   bool normal_initialized = false;
   bool normal_fixed = false;
   int normal_keyframes = 0;
+  // Keyframes made without their ground (VoFrameInput: not measured), by map frame: their
+  // world_from_cam rotation then, with which SetGround counts them as CreateKeyframe would
+  // have.
+  std::map<int, Eigen::Quaterniond> unmeasured_keyframe_rotations;
   // λ in use (options.normal_weight until a kAuto estimate replaces it).
   double normal_weight = 0.0;
 
@@ -444,6 +453,10 @@ StereoOdometry::StereoOdometry(const StereoRig& rig, const VoOptions& options,
 StereoOdometry::~StereoOdometry() = default;
 
 bool StereoOdometry::Track(const VoFrameInput& input) { return impl_->Track(input); }
+
+void StereoOdometry::SetGround(int frame_index, const FrameGroundNormal& ground) {
+  impl_->SetGround(frame_index, ground);
+}
 
 void StereoOdometry::Reserve(int num_frames) {
   if (num_frames <= 0) return;
@@ -1111,13 +1124,55 @@ void StereoOdometry::Impl::CreateKeyframe(const Frame& frame, int map_frame,
   (void)tracked;
 
   const FrameGroundNormal& ground = map.frames[map_frame].ground;
+  if (!ground.measured) {
+    // SetGround counts it, with the pose it has now, when its ground arrives.
+    unmeasured_keyframe_rotations[map_frame] = world_from_cam.rotation;
+  } else {
+    CountKeyframeGround(ground, world_from_cam.rotation);
+  }
+  report->num_keyframes = static_cast<int>(keyframes.size());
+}
+
+void StereoOdometry::Impl::CountKeyframeGround(const FrameGroundNormal& ground,
+                                               const Eigen::Quaterniond& world_from_cam_rotation) {
   if (ground.valid && !normal_initialized) {
-    map.normal_in_world = (world_from_cam.rotation * ground.normal_in_cam).normalized();
+    map.normal_in_world = (world_from_cam_rotation * ground.normal_in_cam).normalized();
     report->initial_normal_in_world = map.normal_in_world;
     normal_initialized = true;
   }
   if (ground.valid && normal_initialized) ++normal_keyframes;
-  report->num_keyframes = static_cast<int>(keyframes.size());
+}
+
+void StereoOdometry::Impl::SetGround(int frame_index, const FrameGroundNormal& ground) {
+  const auto frame = std::lower_bound(
+      map.frames.begin(), map.frames.end(), frame_index,
+      [](const MapFrame& f, int index) { return f.frame_index < index; });
+  if (frame == map.frames.end() || frame->frame_index != frame_index) {
+    throw std::invalid_argument("StereoOdometry::SetGround: frame " + std::to_string(frame_index) +
+                                " was not tracked");
+  }
+  if (frame->ground.measured) {
+    throw std::invalid_argument("StereoOdometry::SetGround: frame " + std::to_string(frame_index) +
+                                " already has its ground");
+  }
+  if (!ground.measured) {
+    throw std::invalid_argument("StereoOdometry::SetGround: the ground of frame " +
+                                std::to_string(frame_index) + " is not a measurement");
+  }
+  frame->ground = ground;
+  if (frame->ground.valid) frame->ground.normal_in_cam.normalize();
+  const int map_frame = static_cast<int>(frame - map.frames.begin());
+  const auto rotation = unmeasured_keyframe_rotations.find(map_frame);
+  if (rotation == unmeasured_keyframe_rotations.end()) return;  // not a keyframe
+  CountKeyframeGround(frame->ground, rotation->second);
+  unmeasured_keyframe_rotations.erase(rotation);
+  // Without the factor n_w is only initialised, never optimised: it is fixed once the window
+  // has its keyframes, as the local BA would have decided.
+  if (normal_initialized && normal_keyframes >= options.normal_window_keyframes) {
+    normal_fixed = true;
+  }
+  report->normal_in_world = map.normal_in_world;
+  report->normal_fixed = normal_fixed;
 }
 
 void StereoOdometry::Impl::UpdateCovisibility(int keyframe_id) {

@@ -57,7 +57,8 @@ struct VoFrameInput {
   cv::Mat right_gray;  // CV_8UC1, rectified
   // Optional dense disparity of the left image (CV_32FC1, <= 0 invalid): a stereo prior.
   cv::Mat disparity;
-  // The frame's measured ground normal n_k (invalid: no normal factor for this frame).
+  // The frame's measured ground normal n_k (invalid: no normal factor for this frame; not
+  // measured: none either, and StereoOdometry::SetGround may add it later).
   FrameGroundNormal ground;
   // Optional: this frame's front end, computed ahead by VoFrontEnd from the same images,
   // disparity and options (then Track does not extract). Empty: Track computes it.
@@ -211,6 +212,13 @@ class StereoOdometry {
   // started a map). Never throws for bad image content; throws std::invalid_argument for a
   // wrong image type or size.
   bool Track(const VoFrameInput& input);
+  // The ground normal of a tracked frame that Track got unmeasured (input.ground.measured
+  // false), measured afterwards: the map then holds what it would have held had the frame
+  // come with it. With vo.normal_weight = 0 nothing in tracking reads a frame's ground, so the
+  // caller may measure only the keyframes' (the VO's n_w is the first valid keyframe's), and
+  // later. Call it in frame order. Throws std::invalid_argument for a frame that was not
+  // tracked or already has its ground, or an unmeasured `ground`.
+  void SetGround(int frame_index, const FrameGroundNormal& ground);
   // Optional: the flight has about this many frames. The per-frame lists (poses, report
   // entries, record spans) are then allocated once instead of growing by doubling, which
   // holds both copies while it moves them (a long flight's largest transient).

@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
+#include <map>
+#include <string>
 #include <nlohmann/json.hpp>
 
 #include "ba/sparse_map_io.h"
@@ -208,6 +211,95 @@ TEST(RunBa, StreamedMapIsByteIdenticalToTheInMemorySolve) {
                 SerializeSparseMap(expected))
         << (in_frame_order ? "streamed" : "whole-map fallback");
   }
+}
+
+}  // namespace
+}  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+// The VO without the normal factor measures only the keyframes' grounds (RunVo). The BA
+// measures the others when its factor is used, beside the keyframe solves, and the result is
+// then that of a map with every ground measured; when the factor is left out it measures
+// nothing.
+TEST(RunBa, MeasuresTheGroundsTheVoLeftUnmeasuredOnlyForTheFactor) {
+  for (const double bend_deg : {0.0, 1.0}) {
+    SparseMap measured = NormalTestWorldMap(bend_deg);
+    for (MapFrame& frame : measured.frames) frame.ground.normal_in_cam.normalize();  // as stored
+    std::map<int, FrameGroundNormal> truth;  // by frame index
+    SparseMap unmeasured = measured;
+    int num_unmeasured = 0;
+    for (MapFrame& frame : unmeasured.frames) {
+      if (frame.is_keyframe) continue;
+      truth[frame.frame_index] = frame.ground;
+      frame.ground = FrameGroundNormal();
+      frame.ground.measured = false;
+      ++num_unmeasured;
+    }
+    ASSERT_GT(num_unmeasured, 30);
+
+    testing::TempDir all_dir, measuring_dir, without_dir;
+    const BaSummary all = RunBaOn(measured, all_dir, BaOptions{});
+    EXPECT_EQ(all.normal_factor_used, bend_deg == 0.0);
+    EXPECT_EQ(all.num_grounds_measured, 0);
+
+    WriteSparseMap(measuring_dir.File(kSparseMapFileName), unmeasured);
+    BaRunOptions options;
+    options.directory = measuring_dir.path();
+    options.ba.num_threads = 3;  // two background threads and the caller
+    options.verbose = false;
+    std::atomic<int> calls{0};
+    options.measure_ground = [&](int frame_index) {
+      ++calls;
+      return truth.at(frame_index);
+    };
+    const BaSummary summary = RunBa(options);
+    const std::string label = bend_deg == 0.0 ? "plane" : "bent road";
+    if (bend_deg == 0.0) {
+      EXPECT_EQ(calls.load(), num_unmeasured) << label;
+      EXPECT_EQ(summary.num_grounds_measured, num_unmeasured) << label;
+      // Measured grounds are kept in map_ba.bin.
+      const SparseMap output = ReadSparseMap(measuring_dir.File(kOptimisedSparseMapFileName));
+      for (const MapFrame& frame : output.frames) EXPECT_TRUE(frame.ground.measured);
+    } else {
+      EXPECT_EQ(calls.load(), 0) << label;  // the factor is left out: nothing to measure
+    }
+    EXPECT_EQ(summary.num_grounds_missing, 0) << label;
+    EXPECT_EQ(testing::ReadTextFile(measuring_dir.File("trajectory.tum")),
+              testing::ReadTextFile(all_dir.File("trajectory.tum")))
+        << label;
+
+    // Nothing to measure with: those frames are re-estimated without their normal, which on
+    // the plane changes their poses (so the comparison above shows the grounds were used).
+    const BaSummary without = RunBaOn(unmeasured, without_dir, BaOptions{});
+    if (bend_deg == 0.0) {
+      EXPECT_EQ(without.num_grounds_missing, num_unmeasured);
+      EXPECT_NE(testing::ReadTextFile(without_dir.File("trajectory.tum")),
+                testing::ReadTextFile(all_dir.File("trajectory.tum")));
+    } else {
+      EXPECT_EQ(without.num_grounds_missing, 0);
+    }
+  }
+}
+
+// A measurer that throws stops the BA with its exception (the background threads are joined).
+TEST(RunBa, AGroundMeasurerErrorReachesTheCaller) {
+  SparseMap map = NormalTestWorldMap(0.0);
+  for (MapFrame& frame : map.frames) {
+    if (frame.is_keyframe) continue;
+    frame.ground = FrameGroundNormal();
+    frame.ground.measured = false;
+  }
+  testing::TempDir dir;
+  WriteSparseMap(dir.File(kSparseMapFileName), map);
+  BaRunOptions options;
+  options.directory = dir.path();
+  options.verbose = false;
+  options.measure_ground = [](int frame_index) -> FrameGroundNormal {
+    throw InputError("left/" + std::to_string(frame_index) + ".png: unreadable");
+  };
+  EXPECT_THROW(RunBa(options), InputError);
 }
 
 }  // namespace

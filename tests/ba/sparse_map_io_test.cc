@@ -35,7 +35,8 @@ SparseMap RandomMap(int num_frames, int num_landmarks, int num_observations, uns
                 Eigen::Vector3d(uniform(rng), uniform(rng), uniform(rng)));
     frame.ground.normal_in_cam = Eigen::Vector3d(uniform(rng), uniform(rng), -3).normalized();
     frame.ground.distance_m = 2.0 + uniform(rng);
-    frame.ground.valid = i % 4 != 1;
+    frame.ground.valid = i % 4 != 1 && i % 4 != 2;
+    frame.ground.measured = i % 4 != 2;  // as the VO without the factor leaves non-keyframes
     map.frames.push_back(frame);
   }
   for (int i = 0; i < num_landmarks; ++i) {
@@ -79,6 +80,7 @@ void ExpectMapsEqual(const SparseMap& a, const SparseMap& b) {
     EXPECT_EQ(a.frames[i].ground.normal_in_cam, b.frames[i].ground.normal_in_cam);
     EXPECT_EQ(a.frames[i].ground.distance_m, b.frames[i].ground.distance_m);
     EXPECT_EQ(a.frames[i].ground.valid, b.frames[i].ground.valid);
+    EXPECT_EQ(a.frames[i].ground.measured, b.frames[i].ground.measured);
   }
   ASSERT_EQ(a.landmarks.size(), b.landmarks.size());
   for (size_t i = 0; i < a.landmarks.size(); ++i) {
@@ -117,11 +119,50 @@ TEST(SparseMapIo, LayoutSizeAndLittleEndianHeader) {
   // observations 37, trailer 8.
   EXPECT_EQ(bytes.size(), 36u + 72 + 24 + 4 * 102 + 6 * 25 + 9 * 37 + 8);
   EXPECT_EQ(bytes.substr(0, 8), "PVMSPARS");
-  EXPECT_EQ(bytes[8], 1);  // version 1, least significant byte first
+  EXPECT_EQ(bytes[8], 2);  // version 2, least significant byte first
   EXPECT_EQ(bytes[9], 0);
   EXPECT_EQ(bytes[12], 4);  // num_frames
   EXPECT_EQ(bytes[20], 6);  // num_landmarks
   EXPECT_EQ(bytes[28], 9);  // num_observations
+}
+
+// The frame record's last byte: 0 invalid, 1 valid, 2 not measured (version 2 only).
+TEST(SparseMapIo, GroundStatesAndVersionOneFiles) {
+  const SparseMap map = RandomMap(4, 6, 9, 2);  // frames 0..3: valid, invalid, unmeasured, valid
+  std::string bytes = SerializeSparseMap(map);
+  const size_t first_frame = 36 + 72 + 24;
+  const auto ground_byte = [&](int frame) { return first_frame + frame * 102 + 101; };
+  EXPECT_EQ(bytes[ground_byte(0)], 1);
+  EXPECT_EQ(bytes[ground_byte(1)], 0);
+  EXPECT_EQ(bytes[ground_byte(2)], 2);
+  const SparseMap read = DeserializeSparseMap(bytes, "m.bin");
+  EXPECT_FALSE(read.frames[2].ground.measured);
+  EXPECT_FALSE(read.frames[2].ground.valid);
+  EXPECT_TRUE(read.frames[1].ground.measured);
+
+  // Version 1 (before "not measured" existed) is read, its grounds all measured...
+  std::string version_1 = bytes;
+  version_1[8] = 1;
+  version_1[ground_byte(2)] = 0;
+  const SparseMap old = DeserializeSparseMap(version_1, "old.bin");
+  for (const MapFrame& frame : old.frames) EXPECT_TRUE(frame.ground.measured);
+  EXPECT_TRUE(old.frames[0].ground.valid);
+  EXPECT_FALSE(old.frames[2].ground.valid);
+  // ... and a 2 there is corrupt, as is a 3 in version 2.
+  version_1[ground_byte(2)] = 2;
+  bytes[ground_byte(2)] = 3;
+  for (const std::string& bad : {version_1, bytes}) {
+    EXPECT_THROW(
+        {
+          try {
+            DeserializeSparseMap(bad, "m.bin");
+          } catch (const InputError& error) {
+            EXPECT_THAT(error.what(), HasSubstr("frame 2 ground must be 0 to"));
+            throw;
+          }
+        },
+        InputError);
+  }
 }
 
 TEST(SparseMapIo, EmptyMapRoundTrips) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -159,6 +160,95 @@ TEST(RunVoTest, PrefetchedFrameErrorReachesTheCaller) {
     FAIL() << "expected an InputError";
   } catch (const InputError& error) {
     EXPECT_NE(std::string(error.what()).find("000010.png"), std::string::npos) << error.what();
+  }
+}
+
+}  // namespace
+}  // namespace pavemap
+
+namespace pavemap {
+namespace {
+
+// A stand-in for the stereo plane fit: a deterministic function of the pair alone.
+FrameGroundNormal GroundOfImages(const cv::Mat& left, const cv::Mat& right) {
+  FrameGroundNormal ground;
+  ground.normal_in_cam =
+      Eigen::Vector3d(cv::mean(left)[0] / 1000.0, cv::mean(right)[0] / 1000.0, -1.0);
+  ground.distance_m = 2.0 + cv::mean(left)[0] / 255.0;
+  ground.valid = true;
+  return ground;
+}
+
+// Without the normal factor RunVo measures only the keyframes' grounds, after they are made:
+// the map is what measuring every frame gives, except that the other frames' grounds are
+// unmeasured; the trajectory is the same to the byte, whether or not the measuring runs on
+// a thread of its own. With the factor every loaded frame is measured before it is tracked.
+TEST(RunVoTest, WithoutTheFactorOnlyKeyframesAreMeasured) {
+  testing::TempDir temp;
+  StereoRig rig;
+  const std::vector<Rigid3d> poses = testing::MakeStraightFlight(16, 3.0, 2.0, 30.0, 23);
+  const std::string flight = temp.File("flight");
+  WriteFlight(flight, poses, rig);
+  const auto run = [&](const std::string& name, double normal_weight, int prefetch_threads,
+                       bool every_frame_in_preprocess, std::atomic<int>* calls) {
+    VoRunOptions options;
+    options.flight_dir = flight;
+    options.output_dir = temp.File(name);
+    options.verbose = false;
+    options.prefetch_threads = prefetch_threads;
+    options.vo.normal_weight = normal_weight;
+    if (every_frame_in_preprocess) {
+      RunVo(options, [](const StereoFrame& frame, VoFrameInput* input) {
+        input->ground = GroundOfImages(frame.left_gray, frame.right_gray);
+      });
+    } else {
+      RunVo(options, nullptr, [calls](const cv::Mat& left, const cv::Mat& right) {
+        ++*calls;
+        return GroundOfImages(left, right);
+      });
+    }
+    return options.output_dir;
+  };
+  std::atomic<int> calls_unused{0}, calls_background{0}, calls_inline{0}, calls_factor{0};
+  const std::string every = run("every", 0.0, 2, true, &calls_unused);
+  const std::string background = run("background", 0.0, 2, false, &calls_background);
+  const std::string inline_dir = run("inline", 0.0, -1, false, &calls_inline);
+
+  const SparseMap all = ReadSparseMap(every + "/" + kSparseMapFileName);
+  const SparseMap keyframes_only = ReadSparseMap(background + "/" + kSparseMapFileName);
+  ASSERT_EQ(all.frames.size(), keyframes_only.frames.size());
+  int num_keyframes = 0;
+  for (size_t i = 0; i < all.frames.size(); ++i) {
+    const FrameGroundNormal& expected = all.frames[i].ground;
+    const FrameGroundNormal& got = keyframes_only.frames[i].ground;
+    ASSERT_TRUE(expected.measured);
+    if (all.frames[i].is_keyframe) {
+      ++num_keyframes;
+      EXPECT_TRUE(got.measured) << i;
+      EXPECT_EQ(got.valid, expected.valid) << i;
+      EXPECT_EQ(got.normal_in_cam, expected.normal_in_cam) << i;
+      EXPECT_EQ(got.distance_m, expected.distance_m) << i;
+    } else {
+      EXPECT_FALSE(got.measured) << i;
+      EXPECT_FALSE(got.valid) << i;
+    }
+  }
+  ASSERT_GT(num_keyframes, 1);
+  ASSERT_LT(num_keyframes, static_cast<int>(all.frames.size()));
+  EXPECT_EQ(calls_background.load(), num_keyframes);
+  EXPECT_EQ(calls_inline.load(), num_keyframes);
+  // n_w: the first keyframe's ground turned by that keyframe's pose when it was made.
+  EXPECT_EQ(keyframes_only.normal_in_world, all.normal_in_world);
+  EXPECT_GT(all.normal_in_world.norm(), 0.5);
+  EXPECT_EQ(ReadBytes(background + "/trajectory.tum"), ReadBytes(every + "/trajectory.tum"));
+  EXPECT_EQ(ReadBytes(inline_dir + "/" + kSparseMapFileName),
+            ReadBytes(background + "/" + kSparseMapFileName));
+
+  const std::string factor = run("factor", 1000.0, 2, false, &calls_factor);
+  EXPECT_EQ(calls_factor.load(), 13);  // every loaded frame
+  for (const MapFrame& frame : ReadSparseMap(factor + "/" + kSparseMapFileName).frames) {
+    EXPECT_TRUE(frame.ground.measured);
+    EXPECT_TRUE(frame.ground.valid);
   }
 }
 
