@@ -144,8 +144,8 @@ struct PreparedKeyframe {
 
 // Prepares keyframes 0..n-1 and hands them out in order. With `workers` > 0 that many
 // threads prepare keyframes side by side (each claims the next unclaimed keyframe), at most
-// kAhead keyframes ahead of the consumer (bounded memory: a prepared keyframe is ~10 MB of
-// images); with 0 everything runs inline in Next. A keyframe's result depends only on its
+// 2·workers+2 keyframes ahead of the consumer (bounded memory: a prepared keyframe is ~10 MB
+// of images); with 0 everything runs inline in Next. A keyframe's result depends only on its
 // index, so the sequence Next returns is the same either way. An exception of `prepare`
 // is rethrown by Next at that keyframe (after the keyframes before it), as inline.
 class KeyframePipeline {
@@ -155,7 +155,10 @@ class KeyframePipeline {
       : count_(count), prepare_(std::move(prepare)) {
     const int n = static_cast<int>(std::min<size_t>(static_cast<size_t>(std::max(0, workers)),
                                                     count_ > 1 ? count_ : 0));
-    ahead_ = static_cast<size_t>(n) + 1;
+    // Two keyframes per worker and two more, as the VO's prefetcher: with one more than the
+    // workers, a slow keyframe (motion stereo takes 50-200 ms) left the other worker waiting
+    // for the consumer (map stage of the 60 s flight 17.0 -> 16.5 s with 8).
+    ahead_ = 2 * static_cast<size_t>(n) + 2;
     for (int i = 0; i < n; ++i) workers_.emplace_back([this] { Work(); });
   }
   ~KeyframePipeline() {
