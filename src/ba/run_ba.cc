@@ -65,7 +65,6 @@ void WriteStreamed(const std::string& input, const std::string& output, const Sp
   writer.Commit();
 }
 
-// One full BA of `map` with `options`, streamed or in memory (see RunBa).
 // The grounds the VO left unmeasured (it measures only the keyframes' when it runs without
 // the normal factor), measured for a BA with the factor: its re-estimation of the other
 // frames reads them, its keyframe solves do not. So they are measured on background threads
@@ -150,6 +149,7 @@ class GroundMeasurement {
   double seconds_ = 0.0;
 };
 
+// One full BA of `map` with `options`, streamed or in memory (see RunBa).
 BaSummary SolveMap(const BaOptions& options, const std::string& input, bool streamed,
                    SparseMap* map, std::vector<char>* rejected,
                    const std::function<void()>& before_other_frames = nullptr) {

@@ -34,17 +34,18 @@ struct PreparedFrame {
   std::exception_ptr error;  // LoadFrame (strict policy) or the preprocessor threw
 };
 
-// Frame i as the VO receives it, from the result of FlightReader::LoadFrame: the preprocessor
-// has run on it and, with a `front_end` (the prefetching path), so have the feature
-// extraction and stereo matching, which depend on the frame's images and disparity alone.
-// The same function serves the sequential and the prefetching paths, so both feed the VO the
-// same inputs.
 // How the frames get their ground normal (RunVo's `measure_ground`).
 struct GroundPolicy {
   const VoGroundMeasurer* measure = nullptr;  // null: no measurer, grounds stay invalid
   bool every_frame = false;                   // false: keyframes only, after Track
 };
 
+// Frame i as the VO receives it, from the result of FlightReader::LoadFrame: the preprocessor
+// (and, when every frame is measured, the ground measurer) has run on it and, with a
+// `front_end` (the prefetching path), so have the feature extraction and stereo matching,
+// which depend on the frame's images and disparity alone.
+// The same function serves the sequential and the prefetching paths, so both feed the VO the
+// same inputs.
 PreparedFrame FinishFrame(const FlightReader& reader, int i, bool loaded,
                           const StereoFrame& frame, const VoFramePreprocessor& preprocess,
                           const GroundPolicy& ground, const cv::Mat& black,
