@@ -19,7 +19,7 @@ HEADER = np.dtype([("magic", "S8"), ("version", "<u4"), ("frames", "<u8"), ("lan
 RIG_NORMAL_BYTES = 72 + 24
 FRAME = np.dtype([("frame_index", "<i4"), ("timestamp_s", "<f8"), ("is_keyframe", "u1"),
                   ("q", "<f8", 4), ("t", "<f8", 3), ("n", "<f8", 3), ("d", "<f8"),
-                  ("ground_valid", "u1")])
+                  ("ground", "u1")])  # 0 invalid, 1 valid, 2 not measured
 LANDMARK = np.dtype([("p", "<f8", 3), ("valid", "u1")])
 OBSERVATION = np.dtype([("frame_id", "<i4"), ("landmark_id", "<i4"), ("m", "<f8", 3),
                         ("octave", "<i4"), ("has_right", "u1")])
@@ -29,7 +29,8 @@ TRAILER = b"PVMSEND\0"
 def read(path):
     data = open(path, "rb").read()
     header = np.frombuffer(data, HEADER, 1)[0]
-    assert header["magic"] == b"PVMSPARS" and header["version"] == 1, path
+    # Version 2 only added "not measured" (2) to the ground byte, which is copied as it is.
+    assert header["magic"] == b"PVMSPARS" and header["version"] in (1, 2), path
     offset = HEADER.itemsize
     rig_normal = data[offset:offset + RIG_NORMAL_BYTES]
     offset += RIG_NORMAL_BYTES
@@ -68,7 +69,7 @@ def main():
     landmarks = np.concatenate(landmarks)
     observations = np.concatenate(observations)
     header = np.zeros(1, HEADER)
-    header[0] = (b"PVMSPARS", 1, len(frames), len(landmarks), len(observations))
+    header[0] = (b"PVMSPARS", 2, len(frames), len(landmarks), len(observations))
     with open(out, "wb") as f:
         for part in (header.tobytes(), rig_normal, frames.tobytes(), landmarks.tobytes(),
                      observations.tobytes(), TRAILER):

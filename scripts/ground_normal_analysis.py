@@ -62,8 +62,8 @@ def read_map_frames(path):
         idx, ts, kf = struct.unpack_from("<idB", blob, offset)
         q = struct.unpack_from("<4d", blob, offset + 13)
         n = struct.unpack_from("<3d", blob, offset + 13 + 56)
-        valid = blob[offset + 101]
-        frames[idx] = (ts, quat_to_r(q), np.array(n), bool(valid), bool(kf))
+        valid = blob[offset + 101] == 1  # 0 invalid, 2 not measured (version 2)
+        frames[idx] = (ts, quat_to_r(q), np.array(n), valid, bool(kf))
         offset += 102
     return frames
 

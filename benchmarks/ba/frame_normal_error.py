@@ -30,7 +30,7 @@ def read_keyframe_normals(path, keyframes_only=True):
     for _ in range(num_frames):
         _, timestamp, is_keyframe = struct.unpack_from("<idB", data, offset)
         normal = struct.unpack_from("<3d", data, offset + 69)
-        valid = data[offset + 101]
+        valid = data[offset + 101] == 1  # 0 invalid, 2 not measured (version 2)
         if (is_keyframe or not keyframes_only) and valid:
             keyframes.append((timestamp, np.array(normal)))
         offset += FRAME_RECORD_BYTES
