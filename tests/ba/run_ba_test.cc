@@ -213,11 +213,6 @@ TEST(RunBa, StreamedMapIsByteIdenticalToTheInMemorySolve) {
   }
 }
 
-}  // namespace
-}  // namespace pavemap
-
-namespace pavemap {
-namespace {
 
 // The VO without the normal factor measures only the keyframes' grounds (RunVo). The BA
 // measures the others when its factor is used, beside the keyframe solves, and the result is

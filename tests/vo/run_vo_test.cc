@@ -163,11 +163,6 @@ TEST(RunVoTest, PrefetchedFrameErrorReachesTheCaller) {
   }
 }
 
-}  // namespace
-}  // namespace pavemap
-
-namespace pavemap {
-namespace {
 
 // A stand-in for the stereo plane fit: a deterministic function of the pair alone.
 FrameGroundNormal GroundOfImages(const cv::Mat& left, const cv::Mat& right) {
@@ -189,6 +184,7 @@ TEST(RunVoTest, WithoutTheFactorOnlyKeyframesAreMeasured) {
   const std::vector<Rigid3d> poses = testing::MakeStraightFlight(16, 3.0, 2.0, 30.0, 23);
   const std::string flight = temp.File("flight");
   WriteFlight(flight, poses, rig);
+  // `calls` counts the measurer's calls (not used when the preprocess sets every ground).
   const auto run = [&](const std::string& name, double normal_weight, int prefetch_threads,
                        bool every_frame_in_preprocess, std::atomic<int>* calls) {
     VoRunOptions options;
@@ -209,8 +205,8 @@ TEST(RunVoTest, WithoutTheFactorOnlyKeyframesAreMeasured) {
     }
     return options.output_dir;
   };
-  std::atomic<int> calls_unused{0}, calls_background{0}, calls_inline{0}, calls_factor{0};
-  const std::string every = run("every", 0.0, 2, true, &calls_unused);
+  std::atomic<int> calls_background{0}, calls_inline{0}, calls_factor{0};
+  const std::string every = run("every", 0.0, 2, true, nullptr);
   const std::string background = run("background", 0.0, 2, false, &calls_background);
   const std::string inline_dir = run("inline", 0.0, -1, false, &calls_inline);
 
