@@ -44,9 +44,11 @@ ReferenceTrajectory LoadGpsReference(const std::string& gps_path,
                                      const std::vector<double>& origin, BadInputPolicy policy,
                                      std::vector<InputWarning>* warnings) {
   std::vector<InputWarning> local_warnings;
-  const std::vector<GpsFix> fixes =
-      ReadGpsCsv(gps_path, policy, warnings != nullptr ? warnings : &local_warnings);
+  std::vector<InputWarning>* sink = warnings != nullptr ? warnings : &local_warnings;
+  const std::vector<GpsFix> fixes = ReadGpsCsv(gps_path, policy, sink);
   if (fixes.empty()) ThrowInputError(gps_path, "contains no GPS fixes");
+  const std::vector<InputWarning> gaps = GpsGapWarnings(gps_path, fixes);
+  sink->insert(sink->end(), gaps.begin(), gaps.end());
   ReferenceTrajectory reference;
   reference.source = gps_path;
   reference.is_enu = true;

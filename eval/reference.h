@@ -27,7 +27,8 @@ struct ReferenceTrajectory {
 };
 
 // Reads gps.csv (geo's reader; `policy` for bad rows) and converts it to ENU about `origin`
-// ([lat, lon, alt]) or, when `origin` is empty, about the first fix.
+// ([lat, lon, alt]) or, when `origin` is empty, about the first fix. `warnings` gets the
+// skipped rows and the log's gaps (GpsGapWarnings).
 ReferenceTrajectory LoadGpsReference(const std::string& gps_path,
                                      const std::vector<double>& origin, BadInputPolicy policy,
                                      std::vector<InputWarning>* warnings);

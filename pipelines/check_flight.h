@@ -37,7 +37,8 @@ struct CheckFlightSummary {
   bool has_gps = false;
   int num_gps_fixes = 0;
   bool has_groundtruth = false;
-  // Frames and GPS rows dropped under the skip policy, with their lines.
+  // Frames and GPS rows dropped under the skip policy, with their lines; then the GPS log's
+  // gaps and the ends of the flight it does not cover (geo's ReadFlightGpsCsv).
   std::vector<InputWarning> warnings;
 };
 

@@ -26,6 +26,7 @@
 #include "eval/evaluate.h"
 #include "eval/reference.h"
 #include "eval/trajectory_metrics.h"
+#include "geo/gps_log.h"
 #include "io/atomic_write.h"
 #include "io/flight_reader.h"
 #include "io/json_file.h"
@@ -249,6 +250,21 @@ void RunReconstruct(const ReconstructOptions& options) {
                  << " is RAM-backed (tmpfs): the files pavemap spills to take memory there"
                     " (the rig-stereo prefetch then keeps to 64 MiB); set TMPDIR to a"
                     " directory on disk to keep memory bounded on long flights";
+  }
+  // The GPS log is read now, not first by the eval stage after the VO and the BA: under the
+  // strict policy a bad row stops the run before that work, and its skipped rows, gaps and
+  // uncovered ends are reported from the start (and in report.json).
+  std::vector<InputWarning> input_warnings = reader.warnings();
+  if (!reader.gps_path().empty()) {
+    std::vector<InputWarning> gps_warnings;
+    ReadFlightGpsCsv(reader.gps_path(), options.config.input.bad_gps_row_policy,
+                     reader.frames().front().timestamp_s, reader.frames().back().timestamp_s,
+                     &gps_warnings);
+    for (const InputWarning& warning : gps_warnings) {
+      LOG(WARNING) << warning.file << (warning.line > 0 ? ":" + std::to_string(warning.line) : "")
+                   << ": " << warning.message;
+    }
+    input_warnings.insert(input_warnings.end(), gps_warnings.begin(), gps_warnings.end());
   }
   CreateDirectories(options.output_dir);
   // report.json marks a complete run: it goes first and comes back last.
@@ -528,7 +544,7 @@ void RunReconstruct(const ReconstructOptions& options) {
   report["tracking_gaps"] = vo_summary.contains("tracking_gaps")
                                 ? vo_summary["tracking_gaps"]
                                 : nlohmann::ordered_json::array();
-  report["warnings"] = WarningsToJson(reader.warnings());
+  report["warnings"] = WarningsToJson(input_warnings);
   WriteJsonFile(options.output_dir + "/" + kReportFile, report);
 }
 

@@ -1,5 +1,6 @@
 #include "geo/gps_log.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <ostream>
@@ -64,6 +65,76 @@ std::vector<GpsFix> ReadGpsCsv(const std::string& path, BadInputPolicy policy,
     }
     if (policy == BadInputPolicy::kStrict) ThrowInputError(path, table.line(row), problem);
     if (warnings != nullptr) warnings->push_back({path, table.line(row), problem + "; row skipped"});
+  }
+  return fixes;
+}
+
+double GpsGapThresholdS(const std::vector<GpsFix>& fixes) {
+  constexpr double kMinGapS = 1.0;
+  constexpr double kMedianIntervals = 3.0;
+  if (fixes.size() < 2) return kMinGapS;
+  std::vector<double> intervals;
+  intervals.reserve(fixes.size() - 1);
+  for (size_t i = 1; i < fixes.size(); ++i) {
+    intervals.push_back(fixes[i].timestamp_s - fixes[i - 1].timestamp_s);
+  }
+  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
+  return std::max(kMinGapS, kMedianIntervals * intervals[intervals.size() / 2]);
+}
+
+std::vector<InputWarning> GpsGapWarnings(const std::string& path,
+                                         const std::vector<GpsFix>& fixes) {
+  std::vector<InputWarning> warnings;
+  const double threshold_s = GpsGapThresholdS(fixes);
+  char text[256];
+  for (size_t i = 1; i < fixes.size(); ++i) {
+    const double interval_s = fixes[i].timestamp_s - fixes[i - 1].timestamp_s;
+    if (interval_s <= threshold_s) continue;
+    std::snprintf(text, sizeof(text),
+                  "GPS gap: no fix for %.1f s after line %d (%.3f s to %.3f s; a gap is an "
+                  "interval over %.2f s): no reference there",
+                  interval_s, fixes[i - 1].line, fixes[i - 1].timestamp_s, fixes[i].timestamp_s,
+                  threshold_s);
+    warnings.push_back({path, fixes[i].line, text});
+  }
+  return warnings;
+}
+
+std::vector<InputWarning> GpsCoverageWarnings(const std::string& path,
+                                              const std::vector<GpsFix>& fixes,
+                                              double first_frame_s, double last_frame_s) {
+  std::vector<InputWarning> warnings;
+  if (fixes.empty()) return warnings;
+  const double threshold_s = GpsGapThresholdS(fixes);
+  char text[256];
+  if (fixes.front().timestamp_s - first_frame_s > threshold_s) {
+    std::snprintf(text, sizeof(text),
+                  "no GPS fix for the first %.1f s of the flight (frames from %.3f s, first fix "
+                  "at %.3f s): no reference there",
+                  fixes.front().timestamp_s - first_frame_s, first_frame_s,
+                  fixes.front().timestamp_s);
+    warnings.push_back({path, fixes.front().line, text});
+  }
+  if (last_frame_s - fixes.back().timestamp_s > threshold_s) {
+    std::snprintf(text, sizeof(text),
+                  "no GPS fix for the last %.1f s of the flight (last fix at %.3f s, frames to "
+                  "%.3f s): no reference there",
+                  last_frame_s - fixes.back().timestamp_s, fixes.back().timestamp_s,
+                  last_frame_s);
+    warnings.push_back({path, fixes.back().line, text});
+  }
+  return warnings;
+}
+
+std::vector<GpsFix> ReadFlightGpsCsv(const std::string& path, BadInputPolicy policy,
+                                     double first_frame_s, double last_frame_s,
+                                     std::vector<InputWarning>* warnings) {
+  std::vector<GpsFix> fixes = ReadGpsCsv(path, policy, warnings);
+  if (fixes.empty()) ThrowInputError(path, "contains no GPS fixes");
+  for (const std::vector<InputWarning>& found :
+       {GpsGapWarnings(path, fixes),
+        GpsCoverageWarnings(path, fixes, first_frame_s, last_frame_s)}) {
+    warnings->insert(warnings->end(), found.begin(), found.end());
   }
   return fixes;
 }

@@ -26,6 +26,33 @@ struct GpsFix {
 std::vector<GpsFix> ReadGpsCsv(const std::string& path, BadInputPolicy policy,
                                std::vector<InputWarning>* warnings);
 
+// Stretches without a fix inside the GPS log, as warnings naming `path` and the line of the
+// fix after the gap: consecutive fixes further apart than GpsGapThresholdS. A GPS outage is
+// a normal event (a bridge, a tunnel), not bad input, so it is no error under any policy;
+// but the evaluation and the ENU fit have no reference there, which the user should know.
+// `fixes` sorted, as ReadGpsCsv returns them.
+std::vector<InputWarning> GpsGapWarnings(const std::string& path,
+                                         const std::vector<GpsFix>& fixes);
+
+// The same for the ends of the flight: no fix within GpsGapThresholdS of its first or last
+// frame. Nothing for an empty log (ReadFlightGpsCsv rejects one).
+std::vector<InputWarning> GpsCoverageWarnings(const std::string& path,
+                                              const std::vector<GpsFix>& fixes,
+                                              double first_frame_s, double last_frame_s);
+
+// What a flight's gps.csv has to say before a run: ReadGpsCsv under `policy` (which throws
+// under strict), then its gaps and the ends of the flight [first_frame_s, last_frame_s] it
+// does not cover, appended to `warnings` after the skipped rows. A log without a single
+// usable fix is an InputError (the evaluation and the georeferencing need one).
+std::vector<GpsFix> ReadFlightGpsCsv(const std::string& path, BadInputPolicy policy,
+                                     double first_frame_s, double last_frame_s,
+                                     std::vector<InputWarning>* warnings);
+
+// The longest interval between fixes that is not a gap: 3 × the median interval (two or
+// more fixes missing, well above a receiver's timing jitter), at least 1 s (a 10 Hz receiver
+// that drops a fix or two has not lost the flight). 1 s for fewer than two fixes.
+double GpsGapThresholdS(const std::vector<GpsFix>& fixes);
+
 // Atomic write, with the sigma columns.
 void WriteGpsCsv(const std::string& path, const std::vector<GpsFix>& fixes);
 

@@ -3,6 +3,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "core/error.h"
 #include "support/test_support.h"
 
@@ -143,6 +145,101 @@ TEST(GpsLogTest, WriteReadRoundTripKeepsMissingSigmasMissing) {
   EXPECT_DOUBLE_EQ(read[1].horizontal_sigma_m, 0.7);
   EXPECT_DOUBLE_EQ(read[1].vertical_sigma_m, 1.2);
   EXPECT_NEAR(read[1].latitude_deg, 22.3364, 1e-10);
+}
+
+// Fixes at the given times, on lines 2, 3, ... as ReadGpsCsv numbers them.
+std::vector<GpsFix> FixesAt(const std::vector<double>& times) {
+  std::vector<GpsFix> fixes(times.size());
+  for (size_t i = 0; i < times.size(); ++i) {
+    fixes[i].timestamp_s = times[i];
+    fixes[i].line = static_cast<int>(i) + 2;
+  }
+  return fixes;
+}
+
+// A 10 Hz log with timing jitter, from 0 to `end_s`, without the fixes in (hole_from_s,
+// hole_to_s).
+std::vector<double> TenHertzTimes(double end_s, double hole_from_s, double hole_to_s) {
+  std::vector<double> times;
+  for (int i = 0; i * 0.1 <= end_s + 1e-9; ++i) {
+    const double t = i * 0.1 + ((i * 7) % 5 - 2) * 0.004;  // +-8 ms jitter
+    if (t > hole_from_s && t < hole_to_s) continue;
+    times.push_back(std::max(0.0, t));
+  }
+  return times;
+}
+
+TEST(GpsLogTest, GapThresholdIsThreeMedianIntervalsAndAtLeastOneSecond) {
+  EXPECT_DOUBLE_EQ(GpsGapThresholdS(FixesAt({})), 1.0);
+  EXPECT_DOUBLE_EQ(GpsGapThresholdS(FixesAt({0.0})), 1.0);
+  EXPECT_DOUBLE_EQ(GpsGapThresholdS(FixesAt({0.0, 0.1, 0.2, 0.3, 5.0})), 1.0);  // 10 Hz
+  EXPECT_DOUBLE_EQ(GpsGapThresholdS(FixesAt({0.0, 1.0, 2.0, 3.0, 9.0})), 3.0);  // 1 Hz
+}
+
+TEST(GpsLogTest, GapWarningsNameTheFixAfterEachGap) {
+  // 10 Hz: a 2.5 s outage is reported, one dropped fix (0.2 s) is not.
+  std::vector<double> times = TenHertzTimes(10.0, 3.0, 5.5);
+  times.erase(std::find_if(times.begin(), times.end(), [](double t) { return t > 8.05; }));
+  const std::vector<GpsFix> fixes = FixesAt(times);
+  const std::vector<InputWarning> warnings = GpsGapWarnings("gps.csv", fixes);
+  ASSERT_EQ(warnings.size(), 1u);
+  const auto after = std::find_if(fixes.begin(), fixes.end(),
+                                  [](const GpsFix& fix) { return fix.timestamp_s > 5.5; });
+  EXPECT_EQ(warnings[0].file, "gps.csv");
+  EXPECT_EQ(warnings[0].line, after->line);
+  EXPECT_THAT(warnings[0].message,
+              HasSubstr("GPS gap: no fix for 2.6 s after line " + std::to_string(after->line - 1)));
+  EXPECT_THAT(warnings[0].message, HasSubstr("a gap is an interval over 1.00 s"));
+
+  // 1 Hz: one missing fix (2 s) is below 3 median intervals, two missing (3.5 s) are not.
+  EXPECT_TRUE(GpsGapWarnings("gps.csv", FixesAt({0, 1, 2, 4, 5, 6})).empty());
+  const std::vector<InputWarning> one_hertz =
+      GpsGapWarnings("gps.csv", FixesAt({0, 1, 2, 5.5, 6.5, 7.5}));
+  ASSERT_EQ(one_hertz.size(), 1u);
+  EXPECT_EQ(one_hertz[0].line, 5);
+  EXPECT_THAT(one_hertz[0].message, HasSubstr("no fix for 3.5 s after line 4 (2.000 s to 5.500 s"));
+}
+
+TEST(GpsLogTest, CoverageWarningsForTheEndsOfTheFlight) {
+  const std::vector<GpsFix> fixes = FixesAt(TenHertzTimes(20.0, -1.0, 4.0));  // from 4.1 s
+  EXPECT_TRUE(GpsCoverageWarnings("gps.csv", fixes, 3.5, 20.5).empty());
+  const std::vector<InputWarning> warnings = GpsCoverageWarnings("gps.csv", fixes, 0.0, 30.0);
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_EQ(warnings[0].line, fixes.front().line);
+  EXPECT_THAT(warnings[0].message, HasSubstr("no GPS fix for the first 4.1 s of the flight"));
+  EXPECT_EQ(warnings[1].line, fixes.back().line);
+  EXPECT_THAT(warnings[1].message, HasSubstr("no GPS fix for the last 10.0 s of the flight"));
+  EXPECT_TRUE(GpsCoverageWarnings("gps.csv", {}, 0.0, 1.0).empty());
+}
+
+TEST(GpsLogTest, ReadFlightGpsCsvAppendsGapsAfterTheSkippedRows) {
+  TempDir dir;
+  WriteTextFile(dir.File("gps.csv"), std::string(kHeader) +
+                                         "0.0,48.1,11.5,520\n"  // 2
+                                         "0.5,48.1,11.5,520\n"  // 3
+                                         "1.0,48.1,x,520\n"     // 4 skipped
+                                         "1.0,48.1,11.5,520\n"  // 5
+                                         "4.0,48.1,11.5,520\n"  // 6: after a 3 s gap
+                                         "4.5,48.1,11.5,520\n");
+  std::vector<InputWarning> warnings;
+  const std::vector<GpsFix> fixes =
+      ReadFlightGpsCsv(dir.File("gps.csv"), BadInputPolicy::kSkip, 0.0, 4.5, &warnings);
+  EXPECT_EQ(fixes.size(), 5u);
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_EQ(warnings[0].line, 4);
+  EXPECT_EQ(warnings[1].line, 6);
+  EXPECT_THAT(warnings[1].message, HasSubstr("GPS gap: no fix for 3.0 s after line 5"));
+  // Under strict the bad row is an error, as with ReadGpsCsv.
+  EXPECT_THROW(ReadFlightGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, 0.0, 4.5, &warnings),
+               InputError);
+  // A log of bad rows only leaves nothing to evaluate against: an error under skip too.
+  WriteTextFile(dir.File("gps.csv"), std::string(kHeader) + "0.0,48.1,x,520\n");
+  try {
+    ReadFlightGpsCsv(dir.File("gps.csv"), BadInputPolicy::kSkip, 0.0, 4.5, &warnings);
+    FAIL();
+  } catch (const InputError& error) {
+    EXPECT_THAT(error.what(), HasSubstr("gps.csv: contains no GPS fixes"));
+  }
 }
 
 TEST(GpsLogTest, MissingFile) {

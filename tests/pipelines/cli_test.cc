@@ -372,5 +372,27 @@ TEST_F(CliTest, CheckGpsUnderSkipDropsRowsWithWarnings) {
   EXPECT_THAT(result.output, Not(HasSubstr("read cleanly")));  // --open-only decodes nothing
 }
 
+// A GPS outage is no error under either policy, but `check` names it: the fix after the gap,
+// its length, and the ends of the flight the log leaves without a fix.
+TEST_F(CliTest, CheckReportsGpsGapsAndUncoveredEnds) {
+  TempDir dir;
+  testing::PavemapFlightSpec spec;
+  spec.num_frames = 40;  // 0.0 to 3.9 s
+  testing::WritePavemapFlight(dir.path(), spec);
+  WriteGps(dir.path(), "0.0,48.1,11.5,520\n0.1,48.1,11.5,520\n0.2,48.1,11.5,520\n"
+                       "1.9,48.1,11.5,520\n2.0,48.1,11.5,520\n2.1,48.1,11.5,520\n");
+  for (const char* policy : {"skip", "strict"}) {
+    const Result result = RunPavemap("check --open-only --set input.bad_gps_row_policy=" +
+                                     std::string(policy) + " '" + dir.path() + "'");
+    EXPECT_EQ(result.exit_code, 0) << result.output;
+    EXPECT_THAT(result.output, HasSubstr("warnings: 2\n"));
+    EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +
+                                         ":5: GPS gap: no fix for 1.7 s after line 4 "
+                                         "(0.200 s to 1.900 s"));
+    EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +
+                                         ":7: no GPS fix for the last 1.8 s of the flight"));
+  }
+}
+
 }  // namespace
 }  // namespace pavemap

@@ -13,8 +13,10 @@
 #include <chrono>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
+#include "core/error.h"
 #include "io/json_file.h"
 #include "mapping/ply_map.h"
 #include "pipelines/pipeline_test_util.h"
@@ -202,6 +204,48 @@ TEST_F(ReconstructTest, MapIsByteIdenticalWhateverTheThreadCount) {
       EXPECT_EQ(ReadTextFile(copy.File("damage.csv")), damage_csv);
     }
   }
+}
+
+// The GPS log is read before the VO: under strict a bad row stops the run with the file and
+// line before any stage runs; under skip the skipped row and the log's gaps are in
+// report.json's warnings, with their lines.
+TEST_F(ReconstructTest, GpsProblemsAreFoundBeforeTheStagesAndReported) {
+  TempDir dir;
+  const std::string flight = dir.File("flight");
+  testing::CopyTree(*flight_, flight);
+  // The 10 Hz log without its fixes from 0.3 to 1.2 s (0.2 s on line 4, then 1.3 s on line 5:
+  // a 1.1 s gap), and a bad row (line 6) in place of the 1.4 s fix.
+  std::istringstream lines(ReadTextFile(flight + "/gps.csv"));
+  std::string gps, line;
+  for (int number = 1; std::getline(lines, line); ++number) {
+    if (number >= 5 && number <= 14) continue;  // t = 0.3 ... 1.2 s
+    if (number == 16) line = "1.4,nan,114.2655,52.7,0.728,1.265";
+    gps += line + "\n";
+  }
+  testing::WriteTextFile(flight + "/gps.csv", gps);
+
+  ReconstructOptions options = Options(flight, dir.File("out"));
+  options.config.input.bad_gps_row_policy = BadInputPolicy::kStrict;
+  try {
+    RunReconstruct(options);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("gps.csv:6: column 'latitude_deg'"),
+              std::string::npos)
+        << error.what();
+  }
+  EXPECT_FALSE(fs::exists(dir.File("out/vo")));
+
+  options.config.input.bad_gps_row_policy = BadInputPolicy::kSkip;
+  RunReconstruct(options);
+  const nlohmann::json warnings = ReadJsonFile(dir.File("out/report.json"))["warnings"];
+  ASSERT_EQ(warnings.size(), 2u) << warnings.dump();
+  EXPECT_EQ(warnings[0]["line"], 6);
+  EXPECT_EQ(warnings[1]["file"], flight + "/gps.csv");
+  EXPECT_EQ(warnings[1]["line"], 5);
+  EXPECT_NE(warnings[1]["message"].get<std::string>().find("GPS gap: no fix for 1.1 s after line 4"),
+            std::string::npos)
+      << warnings.dump();
 }
 
 }  // namespace
