@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
+#include <glog/logging.h>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -221,7 +222,12 @@ void AddEvaluateCommand(CLI::App* app) {
         throw InputError("--estimate-times " + text + ": no --estimate named '" + name + "'");
       }
     }
-    RunEvaluate(*options);
+    const FlightEvaluation evaluation = RunEvaluate(*options);
+    // The reference's skipped rows and gaps, also in metrics.json: said where they are seen.
+    for (const InputWarning& warning : evaluation.warnings) {
+      LOG(WARNING) << warning.file << (warning.line > 0 ? ":" + std::to_string(warning.line) : "")
+                   << ": " << warning.message;
+    }
   });
 }
 
