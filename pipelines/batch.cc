@@ -448,6 +448,18 @@ void RunLocal(const BatchOptions& options, const Plan& plan) {
 // flight, one column group per method, Total = mean of the flights); the paper's two tables
 // are published at the top: summary.md (every metric), summary.csv and summary.tex (ATE
 // horizontal, Table I), summary_rde.csv and summary_rde.tex (Table II).
+// What a user of many flights looks at first in a finished unit's report.json: whether its
+// input had problems and whether the VO lost track (the details stay in that report).
+nlohmann::ordered_json UnitHealth(const std::string& report_path) {
+  const nlohmann::json report = ReadJsonFile(report_path);
+  nlohmann::ordered_json health;
+  health["input_warnings"] = report.contains("warnings") ? report["warnings"].size() : 0;
+  health["tracking_gaps"] = report.contains("tracking_gaps") ? report["tracking_gaps"].size() : 0;
+  const nlohmann::json::json_pointer tracked("/stages/vo/summary/num_tracked");
+  if (report.contains(tracked)) health["frames_tracked"] = report[tracked];
+  return health;
+}
+
 std::vector<std::string> WriteBatchSummary(const std::string& output_dir,
                                            const std::vector<std::string>& eval_dirs) {
   std::vector<std::string> written;
@@ -735,6 +747,8 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
   std::vector<std::string> eval_dirs;
   long total_frames = 0;
   double total_wall_s = 0.0;
+  int num_with_input_warnings = 0;
+  int num_with_tracking_gaps = 0;
   for (const BatchUnit& unit : plan.units) {
     nlohmann::ordered_json j;
     j["name"] = unit.name;
@@ -754,6 +768,10 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
       j["status"] = "ok";
       j["reused"] = unit.finished_before;
       if (unit.finished_before) ++result.num_reused;
+      const nlohmann::ordered_json health = UnitHealth(unit.output_dir + "/report.json");
+      for (const auto& [key, value] : health.items()) j[key] = value;
+      if (j["input_warnings"].get<size_t>() > 0) ++num_with_input_warnings;
+      if (j["tracking_gaps"].get<size_t>() > 0) ++num_with_tracking_gaps;
       std::error_code error;
       if (fs::exists(unit.output_dir + "/eval/metrics.json", error)) {
         eval_dirs.push_back(unit.output_dir + "/eval");
@@ -814,6 +832,8 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
   report["num_ok"] = result.num_ok;
   report["num_reused"] = result.num_reused;
   report["num_failed"] = result.num_failed;
+  report["num_with_input_warnings"] = num_with_input_warnings;
+  report["num_with_tracking_gaps"] = num_with_tracking_gaps;
   report["exit_code"] = result.exit_code;
   report["frames_run"] = total_frames;
   report["unit_wall_s_sum"] = total_wall_s;
@@ -821,8 +841,9 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
   report["units"] = units;
   WriteJsonFile(output_dir + "/batch_report.json", report);
   LOG(INFO) << "batch: " << result.num_ok << "/" << result.num_units << " ok ("
-            << result.num_reused << " reused), " << result.num_failed << " failed; report "
-            << output_dir << "/batch_report.json";
+            << result.num_reused << " reused), " << result.num_failed << " failed; "
+            << num_with_input_warnings << " with input warnings, " << num_with_tracking_gaps
+            << " with tracking gaps; report " << output_dir << "/batch_report.json";
   return result;
 }
 

@@ -89,6 +89,9 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
   MakeFlight(dir.File("root/f3"));
   // Corrupt f2: a malformed calibration is fatal under any policy.
   WriteTextFile(dir.File("root/f2/calibration.json"), "{\"camera_model\": \"pinhole\", ");
+  // f3 gets a bad GPS row, which the default policy skips with a warning.
+  WriteTextFile(dir.File("root/f3/gps.csv"),
+                testing::ReadTextFile(dir.File("root/f3/gps.csv")) + "9.0,nan,114.2,52.0,,\n");
   BatchOptions options = TestBatchOptions(dir.File("root"), dir.File("out"));
   options.jobs = 2;
 
@@ -113,7 +116,13 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
     EXPECT_EQ((*ok)["status"], "ok");
     EXPECT_EQ((*ok)["reused"], false);
     EXPECT_TRUE(fs::exists(dir.File(std::string("out/") + name + "/report.json")));
+    // Each unit's health at a glance: its input warnings, tracking gaps and tracked frames.
+    EXPECT_EQ((*ok)["input_warnings"], std::string(name) == "f3" ? 1 : 0) << name;
+    EXPECT_EQ((*ok)["tracking_gaps"], 0) << name;
+    EXPECT_EQ((*ok)["frames_tracked"], (*ok)["num_frames"]) << name;
   }
+  EXPECT_EQ(report["num_with_input_warnings"], 1);
+  EXPECT_EQ(report["num_with_tracking_gaps"], 0);
 
   // A rerun skips the finished flights and retries the failed one.
   const BatchResult second = RunBatch(options);
