@@ -444,10 +444,6 @@ void RunLocal(const BatchOptions& options, const Plan& plan) {
   }
 }
 
-// OUT/summary/ is eval's merge over the finished units' eval/ directories (one row per
-// flight, one column group per method, Total = mean of the flights); the paper's two tables
-// are published at the top: summary.md (every metric), summary.csv and summary.tex (ATE
-// horizontal, Table I), summary_rde.csv and summary_rde.tex (Table II).
 // What a user of many flights looks at first in a finished unit's report.json: whether its
 // input had problems and whether the VO lost track (the details stay in that report).
 nlohmann::ordered_json UnitHealth(const std::string& report_path) {
@@ -460,6 +456,10 @@ nlohmann::ordered_json UnitHealth(const std::string& report_path) {
   return health;
 }
 
+// OUT/summary/ is eval's merge over the finished units' eval/ directories (one row per
+// flight, one column group per method, Total = mean of the flights); the paper's two tables
+// are published at the top: summary.md (every metric), summary.csv and summary.tex (ATE
+// horizontal, Table I), summary_rde.csv and summary_rde.tex (Table II).
 std::vector<std::string> WriteBatchSummary(const std::string& output_dir,
                                            const std::vector<std::string>& eval_dirs) {
   std::vector<std::string> written;
