@@ -37,8 +37,9 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
   if (!gps_path.empty()) {
     summary.has_gps = true;
     summary.num_gps_fixes = static_cast<int>(
-        ReadFlightGpsCsv(gps_path, options.input.bad_gps_row_policy, summary.first_timestamp_s,
-                         summary.last_timestamp_s, &summary.warnings)
+        ReadFlightGpsCsv(gps_path, options.input.bad_gps_row_policy,
+                         summary.first_timestamp_s + options.gps_time_offset_s,
+                         summary.last_timestamp_s + options.gps_time_offset_s, &summary.warnings)
             .size());
   }
   summary.has_groundtruth = !reader.groundtruth_poses_path().empty();

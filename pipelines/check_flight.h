@@ -20,6 +20,8 @@ struct CheckFlightOptions {
   // Decode every frame (slow for long flights: reads all images once); otherwise only the
   // checks done on open (first readable frame; under strict, that every image exists).
   bool all_frames = true;
+  // Frame clock + this = GPS clock (the evaluation's `time_offset_s`), for the GPS checks.
+  double gps_time_offset_s = 0.0;
 
   // Throws InputError when flight_dir is empty.
   void Check() const;

@@ -21,7 +21,10 @@ void AddCheckCommand(CLI::App* app) {
                     "Only the checks done when a flight is opened; do not decode every frame");
   AddConfigOptions(command, config_args.get());
   command->callback([options, config_args, open_only] {
-    options->input = LoadPipelineConfig(config_args->config_path, config_args->overrides).input;
+    const PipelineConfig config =
+        LoadPipelineConfig(config_args->config_path, config_args->overrides);
+    options->input = config.input;
+    options->gps_time_offset_s = config.evaluation.time_offset_s;
     options->all_frames = !*open_only;
     std::cout << FormatCheckFlightSummary(RunCheckFlight(*options));
   });

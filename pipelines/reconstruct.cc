@@ -257,9 +257,10 @@ void RunReconstruct(const ReconstructOptions& options) {
   std::vector<InputWarning> input_warnings = reader.warnings();
   if (!reader.gps_path().empty()) {
     std::vector<InputWarning> gps_warnings;
+    const double gps_from_frame_s = options.config.evaluation.time_offset_s;
     ReadFlightGpsCsv(reader.gps_path(), options.config.input.bad_gps_row_policy,
-                     reader.frames().front().timestamp_s, reader.frames().back().timestamp_s,
-                     &gps_warnings);
+                     reader.frames().front().timestamp_s + gps_from_frame_s,
+                     reader.frames().back().timestamp_s + gps_from_frame_s, &gps_warnings);
     for (const InputWarning& warning : gps_warnings) {
       LOG(WARNING) << warning.file << (warning.line > 0 ? ":" + std::to_string(warning.line) : "")
                    << ": " << warning.message;

@@ -131,6 +131,16 @@ std::vector<GpsFix> ReadFlightGpsCsv(const std::string& path, BadInputPolicy pol
                                      std::vector<InputWarning>* warnings) {
   std::vector<GpsFix> fixes = ReadGpsCsv(path, policy, warnings);
   if (fixes.empty()) ThrowInputError(path, "contains no GPS fixes");
+  if (fixes.back().timestamp_s < first_frame_s || fixes.front().timestamp_s > last_frame_s) {
+    char text[256];
+    std::snprintf(text, sizeof(text),
+                  "its fixes (%.3f to %.3f s) do not overlap the flight's frames (%.3f to %.3f s "
+                  "on the GPS clock): GPS and frames must share one clock (see "
+                  "evaluation.time_offset_s)",
+                  fixes.front().timestamp_s, fixes.back().timestamp_s, first_frame_s,
+                  last_frame_s);
+    ThrowInputError(path, text);
+  }
   for (const std::vector<InputWarning>& found :
        {GpsGapWarnings(path, fixes),
         GpsCoverageWarnings(path, fixes, first_frame_s, last_frame_s)}) {

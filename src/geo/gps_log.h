@@ -41,9 +41,11 @@ std::vector<InputWarning> GpsCoverageWarnings(const std::string& path,
                                               double first_frame_s, double last_frame_s);
 
 // What a flight's gps.csv has to say before a run: ReadGpsCsv under `policy` (which throws
-// under strict), then its gaps and the ends of the flight [first_frame_s, last_frame_s] it
-// does not cover, appended to `warnings` after the skipped rows. A log without a single
-// usable fix is an InputError (the evaluation and the georeferencing need one).
+// under strict), then its gaps and the ends of the flight [first_frame_s, last_frame_s] (its
+// first and last frame on the GPS clock) it does not cover, appended to `warnings` after the
+// skipped rows. InputErrors under either policy: a log without a single usable fix, and one
+// whose fixes do not overlap the frames at all (two clocks, e.g. UNIX time against time since
+// the start): the evaluation and the georeferencing would fail after the VO and the BA.
 std::vector<GpsFix> ReadFlightGpsCsv(const std::string& path, BadInputPolicy policy,
                                      double first_frame_s, double last_frame_s,
                                      std::vector<InputWarning>* warnings);

@@ -242,6 +242,30 @@ TEST(GpsLogTest, ReadFlightGpsCsvAppendsGapsAfterTheSkippedRows) {
   }
 }
 
+TEST(GpsLogTest, ReadFlightGpsCsvRejectsALogOnAnotherClock) {
+  TempDir dir;
+  // UNIX time against frames timed from the start of the recording.
+  WriteTextFile(dir.File("gps.csv"), std::string(kHeader) +
+                                         "1766650000.0,48.1,11.5,520\n"
+                                         "1766650000.1,48.1,11.5,520\n");
+  std::vector<InputWarning> warnings;
+  for (BadInputPolicy policy : {BadInputPolicy::kSkip, BadInputPolicy::kStrict}) {
+    try {
+      ReadFlightGpsCsv(dir.File("gps.csv"), policy, 0.0, 60.0, &warnings);
+      FAIL();
+    } catch (const InputError& error) {
+      EXPECT_THAT(error.what(), HasSubstr("gps.csv: its fixes (1766650000.000 to "
+                                          "1766650000.100 s) do not overlap the flight's frames "
+                                          "(0.000 to 60.000 s on the GPS clock)"));
+    }
+  }
+  // With the frames on the GPS clock (the caller adds evaluation.time_offset_s) it reads.
+  EXPECT_EQ(ReadFlightGpsCsv(dir.File("gps.csv"), BadInputPolicy::kStrict, 1766650000.0,
+                             1766650000.1, &warnings)
+                .size(),
+            2u);
+}
+
 TEST(GpsLogTest, MissingFile) {
   try {
     ReadGpsCsv("/no/such/gps.csv", BadInputPolicy::kSkip, nullptr);

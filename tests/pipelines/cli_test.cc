@@ -392,6 +392,14 @@ TEST_F(CliTest, CheckReportsGpsGapsAndUncoveredEnds) {
     EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +
                                          ":7: no GPS fix for the last 1.8 s of the flight"));
   }
+  // The frames on the GPS clock come from evaluation.time_offset_s: 10 s later, no fix
+  // overlaps them, which is an error (two clocks) before anything is reconstructed.
+  const Result shifted = RunPavemap("check --open-only --set evaluation.time_offset_s=10 '" +
+                                    dir.path() + "'");
+  EXPECT_EQ(shifted.exit_code, kInputErrorExit) << shifted.output;
+  EXPECT_THAT(LastLine(shifted.output),
+              HasSubstr("gps.csv: its fixes (0.000 to 2.100 s) do not overlap the flight's "
+                        "frames (10.000 to 13.900 s on the GPS clock)"));
 }
 
 }  // namespace
