@@ -1,6 +1,8 @@
 #include "pipelines/check_flight.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <vector>
 
 #include "core/progress.h"
 #include "geo/gps_log.h"
@@ -12,6 +14,30 @@ void CheckFlightOptions::Check() const {
   input.Check();
 }
 
+namespace {
+
+void SummariseFrameTiming(const std::vector<FrameRecord>& frames, CheckFlightSummary* summary) {
+  if (frames.size() < 2) return;
+  std::vector<double> intervals;
+  for (size_t i = 1; i < frames.size(); ++i) {
+    intervals.push_back(frames[i].timestamp_s - frames[i - 1].timestamp_s);
+  }
+  std::vector<double> sorted = intervals;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  summary->median_frame_interval_s = sorted[sorted.size() / 2];
+  for (size_t i = 0; i < intervals.size(); ++i) {
+    // Over 2.5 intervals: two or more frames missing, whatever the timing jitter.
+    if (intervals[i] <= 2.5 * summary->median_frame_interval_s) continue;
+    ++summary->num_frame_gaps;
+    if (intervals[i] > summary->longest_frame_gap_s) {
+      summary->longest_frame_gap_s = intervals[i];
+      summary->longest_frame_gap_line = frames[i + 1].line;
+    }
+  }
+}
+
+}  // namespace
+
 CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
   options.Check();
   FlightReader reader(options.flight_dir, options.input);
@@ -22,6 +48,7 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
   summary.num_frames = reader.num_frames();
   summary.first_timestamp_s = reader.frames().front().timestamp_s;
   summary.last_timestamp_s = reader.frames().back().timestamp_s;
+  SummariseFrameTiming(reader.frames(), &summary);
   if (options.all_frames) {
     ProgressReporter progress("check: reading frames", reader.num_frames());
     StereoFrame frame;
@@ -60,6 +87,21 @@ std::string FormatCheckFlightSummary(const CheckFlightSummary& summary) {
   if (summary.num_frames_checked > 0) {
     out += ", " + std::to_string(summary.num_frames_readable) + " of " +
            std::to_string(summary.num_frames_checked) + " read cleanly";
+  }
+  if (summary.median_frame_interval_s > 0.0) {
+    std::snprintf(text, sizeof(text), "\nframe timing: median interval %.1f ms",
+                  1000.0 * summary.median_frame_interval_s);
+    out += text;
+    if (summary.num_frame_gaps > 0) {
+      std::snprintf(text, sizeof(text),
+                    ", %d gaps of two or more missing frames (the longest %.3f s, before the "
+                    "frame on line %d)",
+                    summary.num_frame_gaps, summary.longest_frame_gap_s,
+                    summary.longest_frame_gap_line);
+      out += text;
+    } else {
+      out += ", no missing frames";
+    }
   }
   out += "\ngps: " + (summary.has_gps ? std::to_string(summary.num_gps_fixes) + " fixes"
                                       : std::string("none"));

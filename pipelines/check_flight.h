@@ -36,6 +36,13 @@ struct CheckFlightSummary {
   int num_frames_readable = 0;
   double first_timestamp_s = 0.0;
   double last_timestamp_s = 0.0;
+  // Frame timing: the median interval, and the intervals over 2.5 of it (two or more frames
+  // missing: the VO bridges them with its motion model), with the longest and the frame list
+  // line after it. Facts about the recording, not problems, so no warnings.
+  double median_frame_interval_s = 0.0;
+  int num_frame_gaps = 0;
+  double longest_frame_gap_s = 0.0;
+  int longest_frame_gap_line = 0;
   bool has_gps = false;
   int num_gps_fixes = 0;
   bool has_groundtruth = false;

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <functional>
 #include <regex>
+#include <sstream>
 
 #include "io/flight_fixture.h"
 #include "support/test_support.h"
@@ -370,6 +371,29 @@ TEST_F(CliTest, CheckGpsUnderSkipDropsRowsWithWarnings) {
   EXPECT_THAT(result.output, HasSubstr(dir.File("gps.csv") +
                                        ":3: latitude 95.000000 outside [-90, 90]; row skipped"));
   EXPECT_THAT(result.output, Not(HasSubstr("read cleanly")));  // --open-only decodes nothing
+}
+
+// `check` summarises the frame timing: the median interval and the gaps of two or more
+// missing frames (a single dropped frame is not one), with the longest.
+TEST_F(CliTest, CheckSummarisesMissingFrames) {
+  TempDir dir;
+  testing::PavemapFlightSpec spec;
+  spec.num_frames = 40;  // 0.0 to 3.9 s, every 0.1 s
+  testing::WritePavemapFlight(dir.path(), spec);
+  std::istringstream lines(testing::ReadTextFile(dir.File("frames.csv")));
+  std::string list, line;
+  for (int number = 1; std::getline(lines, line); ++number) {
+    const int frame = number - 2;  // frame i is on line i + 2
+    if (frame == 10 || frame == 11 || frame == 20 || (frame >= 30 && frame <= 34)) continue;
+    list += line + "\n";
+  }
+  WriteTextFile(dir.File("frames.csv"), list);
+  const Result result = RunPavemap("check --open-only '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  // Frame 35 (after frames 30-34 went missing) is on line 29 of the shortened list.
+  EXPECT_THAT(result.output,
+              HasSubstr("frame timing: median interval 100.0 ms, 2 gaps of two or more missing "
+                        "frames (the longest 0.600 s, before the frame on line 29)"));
 }
 
 // A GPS outage is no error under either policy, but `check` names it: the fix after the gap,
