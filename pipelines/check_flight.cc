@@ -6,6 +6,7 @@
 
 #include "core/progress.h"
 #include "geo/gps_log.h"
+#include "io/trajectory_io.h"
 
 namespace pavemap {
 
@@ -70,6 +71,11 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
             .size());
   }
   summary.has_groundtruth = !reader.groundtruth_poses_path().empty();
+  if (summary.has_groundtruth) {
+    // Read as the evaluation reads it, so a malformed file is found here.
+    summary.num_groundtruth_poses =
+        static_cast<int>(ReadTumTrajectory(reader.groundtruth_poses_path()).size());
+  }
   return summary;
 }
 
@@ -105,7 +111,9 @@ std::string FormatCheckFlightSummary(const CheckFlightSummary& summary) {
   }
   out += "\ngps: " + (summary.has_gps ? std::to_string(summary.num_gps_fixes) + " fixes"
                                       : std::string("none"));
-  out += std::string("\ngroundtruth: ") + (summary.has_groundtruth ? "yes" : "no");
+  out += "\ngroundtruth: " + (summary.has_groundtruth
+                                 ? std::to_string(summary.num_groundtruth_poses) + " poses"
+                                 : std::string("none"));
   out += "\nwarnings: " + std::to_string(summary.warnings.size()) + "\n";
   for (const InputWarning& warning : summary.warnings) {
     out += "  " + warning.file + (warning.line > 0 ? ":" + std::to_string(warning.line) : "") +

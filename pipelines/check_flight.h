@@ -46,6 +46,7 @@ struct CheckFlightSummary {
   bool has_gps = false;
   int num_gps_fixes = 0;
   bool has_groundtruth = false;
+  int num_groundtruth_poses = 0;  // groundtruth/poses.tum, read as the evaluation reads it
   // Frames and GPS rows dropped under the skip policy, with their lines; then the GPS log's
   // gaps and the ends of the flight it does not cover (geo's ReadFlightGpsCsv).
   std::vector<InputWarning> warnings;

@@ -267,6 +267,8 @@ void RunReconstruct(const ReconstructOptions& options) {
     }
     input_warnings.insert(input_warnings.end(), gps_warnings.begin(), gps_warnings.end());
   }
+  // Likewise the ground truth (synthetic flights): a malformed file stops the run here.
+  if (!reader.groundtruth_poses_path().empty()) ReadTumTrajectory(reader.groundtruth_poses_path());
   CreateDirectories(options.output_dir);
   // report.json marks a complete run: it goes first and comes back last.
   std::error_code error;

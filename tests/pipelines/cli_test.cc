@@ -373,6 +373,23 @@ TEST_F(CliTest, CheckGpsUnderSkipDropsRowsWithWarnings) {
   EXPECT_THAT(result.output, Not(HasSubstr("read cleanly")));  // --open-only decodes nothing
 }
 
+// The ground truth is read as the evaluation reads it: counted when good, an error naming
+// the file and line when not (before anything is reconstructed).
+TEST_F(CliTest, CheckReadsTheGroundTruth) {
+  TempDir dir;
+  testing::WritePavemapFlight(dir.path(), {});
+  fs::create_directories(dir.File("groundtruth"));
+  WriteTextFile(dir.File("groundtruth/poses.tum"),
+                "0.0 0 0 3 0 0 0 1\n0.1 0.1 0 3 0 0 0 1\n0.2 0.2 0 3 0 0 0 1\n");
+  Result result = RunPavemap("check --open-only '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_THAT(result.output, HasSubstr("groundtruth: 3 poses"));
+  WriteTextFile(dir.File("groundtruth/poses.tum"), "0.0 0 0 3 0 0 0 1\n0.1 0.1 zero 3 0 0 0 1\n");
+  result = RunPavemap("check --open-only '" + dir.path() + "'");
+  EXPECT_EQ(result.exit_code, kInputErrorExit) << result.output;
+  EXPECT_THAT(LastLine(result.output), HasSubstr("groundtruth/poses.tum:2:")) << result.output;
+}
+
 // `check` summarises the frame timing: the median interval and the gaps of two or more
 // missing frames (a single dropped frame is not one), with the longest.
 TEST_F(CliTest, CheckSummarisesMissingFrames) {
