@@ -4,6 +4,7 @@
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 #include <ceres/types.h>
+#include <glog/logging.h>
 
 #include <algorithm>
 #include <cmath>
@@ -19,6 +20,7 @@
 #include "ba/median.h"
 #include "ba/pose_parameterization.h"
 #include "ba/schur_ordering.h"
+#include "core/progress.h"
 #include "core/timer.h"
 
 namespace pavemap {
@@ -148,6 +150,7 @@ class FullBaRun {
                       BaSummary* part) {
     UseMeasuredSigma(0.0);
     Solve(problem, anchor, &part->first_solve, part);
+    LogSolve("first solve", part->first_solve);
     if (options_.measure_pixel_sigma) {
       part->pixel_sigma_measured = MeasurePixelSigma(problem);
       UseMeasuredSigma(part->pixel_sigma_measured);
@@ -162,7 +165,9 @@ class FullBaRun {
     part->num_outliers_removed = rejected;
     const bool second_solve = rejected > 0 || sigma_changed;
     if (second_solve) {
+      LOG(INFO) << "ba: " << progress_label_ << rejected << " observations fail the chi2 test";
       Solve(problem, anchor, &part->second_solve, nullptr);
+      LogSolve("second solve", part->second_solve);
       // As ORB-SLAM2's local BA: test again after the second solve and drop what still
       // fails (mostly observations of landmarks that had absorbed an outlier) without a
       // third solve.
@@ -170,6 +175,13 @@ class FullBaRun {
     }
     part->initial_cost = part->first_solve.initial_cost;
     part->final_cost = second_solve ? part->second_solve.final_cost : part->first_solve.final_cost;
+  }
+
+  // A long BA says where it is (a 10-minute flight's BA takes minutes).
+  void LogSolve(const char* which, const BaSolveSummary& solve) const {
+    LOG(INFO) << "ba: " << progress_label_ << which << ": cost " << solve.initial_cost << " -> "
+              << solve.final_cost << " in " << solve.num_iterations << " iterations, "
+              << solve.time_s << " s";
   }
 
   // Long flights (BaOptions::segment_min_keyframes): the keyframes in time order, solved in
@@ -230,7 +242,11 @@ class FullBaRun {
       }
       held_landmark_ = &held;
       BaSummary part;
+      progress_label_ = "segment " + std::to_string(summary->num_segments + 1) + " (keyframes " +
+                        std::to_string(start + 1) + "-" + std::to_string(end) + " of " +
+                        std::to_string(num) + "): ";
       SolveKeyframes(segment, &anchor, &part);
+      progress_label_.clear();
       held_landmark_ = nullptr;
       AddSolve(part.first_solve, &summary->first_solve);
       AddSolve(part.second_solve, &summary->second_solve);
@@ -834,6 +850,7 @@ class FullBaRun {
     std::vector<uint64_t> batch_index;  // each batch observation's position in the stream
     std::vector<int> batch_frames;
     std::vector<size_t> frame_begin;  // per batch frame: its first batch observation
+    ProgressReporter progress("ba: re-estimating the other frames, up to frame", num_frames);
     auto process_batch = [&] {
       if (batch_frames.empty()) return;
       frame_begin.push_back(batch.size());
@@ -846,6 +863,7 @@ class FullBaRun {
       }
       std::vector<std::vector<char>> outliers;
       const std::vector<char> refined = RefineFrames(batch_frames, observations, &outliers);
+      progress.Update(batch_frames.back() + 1);
       for (size_t f = 0; f < batch_frames.size(); ++f) {
         for (size_t j = frame_begin[f]; j < frame_begin[f + 1]; ++j) {
           const bool outlier = refined[f] && outliers[f][j - frame_begin[f]];
@@ -911,6 +929,10 @@ class FullBaRun {
       }
     }
     process_batch();
+    if (refine) {
+      progress.Update(num_frames);
+      progress.Finish();
+    }
     if (next_in_map != map_->observations.size()) {
       throw std::invalid_argument("the stream ended before the map's observation " +
                                   std::to_string(next_in_map) +
@@ -1055,6 +1077,7 @@ class FullBaRun {
   std::vector<char> solved_frame_;  // segmented: frames that were in a segment's problem
   std::vector<Eigen::Vector3d> old_point_in_world_;  // segmented: the landmarks before the BA
   const std::vector<char>* held_landmark_ = nullptr;  // segmented: held in this segment
+  std::string progress_label_;  // segmented: which segment the log lines are about
   // With source_: landmarks the streamed (non-problem-frame) observations saw / kept.
   std::vector<char> streamed_had_observation_;
   std::vector<char> streamed_observed_;

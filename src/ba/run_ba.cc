@@ -179,8 +179,10 @@ BaSummary SolveWithNormalTest(const BaRunOptions& run, const std::string& input,
   image_only.normal_weight = 0.0;
   SparseMap tested = *map;
   std::vector<char> tested_rejected;
+  LOG(INFO) << "ba: the image-only BA, for the normal test";
   BaSummary image_only_summary = SolveMap(image_only, input, streamed, &tested, &tested_rejected);
   const double image_only_time_s = image_only_summary.total_time_s;
+  LOG(INFO) << "ba: normal test on the image-only BA's keyframes";
   NormalConsistencyOptions test_options;
   test_options.segment_keyframes = options.segment_keyframes;
   test_options.function_tolerance = options.function_tolerance;
@@ -193,6 +195,7 @@ BaSummary SolveWithNormalTest(const BaRunOptions& run, const std::string& input,
       !test.valid || test.chi2_per_dof <= options.normal_test_max_chi2_per_dof;
   BaSummary summary;
   if (use_normals) {
+    LOG(INFO) << "ba: the normals agree with the images: the BA with the normal factor";
     tested = SparseMap();  // not needed any more: free it before the second BA
     tested_rejected = {};
     summary = SolveMapWithNormals(run, input, streamed, map, rejected);
