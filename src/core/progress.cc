@@ -35,13 +35,14 @@ void ProgressReporter::Update(long done) {
 }
 
 void ProgressReporter::Finish() {
-  if (!finished_) {
-    finished_ = true;
-    Print(last_done_);
-  }
+  if (finished_) return;
+  finished_ = true;
+  // Not again when the last update has just been printed.
+  if (last_done_ != last_printed_done_) Print(last_done_);
 }
 
 void ProgressReporter::Print(long done) {
+  last_printed_done_ = done;
   last_line_ = FormatProgressLine(label_, done, total_, timer_.ElapsedSeconds());
   ++num_lines_printed_;
   LOG(INFO) << last_line_;

@@ -14,7 +14,8 @@ class ProgressReporter {
   ProgressReporter(std::string label, long total, double interval_s = 5.0);
   // Call after item `done` (1-based count of finished items).
   void Update(long done);
-  // Prints the final line (once; later calls do nothing).
+  // Prints the final line (once, and not when the last update printed it already; later
+  // calls do nothing).
   void Finish();
 
   // The last line printed ("" before the first), and how many were printed: for tests and
@@ -31,6 +32,7 @@ class ProgressReporter {
   Timer timer_;
   double last_print_s_ = 0.0;
   long last_done_ = 0;
+  long last_printed_done_ = -1;
   bool finished_ = false;
   std::string last_line_;
   int num_lines_printed_ = 0;

@@ -39,6 +39,8 @@ TEST(ProgressTest, PrintsAtMostEveryIntervalAndOnceAtTheEnd) {
   for (long i = 1; i <= 5; ++i) chatty.Update(i);
   EXPECT_EQ(chatty.num_lines_printed(), 5);
   EXPECT_THAT(chatty.last_line(), HasSubstr("chatty [5/5]"));
+  chatty.Finish();  // the last update was printed: no second "[5/5]" line
+  EXPECT_EQ(chatty.num_lines_printed(), 5);
 }
 
 TEST(ProgressTest, RateFollowsTheClock) {
