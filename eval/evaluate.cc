@@ -260,9 +260,8 @@ FlightEvaluation RunEvaluate(const EvaluateOptions& options) {
     LOG(INFO) << "evaluate: " << e.name << ": " << e.num_used << "/" << e.num_reference
               << " reference samples used (" << e.num_outside << " outside the estimate, "
               << e.num_in_gaps << " in " << e.num_gaps << " estimate gap(s)); ATE horizontal "
-              << "RMSE " << Number(e.ate_horizontal.rmse, "%.3f") << " m, 3-D RMSE "
-              << Number(e.ate_3d.rmse, "%.3f") << " m, RDE mean "
-              << Number(e.rde_stats.mean, "%.3f") << " m";
+              << "RMSE " << FormatLength(e.ate_horizontal.rmse) << ", 3-D RMSE "
+              << FormatLength(e.ate_3d.rmse) << ", RDE mean " << FormatLength(e.rde_stats.mean);
   }
   WriteFlightEvaluation(options.output_dir, evaluation, options.plots);
   return evaluation;

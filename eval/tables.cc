@@ -65,6 +65,16 @@ std::string FormatFixed(double value, int decimals) {
   return text;
 }
 
+std::string FormatLength(double metres) {
+  char text[64];
+  if (std::abs(metres) < 0.1) {
+    std::snprintf(text, sizeof(text), "%.2f mm", 1000.0 * metres);
+  } else {
+    std::snprintf(text, sizeof(text), "%.3f m", metres);
+  }
+  return text;
+}
+
 MetricTable::MetricTable(std::string title, std::string unit)
     : title_(std::move(title)), unit_(std::move(unit)) {}
 
@@ -155,12 +165,31 @@ ErrorStatistics MetricTable::Pooled(const std::string& method) const {
   return pooled;
 }
 
+std::pair<std::string, double> MetricTable::DisplayUnit() const {
+  if (unit_ != "m") return {unit_, 1.0};
+  double largest = 0.0;
+  bool any = false;
+  for (const Cell& cell : cells_) {
+    const ErrorStatistics& s = cell.statistics;
+    if (s.count == 0) continue;
+    for (double value : {s.mean, s.median, s.rmse, s.sd}) {
+      if (std::isfinite(value)) {
+        largest = std::max(largest, std::abs(value));
+        any = true;
+      }
+    }
+  }
+  if (any && largest < 0.1) return {"mm", 1000.0};
+  return {unit_, 1.0};
+}
+
 std::string MetricTable::ToMarkdown(int decimals) const {
+  const auto [unit, factor] = DisplayUnit();
   std::ostringstream out;
-  out << "**" << MarkdownEscape(title_) << " (" << unit_ << ")**\n\n| Dataset |";
+  out << "**" << MarkdownEscape(title_) << " (" << unit << ")**\n\n| Dataset |";
   for (const std::string& method : methods_) {
     for (const char* column : {"Mean", "Median", "RMSE", "SD"}) {
-      out << ' ' << MarkdownEscape(method) << ' ' << column << " (" << unit_ << ") |";
+      out << ' ' << MarkdownEscape(method) << ' ' << column << " (" << unit << ") |";
     }
   }
   out << "\n|---|";
@@ -173,7 +202,7 @@ std::string MetricTable::ToMarkdown(int decimals) const {
       const ErrorStatistics s = statistics_of(method);
       if (s.count == 0) any_empty = true;
       for (double value : {s.mean, s.median, s.rmse, s.sd}) {
-        out << ' ' << FormatFixed(s.count > 0 ? value : kNaN, decimals) << " |";
+        out << ' ' << FormatFixed(s.count > 0 ? value * factor : kNaN, decimals) << " |";
       }
     }
     out << '\n';
@@ -227,6 +256,7 @@ std::string MetricTable::ToCsv() const {
 }
 
 std::string MetricTable::ToLatex(int decimals) const {
+  const auto [unit, factor] = DisplayUnit();
   std::ostringstream out;
   const size_t groups = methods_.size();
   out << "\\begin{table*}[htbp]\n\t\\centering\n\t\\caption{" << LatexEscape(title_)
@@ -240,7 +270,7 @@ std::string MetricTable::ToLatex(int decimals) const {
   out << " \\\\\n\t\tDataset";
   for (size_t m = 0; m < groups; ++m) {
     for (const char* column : {"Mean", "Median", "RMSE", "SD"}) {
-      out << " & \\textbf{" << column << " (" << unit_ << ")}";
+      out << " & \\textbf{" << column << " (" << unit << ")}";
     }
   }
   out << " \\\\ \\hline\n";
@@ -249,7 +279,7 @@ std::string MetricTable::ToLatex(int decimals) const {
     for (const std::string& method : methods_) {
       const ErrorStatistics s = statistics_of(method);
       for (double value : {s.mean, s.median, s.rmse, s.sd}) {
-        const std::string text = FormatFixed(s.count > 0 ? value : kNaN, decimals);
+        const std::string text = FormatFixed(s.count > 0 ? value * factor : kNaN, decimals);
         out << " & " << (text == "–" ? "--" : text);
       }
     }

@@ -42,9 +42,16 @@ class MetricTable {
   // have no samples (e.g. RPE on a flight too short for its pair distance).
   void set_empty_note(std::string note) { empty_note_ = std::move(note); }
 
+  // Markdown and LaTeX print `decimals` decimals of the display unit: the table's unit, except
+  // that a table in metres whose every value is below 0.1 m (errors against ground truth are
+  // millimetres, where three decimals of a metre would print 0.000) prints in millimetres.
+  // The CSV keeps the table's unit at full precision.
   std::string ToMarkdown(int decimals = 3) const;
   std::string ToCsv() const;
   std::string ToLatex(int decimals = 3) const;
+
+  // The display unit's name and its size in the table's unit (1 or 1000).
+  std::pair<std::string, double> DisplayUnit() const;
 
  private:
   struct Cell {
@@ -65,5 +72,8 @@ class MetricTable {
 // Fixed-point text rounded half away from zero in decimal, as a reader rounds: a mean of
 // 3.0935 shows as 3.094 although its binary value is 3.09349999…. NaN → "–".
 std::string FormatFixed(double value, int decimals);
+
+// A length for a log line: "0.240 m", or in millimetres below 0.1 m ("0.35 mm").
+std::string FormatLength(double metres);
 
 }  // namespace pavemap

@@ -126,6 +126,35 @@ TEST(TablesTest, MissingCellsDuplicatesAndCsv) {
   EXPECT_EQ(LineStartingWith(csv, "f2,"), "f2,,,,,,,0,2,2,2,0,0,10,100");
 }
 
+// Errors against ground truth are millimetres: three decimals of a metre would print 0.000,
+// so a table in metres whose values are all below 0.1 m prints in millimetres (Markdown and
+// LaTeX); the CSV stays in metres at full precision.
+TEST(TablesTest, MillimetreErrorsPrintInMillimetres) {
+  MetricTable table("ATE", "m");
+  table.Add("f1", "ours", Stats(0.00035, 0.0003, 0.0004, 0.0002));
+  table.Add("f2", "ours", Stats(0.0123, 0.011, 0.0145, 0.003));
+  EXPECT_EQ(table.DisplayUnit().first, "mm");
+  const std::string markdown = table.ToMarkdown();
+  EXPECT_EQ(LineStartingWith(markdown, "**ATE"), "**ATE (mm)**");
+  EXPECT_EQ(LineStartingWith(markdown, "| f1 |"), "| f1 | 0.350 | 0.300 | 0.400 | 0.200 |");
+  EXPECT_EQ(LineStartingWith(markdown, "| f2 |"), "| f2 | 12.300 | 11.000 | 14.500 | 3.000 |");
+  EXPECT_NE(table.ToLatex().find("\\textbf{Mean (mm)} & \\textbf{Median (mm)}"), std::string::npos);
+  EXPECT_NE(table.ToLatex().find("f1 & 0.350 & 0.300 & 0.400 & 0.200"), std::string::npos);
+  EXPECT_EQ(LineStartingWith(table.ToCsv(), "f1,").rfind("f1,0.00035,0.000299999", 0), 0u);
+
+  // One value of 0.1 m or more keeps the table in metres, as the paper prints it; so does
+  // another unit.
+  table.Add("f3", "ours", Stats(0.1, 0.1, 0.1, 0.0));
+  EXPECT_EQ(table.DisplayUnit().first, "m");
+  EXPECT_EQ(LineStartingWith(table.ToMarkdown(), "| f1 |"), "| f1 | 0.000 | 0.000 | 0.000 | 0.000 |");
+  MetricTable rotation("RPE rotation", "deg");
+  rotation.Add("f1", "ours", Stats(0.001, 0.001, 0.001, 0.0));
+  EXPECT_EQ(rotation.DisplayUnit().first, "deg");
+
+  EXPECT_EQ(FormatLength(0.00035), "0.35 mm");
+  EXPECT_EQ(FormatLength(0.240), "0.240 m");
+}
+
 TEST(TablesTest, FormatFixedRoundsDecimalHalvesAwayFromZero) {
   EXPECT_EQ(FormatFixed((1.612 + 4.575) / 2.0, 3), "3.094");  // 3.0935 in decimal
   EXPECT_EQ(FormatFixed(0.9345, 3), "0.935");
