@@ -17,15 +17,25 @@ void CheckFlightOptions::Check() const {
 
 namespace {
 
+// Median of the intervals between consecutive timestamps (0 for fewer than two).
+template <typename Stamped>
+double MedianInterval(const std::vector<Stamped>& items) {
+  if (items.size() < 2) return 0.0;
+  std::vector<double> intervals;
+  for (size_t i = 1; i < items.size(); ++i) {
+    intervals.push_back(items[i].timestamp_s - items[i - 1].timestamp_s);
+  }
+  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
+  return intervals[intervals.size() / 2];
+}
+
 void SummariseFrameTiming(const std::vector<FrameRecord>& frames, CheckFlightSummary* summary) {
   if (frames.size() < 2) return;
   std::vector<double> intervals;
   for (size_t i = 1; i < frames.size(); ++i) {
     intervals.push_back(frames[i].timestamp_s - frames[i - 1].timestamp_s);
   }
-  std::vector<double> sorted = intervals;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  summary->median_frame_interval_s = sorted[sorted.size() / 2];
+  summary->median_frame_interval_s = MedianInterval(frames);
   for (size_t i = 0; i < intervals.size(); ++i) {
     // Over 2.5 intervals: two or more frames missing, whatever the timing jitter.
     if (intervals[i] <= 2.5 * summary->median_frame_interval_s) continue;
@@ -64,11 +74,14 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
   const std::string gps_path = reader.gps_path();
   if (!gps_path.empty()) {
     summary.has_gps = true;
-    summary.num_gps_fixes = static_cast<int>(
+    const std::vector<GpsFix> fixes =
         ReadFlightGpsCsv(gps_path, options.input.bad_gps_row_policy,
                          summary.first_timestamp_s + options.gps_time_offset_s,
-                         summary.last_timestamp_s + options.gps_time_offset_s, &summary.warnings)
-            .size());
+                         summary.last_timestamp_s + options.gps_time_offset_s, &summary.warnings);
+    summary.num_gps_fixes = static_cast<int>(fixes.size());
+    summary.first_gps_s = fixes.front().timestamp_s;  // ReadFlightGpsCsv rejects an empty log
+    summary.last_gps_s = fixes.back().timestamp_s;
+    summary.median_gps_interval_s = MedianInterval(fixes);
   }
   summary.has_groundtruth = !reader.groundtruth_poses_path().empty();
   if (summary.has_groundtruth) {
@@ -109,8 +122,14 @@ std::string FormatCheckFlightSummary(const CheckFlightSummary& summary) {
       out += ", no missing frames";
     }
   }
-  out += "\ngps: " + (summary.has_gps ? std::to_string(summary.num_gps_fixes) + " fixes"
-                                      : std::string("none"));
+  if (summary.has_gps) {
+    std::snprintf(text, sizeof(text), "\ngps: %d fixes, %.3f s to %.3f s, median interval %.1f ms",
+                  summary.num_gps_fixes, summary.first_gps_s, summary.last_gps_s,
+                  1000.0 * summary.median_gps_interval_s);
+    out += text;
+  } else {
+    out += "\ngps: none";
+  }
   out += "\ngroundtruth: " + (summary.has_groundtruth
                                  ? std::to_string(summary.num_groundtruth_poses) + " poses"
                                  : std::string("none"));

@@ -45,6 +45,7 @@ struct CheckFlightSummary {
   int longest_frame_gap_line = 0;
   bool has_gps = false;
   int num_gps_fixes = 0;
+  double first_gps_s = 0.0, last_gps_s = 0.0, median_gps_interval_s = 0.0;
   bool has_groundtruth = false;
   int num_groundtruth_poses = 0;  // groundtruth/poses.tum, read as the evaluation reads it
   // Frames and GPS rows dropped under the skip policy, with their lines; then the GPS log's

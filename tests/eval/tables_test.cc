@@ -146,7 +146,8 @@ TEST(TablesTest, MillimetreErrorsPrintInMillimetres) {
   // another unit.
   table.Add("f3", "ours", Stats(0.1, 0.1, 0.1, 0.0));
   EXPECT_EQ(table.DisplayUnit().first, "m");
-  EXPECT_EQ(LineStartingWith(table.ToMarkdown(), "| f1 |"), "| f1 | 0.000 | 0.000 | 0.000 | 0.000 |");
+  EXPECT_EQ(LineStartingWith(table.ToMarkdown(), "| f1 |"),
+            "| f1 | 0.000 | 0.000 | 0.000 | 0.000 |");
   MetricTable rotation("RPE rotation", "deg");
   rotation.Add("f1", "ours", Stats(0.001, 0.001, 0.001, 0.0));
   EXPECT_EQ(rotation.DisplayUnit().first, "deg");

@@ -201,7 +201,8 @@ TEST_F(CliTest, CheckOfAGoodFlight) {
   EXPECT_EQ(result.exit_code, 0) << result.output;
   EXPECT_THAT(result.output, HasSubstr("layout: pavemap\n"));
   EXPECT_THAT(result.output, HasSubstr("3 of 3 read cleanly"));
-  EXPECT_THAT(result.output, HasSubstr("gps: 3 fixes"));
+  EXPECT_THAT(result.output,
+              HasSubstr("gps: 3 fixes, 0.000 s to 0.200 s, median interval 100.0 ms\n"));
   EXPECT_THAT(result.output, HasSubstr("warnings: 0"));
 }
 

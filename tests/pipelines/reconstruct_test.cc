@@ -243,9 +243,8 @@ TEST_F(ReconstructTest, GpsProblemsAreFoundBeforeTheStagesAndReported) {
   EXPECT_EQ(warnings[0]["line"], 6);
   EXPECT_EQ(warnings[1]["file"], flight + "/gps.csv");
   EXPECT_EQ(warnings[1]["line"], 5);
-  EXPECT_NE(warnings[1]["message"].get<std::string>().find("GPS gap: no fix for 1.1 s after line 4"),
-            std::string::npos)
-      << warnings.dump();
+  const std::string gap = warnings[1]["message"];
+  EXPECT_NE(gap.find("GPS gap: no fix for 1.1 s after line 4"), std::string::npos) << gap;
 }
 
 }  // namespace
