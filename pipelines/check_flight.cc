@@ -17,25 +17,25 @@ void CheckFlightOptions::Check() const {
 
 namespace {
 
-// Median of the intervals between consecutive timestamps (0 for fewer than two).
+// The intervals between consecutive timestamps.
 template <typename Stamped>
-double MedianInterval(const std::vector<Stamped>& items) {
-  if (items.size() < 2) return 0.0;
+std::vector<double> Intervals(const std::vector<Stamped>& items) {
   std::vector<double> intervals;
   for (size_t i = 1; i < items.size(); ++i) {
     intervals.push_back(items[i].timestamp_s - items[i - 1].timestamp_s);
   }
-  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
-  return intervals[intervals.size() / 2];
+  return intervals;
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
 }
 
 void SummariseFrameTiming(const std::vector<FrameRecord>& frames, CheckFlightSummary* summary) {
-  if (frames.size() < 2) return;
-  std::vector<double> intervals;
-  for (size_t i = 1; i < frames.size(); ++i) {
-    intervals.push_back(frames[i].timestamp_s - frames[i - 1].timestamp_s);
-  }
-  summary->median_frame_interval_s = MedianInterval(frames);
+  const std::vector<double> intervals = Intervals(frames);
+  summary->median_frame_interval_s = Median(intervals);
   for (size_t i = 0; i < intervals.size(); ++i) {
     // Over 2.5 intervals: two or more frames missing, whatever the timing jitter.
     if (intervals[i] <= 2.5 * summary->median_frame_interval_s) continue;
@@ -60,6 +60,27 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
   summary.first_timestamp_s = reader.frames().front().timestamp_s;
   summary.last_timestamp_s = reader.frames().back().timestamp_s;
   SummariseFrameTiming(reader.frames(), &summary);
+  // The GPS log and the ground truth first: a log on another clock is found in a second, not
+  // after every image has been decoded. Their warnings follow the frames' in the summary.
+  std::vector<InputWarning> gps_warnings;
+  const std::string gps_path = reader.gps_path();
+  if (!gps_path.empty()) {
+    summary.has_gps = true;
+    const std::vector<GpsFix> fixes =
+        ReadFlightGpsCsv(gps_path, options.input.bad_gps_row_policy,
+                         summary.first_timestamp_s + options.gps_time_offset_s,
+                         summary.last_timestamp_s + options.gps_time_offset_s, &gps_warnings);
+    summary.num_gps_fixes = static_cast<int>(fixes.size());
+    summary.first_gps_s = fixes.front().timestamp_s;  // ReadFlightGpsCsv rejects an empty log
+    summary.last_gps_s = fixes.back().timestamp_s;
+    summary.median_gps_interval_s = Median(Intervals(fixes));
+  }
+  summary.has_groundtruth = !reader.groundtruth_poses_path().empty();
+  if (summary.has_groundtruth) {
+    // Read as the evaluation reads it, so a malformed file is found here.
+    summary.num_groundtruth_poses =
+        static_cast<int>(ReadTumTrajectory(reader.groundtruth_poses_path()).size());
+  }
   if (options.all_frames) {
     ProgressReporter progress("check: reading frames", reader.num_frames());
     StereoFrame frame;
@@ -71,24 +92,7 @@ CheckFlightSummary RunCheckFlight(const CheckFlightOptions& options) {
     progress.Finish();
   }
   summary.warnings = reader.warnings();
-  const std::string gps_path = reader.gps_path();
-  if (!gps_path.empty()) {
-    summary.has_gps = true;
-    const std::vector<GpsFix> fixes =
-        ReadFlightGpsCsv(gps_path, options.input.bad_gps_row_policy,
-                         summary.first_timestamp_s + options.gps_time_offset_s,
-                         summary.last_timestamp_s + options.gps_time_offset_s, &summary.warnings);
-    summary.num_gps_fixes = static_cast<int>(fixes.size());
-    summary.first_gps_s = fixes.front().timestamp_s;  // ReadFlightGpsCsv rejects an empty log
-    summary.last_gps_s = fixes.back().timestamp_s;
-    summary.median_gps_interval_s = MedianInterval(fixes);
-  }
-  summary.has_groundtruth = !reader.groundtruth_poses_path().empty();
-  if (summary.has_groundtruth) {
-    // Read as the evaluation reads it, so a malformed file is found here.
-    summary.num_groundtruth_poses =
-        static_cast<int>(ReadTumTrajectory(reader.groundtruth_poses_path()).size());
-  }
+  summary.warnings.insert(summary.warnings.end(), gps_warnings.begin(), gps_warnings.end());
   return summary;
 }
 
