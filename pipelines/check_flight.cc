@@ -1,9 +1,9 @@
 #include "pipelines/check_flight.h"
 
-#include <algorithm>
 #include <cstdio>
 #include <vector>
 
+#include "core/median.h"
 #include "core/progress.h"
 #include "geo/gps_log.h"
 #include "io/trajectory_io.h"
@@ -25,12 +25,6 @@ std::vector<double> Intervals(const std::vector<Stamped>& items) {
     intervals.push_back(items[i].timestamp_s - items[i - 1].timestamp_s);
   }
   return intervals;
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
 }
 
 void SummariseFrameTiming(const std::vector<FrameRecord>& frames, CheckFlightSummary* summary) {

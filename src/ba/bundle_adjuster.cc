@@ -17,9 +17,9 @@
 
 #include "ba/cost_functions.h"
 #include "ba/disjoint_sets.h"
-#include "ba/median.h"
 #include "ba/pose_parameterization.h"
 #include "ba/schur_ordering.h"
+#include "core/median.h"
 #include "core/progress.h"
 #include "core/timer.h"
 

@@ -13,10 +13,10 @@
 
 #include "ba/cost_functions.h"
 #include "ba/disjoint_sets.h"
-#include "ba/median.h"
 #include "ba/normal_weight.h"
 #include "ba/pose_parameterization.h"
 #include "ba/schur_ordering.h"
+#include "core/median.h"
 #include "core/timer.h"
 
 namespace pavemap {

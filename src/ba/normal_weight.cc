@@ -4,8 +4,8 @@
 #include <cmath>
 
 #include "ba/cost_functions.h"
-#include "ba/median.h"
 #include "core/error.h"
+#include "core/median.h"
 
 namespace pavemap {
 namespace {

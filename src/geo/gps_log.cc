@@ -4,7 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <ostream>
+#include <utility>
 
+#include "core/median.h"
 #include "io/atomic_write.h"
 #include "io/csv.h"
 
@@ -78,8 +80,7 @@ double GpsGapThresholdS(const std::vector<GpsFix>& fixes) {
   for (size_t i = 1; i < fixes.size(); ++i) {
     intervals.push_back(fixes[i].timestamp_s - fixes[i - 1].timestamp_s);
   }
-  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
-  return std::max(kMinGapS, kMedianIntervals * intervals[intervals.size() / 2]);
+  return std::max(kMinGapS, kMedianIntervals * Median(std::move(intervals)));
 }
 
 std::vector<InputWarning> GpsGapWarnings(const std::string& path,
