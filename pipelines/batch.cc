@@ -458,17 +458,20 @@ nlohmann::ordered_json UnitHealth(const std::string& report_path) {
 
 // OUT/summary/ is eval's merge over the finished units' eval/ directories (one row per
 // flight, one column group per method, Total = mean of the flights); the paper's two tables
-// are published at the top: summary.md (every metric), summary.csv and summary.tex (ATE
-// horizontal, Table I), summary_rde.csv and summary_rde.tex (Table II).
+// are published at the top: summary.md (every metric, then `attention`: the units to look
+// at), summary.csv and summary.tex (ATE horizontal, Table I), summary_rde.csv and
+// summary_rde.tex (Table II).
 std::vector<std::string> WriteBatchSummary(const std::string& output_dir,
-                                           const std::vector<std::string>& eval_dirs) {
+                                           const std::vector<std::string>& eval_dirs,
+                                           const std::string& attention) {
   std::vector<std::string> written;
   std::error_code error;
   if (eval_dirs.empty()) {
-    for (const char* name : {"summary.md", "summary.csv", "summary.tex", "summary_rde.csv",
-                             "summary_rde.tex"}) {
+    for (const char* name : {"summary.csv", "summary.tex", "summary_rde.csv", "summary_rde.tex"}) {
       fs::remove(output_dir + "/" + name, error);  // no finished flight: no table
     }
+    WriteFileAtomically(output_dir + "/summary.md", attention);
+    written.push_back(output_dir + "/summary.md");
     return written;
   }
   MergeOptions merge;
@@ -487,10 +490,38 @@ std::vector<std::string> WriteBatchSummary(const std::string& output_dir,
     std::ifstream in(source, std::ios::binary);
     std::stringstream buffer;
     buffer << in.rdbuf();
+    if (to == "summary.md") buffer << '\n' << attention;
     WriteFileAtomically(output_dir + "/" + to, buffer.str());
     written.push_back(output_dir + "/" + to);
   }
   return written;
+}
+
+// summary.md's last section: the units that failed or whose report has input warnings or
+// tracking gaps, one line each, so that those of a hundred flights are found at a glance.
+std::string AttentionSection(const nlohmann::ordered_json& units) {
+  std::ostringstream out;
+  out << "## Flights to look at\n\n";
+  int listed = 0;
+  for (const nlohmann::ordered_json& unit : units) {
+    const std::string name = "`" + unit["name"].get<std::string>() + "`";  // flight[/method]
+    if (unit["status"] == "failed") {
+      out << "- " << name << ": **failed**: " << unit.value("error", std::string()) << '\n';
+      ++listed;
+      continue;
+    }
+    const size_t warnings = unit.value("input_warnings", size_t{0});
+    const size_t gaps = unit.value("tracking_gaps", size_t{0});
+    if (warnings == 0 && gaps == 0) continue;
+    out << "- " << name << ": " << warnings << " input warning(s), " << gaps
+        << " tracking gap(s) (" << unit["output_dir"].get<std::string>() << "/report.json)\n";
+    ++listed;
+  }
+  if (listed == 0) {
+    out << "None: all " << units.size()
+        << " units finished without input warnings or tracking gaps.\n";
+  }
+  return out.str();
 }
 
 // ---- Slurm ----------------------------------------------------------------------------------
@@ -819,7 +850,8 @@ BatchResult RunBatchMerge(const std::string& output_dir_in) {
     units.push_back(j);
   }
 
-  const std::vector<std::string> summary_files = WriteBatchSummary(output_dir, eval_dirs);
+  const std::vector<std::string> summary_files =
+      WriteBatchSummary(output_dir, eval_dirs, AttentionSection(units));
 
   result.exit_code = result.num_failed > 0 ? 1 : 0;
   nlohmann::ordered_json report;

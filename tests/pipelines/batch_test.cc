@@ -123,6 +123,14 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
   }
   EXPECT_EQ(report["num_with_input_warnings"], 1);
   EXPECT_EQ(report["num_with_tracking_gaps"], 0);
+  // summary.md ends with the units to look at: the failed one and the one with a warning.
+  const std::string summary = testing::ReadTextFile(dir.File("out/summary.md"));
+  const std::string attention = summary.substr(summary.find("## Flights to look at"));
+  EXPECT_NE(attention.find("- `f2`: **failed**: "), std::string::npos) << attention;
+  EXPECT_NE(attention.find("calibration.json"), std::string::npos) << attention;
+  EXPECT_NE(attention.find("- `f3`: 1 input warning(s), 0 tracking gap(s) ("), std::string::npos)
+      << attention;
+  EXPECT_EQ(attention.find("`f1`"), std::string::npos) << attention;
 
   // A rerun skips the finished flights and retries the failed one.
   const BatchResult second = RunBatch(options);
@@ -136,6 +144,8 @@ TEST(BatchTest, ContinuesPastAFailedFlightReportsItAndResumes) {
   EXPECT_EQ(third.num_ok, 3);
   EXPECT_EQ(third.num_reused, 2);
   EXPECT_EQ(third.exit_code, 0);
+  EXPECT_EQ(testing::ReadTextFile(dir.File("out/summary.md")).find("**failed**"),
+            std::string::npos);
   EXPECT_EQ(fs::last_write_time(dir.File("out/f1/report.json")), f1_report_time);
 
   // A changed configuration makes every flight unfinished again.

@@ -50,12 +50,17 @@ TEST(BatchEndToEndTest, CorruptedFlightFailsAloneAndARerunSkipsEverything) {
   }
   EXPECT_TRUE(reported);
 
-  // The summary: both good flights, the paper's Total row, not the failed one.
+  // The summary's tables: both good flights, the paper's Total row, not the failed one,
+  // which its last section lists among the flights to look at.
   const std::string summary = ReadTextFile(dir.File("out/summary.md"));
-  EXPECT_NE(summary.find("flight_a"), std::string::npos) << summary;
-  EXPECT_NE(summary.find("flight_c"), std::string::npos);
-  EXPECT_EQ(summary.find("flight_b"), std::string::npos);
-  EXPECT_NE(summary.find("Total"), std::string::npos);
+  const size_t attention = summary.find("## Flights to look at");
+  ASSERT_NE(attention, std::string::npos) << summary;
+  const std::string tables = summary.substr(0, attention);
+  EXPECT_NE(tables.find("flight_a"), std::string::npos) << summary;
+  EXPECT_NE(tables.find("flight_c"), std::string::npos);
+  EXPECT_EQ(tables.find("flight_b"), std::string::npos);
+  EXPECT_NE(tables.find("Total"), std::string::npos);
+  EXPECT_NE(summary.find("- `flight_b`: **failed**: ", attention), std::string::npos) << summary;
   for (const char* file : {"out/summary.csv", "out/summary.tex", "out/summary_rde.csv"}) {
     EXPECT_TRUE(fs::exists(dir.File(file))) << file;
   }
