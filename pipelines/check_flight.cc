@@ -133,8 +133,7 @@ std::string FormatCheckFlightSummary(const CheckFlightSummary& summary) {
                                  : std::string("none"));
   out += "\nwarnings: " + std::to_string(summary.warnings.size()) + "\n";
   for (const InputWarning& warning : summary.warnings) {
-    out += "  " + warning.file + (warning.line > 0 ? ":" + std::to_string(warning.line) : "") +
-           ": " + warning.message + "\n";
+    out += "  " + ToString(warning) + "\n";
   }
   return out;
 }

@@ -225,8 +225,7 @@ void AddEvaluateCommand(CLI::App* app) {
     const FlightEvaluation evaluation = RunEvaluate(*options);
     // The reference's skipped rows and gaps, also in metrics.json: said where they are seen.
     for (const InputWarning& warning : evaluation.warnings) {
-      LOG(WARNING) << warning.file << (warning.line > 0 ? ":" + std::to_string(warning.line) : "")
-                   << ": " << warning.message;
+      LOG(WARNING) << ToString(warning);
     }
   });
 }

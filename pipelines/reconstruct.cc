@@ -262,8 +262,7 @@ void RunReconstruct(const ReconstructOptions& options) {
                      reader.frames().front().timestamp_s + gps_from_frame_s,
                      reader.frames().back().timestamp_s + gps_from_frame_s, &gps_warnings);
     for (const InputWarning& warning : gps_warnings) {
-      LOG(WARNING) << warning.file << (warning.line > 0 ? ":" + std::to_string(warning.line) : "")
-                   << ": " << warning.message;
+      LOG(WARNING) << ToString(warning);
     }
     input_warnings.insert(input_warnings.end(), gps_warnings.begin(), gps_warnings.end());
   }

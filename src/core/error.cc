@@ -14,6 +14,11 @@ void ThrowInputError(const std::string& path, int line, const std::string& what)
 
 namespace pavemap {
 
+std::string ToString(const InputWarning& warning) {
+  return warning.file + (warning.line > 0 ? ":" + std::to_string(warning.line) : "") + ": " +
+         warning.message;
+}
+
 const char* ToString(BadInputPolicy policy) {
   switch (policy) {
     case BadInputPolicy::kStrict:

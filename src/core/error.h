@@ -28,6 +28,8 @@ struct InputWarning {
   int line = 0;  // 1-based; 0 when the problem is not tied to a line
   std::string message;
 };
+// "file:line: message" ("file: message" without a line), as messages name places.
+std::string ToString(const InputWarning& warning);
 
 // What to do with a recoverable problem inside a long flight.
 enum class BadInputPolicy {
